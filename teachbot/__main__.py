@@ -1,0 +1,3 @@
+from teachbot.cli import main
+
+main()

@@ -1,0 +1,43 @@
+"""Options and output helpers shared by the sub-commands."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import click
+
+DEFAULT_DB = Path("sessions") / "teachbot.sqlite"
+
+
+def default_db_path() -> Path:
+    """``$TEACHBOT_DB`` if set, else ``sessions/teachbot.sqlite`` (relative to the working folder)."""
+    return Path(os.environ.get("TEACHBOT_DB") or DEFAULT_DB)
+
+
+db_option = click.option(
+    "--db",
+    "db_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Database file [default: $TEACHBOT_DB, else sessions/teachbot.sqlite; "
+    "created with the built-in prior on first use].",
+)
+json_option = click.option(
+    "--json", "as_json", is_flag=True, help="Print JSON alone on stdout (messages go to stderr)."
+)
+seed_option = click.option("--seed", type=int, default=0, show_default=True, help="Random seed.")
+
+
+def emit_json(payload: Any) -> None:
+    """Write JSON to stdout, nothing else."""
+    sys.stdout.write(json.dumps(payload, indent=2) + "\n")
+    sys.stdout.flush()
+
+
+def info(message: str) -> None:
+    """A message for the person at the terminal (stderr, so --json output stays clean)."""
+    click.echo(message, err=True)

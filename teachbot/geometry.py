@@ -1,0 +1,455 @@
+"""Object models, poses, surface sampling, voxel downsampling and collision checks.
+
+World frame: z up, gravity g = (0, 0, -1); the table is the plane z = 0.  A pose moves a
+model's own points as ``R p + t``; quaternions are written ``[w, x, y, z]``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import threading
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+import trimesh
+from scipy.spatial.transform import Rotation
+
+from teachbot.errors import InputError, ModelLoadError
+
+BUILTIN_PREFIX = "builtin:"
+MESH_SUFFIXES = (".obj", ".stl", ".ply", ".glb", ".gltf", ".dae", ".off")
+DEFAULT_LEAF = 0.03
+# Dense sampling: one point per (2.5 mm)^2 of surface, as the reference clouds are sampled.
+SURFACE_DENSITY = 1.0 / 0.0025**2
+MIN_SURFACE_POINTS = 2_000
+MAX_SURFACE_POINTS = 40_000
+QUATERNION_NORM_TOLERANCE = 1e-3
+
+
+# --------------------------------------------------------------------------- poses
+
+
+def _as_finite_vector(values: object, size: int, what: str) -> np.ndarray:
+    try:
+        array = np.asarray(values, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{what} must be {size} numbers, got {values!r}") from exc
+    if array.shape != (size,):
+        raise InputError(f"{what} must be {size} numbers, got shape {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise InputError(f"{what} must be finite, got {array.tolist()}")
+    return array
+
+
+def validate_quaternion(values: object, what: str = "rotation") -> np.ndarray:
+    """Return a unit quaternion ``[w, x, y, z]`` or raise `InputError`.
+
+    A quaternion whose norm differs from 1 by more than 1e-3 is rejected (not silently
+    normalised), since it is most likely a mistake in the file; small deviations are
+    normalised away.
+    """
+    q = _as_finite_vector(values, 4, what)
+    norm = float(np.linalg.norm(q))
+    if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
+        raise InputError(f"{what} must be a unit quaternion [w, x, y, z], its norm is {norm:.6g}")
+    return q / norm
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A rigid transform: translation (m) and unit quaternion ``[w, x, y, z]``."""
+
+    translation: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    rotation: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "translation", _as_finite_vector(self.translation, 3, "translation"))
+        object.__setattr__(self, "rotation", validate_quaternion(self.rotation))
+
+    @classmethod
+    def identity(cls) -> Pose:
+        return cls()
+
+    @classmethod
+    def from_matrix(cls, matrix: np.ndarray) -> Pose:
+        """Pose from a 4x4 homogeneous matrix or a (rotation 3x3, translation) pair."""
+        matrix = np.asarray(matrix, dtype=float)
+        return cls.from_rotation_matrix(matrix[:3, :3], matrix[:3, 3])
+
+    @classmethod
+    def from_rotation_matrix(cls, rotation: np.ndarray, translation: Iterable[float]) -> Pose:
+        quat = Rotation.from_matrix(np.asarray(rotation, dtype=float)).as_quat(scalar_first=True)
+        return cls(np.asarray(translation, dtype=float), quat)
+
+    @property
+    def scipy_rotation(self) -> Rotation:
+        return Rotation.from_quat(self.rotation, scalar_first=True)
+
+    @property
+    def rotation_matrix(self) -> np.ndarray:
+        return self.scipy_rotation.as_matrix()
+
+    @property
+    def matrix(self) -> np.ndarray:
+        out = np.eye(4)
+        out[:3, :3] = self.rotation_matrix
+        out[:3, 3] = self.translation
+        return out
+
+    def apply(self, points: np.ndarray) -> np.ndarray:
+        """Move points (n, 3) by this pose: ``R p + t``."""
+        return np.asarray(points) @ self.rotation_matrix.T + self.translation
+
+    def compose(self, other: Pose) -> Pose:
+        """The pose ``self ∘ other`` (apply ``other`` first)."""
+        return Pose.from_matrix(self.matrix @ other.matrix)
+
+    def inverse(self) -> Pose:
+        rot_t = self.rotation_matrix.T
+        return Pose.from_rotation_matrix(rot_t, -rot_t @ self.translation)
+
+    def yaw(self) -> float:
+        """Heading about gravity (rad): the first angle of the intrinsic z-y-x decomposition."""
+        return float(self.scipy_rotation.as_euler("ZYX")[0])
+
+    def to_json(self) -> dict[str, list[float]]:
+        return {"translation": self.translation.tolist(), "rotation": self.rotation.tolist()}
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Pose):
+            return NotImplemented
+        return bool(
+            np.allclose(self.translation, other.translation)
+            and np.allclose(self.rotation_matrix, other.rotation_matrix)
+        )
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+def yaw_rotation(angle: float) -> np.ndarray:
+    """Rotation matrix about the gravity (z) axis."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+# --------------------------------------------------------------------------- point clouds
+
+
+def sample_surface(mesh: trimesh.Trimesh, count: int | None = None, seed: int = 0) -> np.ndarray:
+    """Seeded area-weighted random samples of a mesh surface, shape (count, 3).
+
+    With ``count=None`` the number follows the surface area (one point per 2.5 mm square,
+    clipped to [2 000, 40 000]).
+    """
+    if count is None:
+        count = int(np.clip(mesh.area * SURFACE_DENSITY, MIN_SURFACE_POINTS, MAX_SURFACE_POINTS))
+    if count < 1:
+        raise ValueError("count must be at least 1")
+    points, _ = trimesh.sample.sample_surface(mesh, count, seed=seed)
+    return np.asarray(points, dtype=float)
+
+
+def voxel_downsample(points: np.ndarray, leaf: float = DEFAULT_LEAF) -> np.ndarray:
+    """Downsample with PCL VoxelGrid semantics: the centroid of each occupied voxel.
+
+    Voxels are aligned to the origin (index ``floor(p / leaf)``), computed in float32 as PCL
+    does, and the output is ordered as PCL orders it (by voxel index, x fastest).
+
+    Parameters
+    ----------
+    points : (n, 3) array
+    leaf : float
+        Voxel edge length in metres.
+
+    Returns
+    -------
+    (m, 3) float64 array of voxel centroids.
+    """
+    points = np.asarray(points)
+    if points.ndim != 2 or points.shape[1] != 3 or len(points) == 0:
+        raise ValueError(f"expected a non-empty (n, 3) point cloud, got shape {points.shape}")
+    if not leaf > 0:
+        raise ValueError(f"leaf must be positive, got {leaf}")
+    pts32 = points.astype(np.float32)
+    inverse_leaf = np.float32(1.0) / np.float32(leaf)
+    ijk = np.floor(pts32 * inverse_leaf).astype(np.int64)
+    ijk -= ijk.min(axis=0)
+    dims = ijk.max(axis=0) + 1
+    index = ijk[:, 0] + ijk[:, 1] * dims[0] + ijk[:, 2] * dims[0] * dims[1]
+    order = np.argsort(index, kind="stable")
+    sorted_index = index[order]
+    starts = np.flatnonzero(np.r_[True, sorted_index[1:] != sorted_index[:-1]])
+    sums = np.add.reduceat(pts32[order].astype(np.float64), starts, axis=0)
+    counts = np.diff(np.r_[starts, len(order)])
+    return (sums / counts[:, None]).astype(np.float32).astype(np.float64)
+
+
+# --------------------------------------------------------------------------- object models
+
+
+@dataclass(eq=False)
+class ObjectModel:
+    """A rigid object: its mesh, dense surface samples, and cached derived data.
+
+    Attributes
+    ----------
+    name : str
+        The spec it was loaded from (``builtin:NAME`` or a file path) or a given name.
+    mesh : trimesh.Trimesh
+        Triangle mesh in the model's own frame (metres).
+    points : (n, 3) ndarray
+        Dense surface samples in the model frame.
+    """
+
+    name: str
+    mesh: trimesh.Trimesh
+    points: np.ndarray
+    _downsampled: dict[float, np.ndarray] = field(default_factory=dict, repr=False)
+    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+
+    @classmethod
+    def from_mesh(cls, name: str, mesh: trimesh.Trimesh, seed: int = 0) -> ObjectModel:
+        if len(mesh.faces) == 0:
+            raise ModelLoadError(f"{name}: the mesh has no faces")
+        if not np.all(np.isfinite(mesh.vertices)):
+            raise ModelLoadError(f"{name}: the mesh has non-finite vertices")
+        return cls(name=name, mesh=mesh, points=sample_surface(mesh, seed=seed))
+
+    def downsampled(self, leaf: float = DEFAULT_LEAF) -> np.ndarray:
+        """Voxel-downsampled surface points for the descriptor (cached per leaf size)."""
+        key = round(float(leaf), 9)
+        with self._lock:
+            if key not in self._downsampled:
+                self._downsampled[key] = voxel_downsample(self.points, key)
+            return self._downsampled[key]
+
+    @cached_property
+    def bvh(self):  # -> fcl.BVHModel; built once per model, reused by every check
+        import fcl
+
+        model = fcl.BVHModel()
+        vertices = np.ascontiguousarray(self.mesh.vertices, dtype=np.float64)
+        faces = np.ascontiguousarray(self.mesh.faces, dtype=np.int32)
+        model.beginModel(len(vertices), len(faces))
+        model.addSubModel(vertices, faces)
+        model.endModel()
+        return model
+
+    @property
+    def extents(self) -> np.ndarray:
+        """Axis-aligned size of the mesh in its own frame (m)."""
+        return np.asarray(self.mesh.extents, dtype=float)
+
+    @property
+    def bounds(self) -> np.ndarray:
+        return np.asarray(self.mesh.bounds, dtype=float)
+
+
+# Built-in models: name -> factory returning a trimesh.Trimesh.  The household library in
+# `teachbot.datasets.objects` adds its models here when it is imported; `load_model`
+# imports it on demand so that every `builtin:NAME` resolves from anywhere.
+_BUILTIN_FACTORIES: dict[str, Callable[[], trimesh.Trimesh]] = {}
+_BUILTIN_PLUGINS = ("teachbot.datasets.objects",)
+_MODEL_CACHE: dict[tuple[str, int], ObjectModel] = {}
+_MODEL_CACHE_LOCK = threading.Lock()
+
+
+def register_builtin(name: str, factory: Callable[[], trimesh.Trimesh]) -> None:
+    """Make ``builtin:NAME`` resolve to the mesh that ``factory()`` builds."""
+    _BUILTIN_FACTORIES[name] = factory
+
+
+def builtin_names() -> list[str]:
+    """Every built-in model name, sorted."""
+    _load_builtin_plugins()
+    return sorted(_BUILTIN_FACTORIES)
+
+
+def _load_builtin_plugins() -> None:
+    for module in _BUILTIN_PLUGINS:
+        try:
+            importlib.import_module(module)
+        except ModuleNotFoundError as exc:
+            if exc.name != module:
+                raise
+
+
+def load_model(spec: str | Path, base_dir: str | Path | None = None, seed: int = 0) -> ObjectModel:
+    """Load an object model from a mesh file or a built-in name.
+
+    Parameters
+    ----------
+    spec : str or Path
+        ``builtin:NAME`` or a path to a mesh file (OBJ, STL, PLY, GLB, DAE, OFF).
+    base_dir : path, optional
+        Directory that relative paths are resolved against (a scene file's folder).
+    seed : int
+        Seed of the surface sampling.
+
+    Returns
+    -------
+    ObjectModel
+        Cached: loading the same spec twice returns the same object.
+
+    Raises
+    ------
+    ModelLoadError
+        Unknown built-in name, missing or unreadable file, empty or non-finite mesh.
+    """
+    spec_str = str(spec)
+    if spec_str.startswith(BUILTIN_PREFIX):
+        key = spec_str
+    else:
+        path = Path(spec_str)
+        if base_dir is not None and not path.is_absolute():
+            path = Path(base_dir) / path
+        key = str(path.resolve())
+    with _MODEL_CACHE_LOCK:
+        cached = _MODEL_CACHE.get((key, seed))
+    if cached is not None:
+        return cached
+    if spec_str.startswith(BUILTIN_PREFIX):
+        model = ObjectModel.from_mesh(spec_str, _builtin_mesh(spec_str[len(BUILTIN_PREFIX) :]), seed)
+    else:
+        model = ObjectModel.from_mesh(spec_str, _read_mesh(Path(key)), seed)
+    with _MODEL_CACHE_LOCK:
+        return _MODEL_CACHE.setdefault((key, seed), model)
+
+
+def _builtin_mesh(name: str) -> trimesh.Trimesh:
+    if name not in _BUILTIN_FACTORIES:
+        _load_builtin_plugins()
+    if name not in _BUILTIN_FACTORIES:
+        known = ", ".join(sorted(_BUILTIN_FACTORIES))
+        raise ModelLoadError(f"unknown built-in model '{name}' (known: {known})")
+    return _BUILTIN_FACTORIES[name]()
+
+
+def _read_mesh(path: Path) -> trimesh.Trimesh:
+    if not path.is_file():
+        raise ModelLoadError(f"{path}: mesh file not found")
+    if path.suffix.lower() not in MESH_SUFFIXES:
+        raise ModelLoadError(
+            f"{path}: unsupported mesh format '{path.suffix}' (use one of {', '.join(MESH_SUFFIXES)})"
+        )
+    try:
+        loaded = trimesh.load(path, force="mesh", process=True)
+    except Exception as exc:  # trimesh raises many kinds for broken files
+        raise ModelLoadError(f"{path}: cannot read mesh ({type(exc).__name__}: {exc})") from exc
+    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+        raise ModelLoadError(f"{path}: the file holds no triangles")
+    return loaded
+
+
+# --------------------------------------------------------------------------- simple shapes
+
+
+def box_mesh(extents: Iterable[float], on_table: bool = True) -> trimesh.Trimesh:
+    """A closed box; with ``on_table`` its bottom face lies on z = 0."""
+    ext = np.asarray(list(extents), dtype=float)
+    mesh = trimesh.creation.box(extents=ext)
+    if on_table:
+        mesh.apply_translation([0.0, 0.0, ext[2] / 2])
+    return mesh
+
+
+def cylinder_mesh(radius: float, height: float, sections: int = 48) -> trimesh.Trimesh:
+    """A closed cylinder standing on z = 0, axis z."""
+    mesh = trimesh.creation.cylinder(radius=radius, height=height, sections=sections)
+    mesh.apply_translation([0.0, 0.0, height / 2])
+    return mesh
+
+
+def revolved_mesh(profile: Iterable[tuple[float, float]], sections: int = 48) -> trimesh.Trimesh:
+    """Revolve a closed (radius, z) profile about the z axis: cups, bowls, plates, bottles.
+
+    The profile runs from the axis at the bottom, outward and up the outer wall, over the
+    rim, and back down the inner wall to the axis; it is closed automatically.
+    """
+    line = np.asarray(list(profile), dtype=float)
+    return trimesh.creation.revolve(line, sections=sections)
+
+
+def open_cup_mesh(radius: float, height: float, wall: float = 0.004) -> trimesh.Trimesh:
+    """A hollow cup open at the top, standing on z = 0."""
+    return revolved_mesh(
+        [(0.0, 0.0), (radius, 0.0), (radius, height), (radius - wall, height),
+         (radius - wall, wall), (0.0, wall)]
+    )
+
+
+def bowl_mesh(radius: float, height: float, wall: float = 0.004) -> trimesh.Trimesh:
+    """A hollow bowl (flared wall) open at the top, standing on z = 0."""
+    foot = 0.5 * radius
+    steps = np.linspace(0.0, 1.0, 8)
+    outer = [(foot + (radius - foot) * np.sin(s * np.pi / 2), height * s) for s in steps]
+    inner = [(max(r - wall, 0.0), max(z, wall)) for r, z in reversed(outer)]
+    return revolved_mesh([(0.0, 0.0), *outer, *inner, (0.0, wall)])
+
+
+def plate_mesh(radius: float, height: float = 0.02, wall: float = 0.003) -> trimesh.Trimesh:
+    """A flat plate with a low raised rim, standing on z = 0."""
+    well = 0.7 * radius
+    return revolved_mesh(
+        [(0.0, 0.0), (well, 0.0), (radius, height), (radius - wall, height),
+         (well - wall, wall), (0.0, wall)]
+    )
+
+
+def open_box_mesh(extents: Iterable[float], wall: float = 0.005) -> trimesh.Trimesh:
+    """A box without a lid (a drawer, a tray), standing on z = 0, open at the top."""
+    sx, sy, sz = (float(v) for v in extents)
+    parts = [box_mesh((sx, sy, wall))]
+    inner_h = sz - wall
+    for sign in (-1.0, 1.0):
+        wall_x = box_mesh((wall, sy, inner_h))
+        wall_x.apply_translation([sign * (sx - wall) / 2, 0.0, wall])
+        wall_y = box_mesh((sx - 2 * wall, wall, inner_h))
+        wall_y.apply_translation([0.0, sign * (sy - wall) / 2, wall])
+        parts += [wall_x, wall_y]
+    return trimesh.util.concatenate(parts)
+
+
+for _name, _factory in {
+    "box": lambda: box_mesh((0.20, 0.15, 0.10)),
+    "cylinder": lambda: cylinder_mesh(0.04, 0.12),
+    "open_cup": lambda: open_cup_mesh(0.04, 0.10),
+    "bowl": lambda: bowl_mesh(0.08, 0.07),
+    "plate": lambda: plate_mesh(0.12),
+}.items():
+    register_builtin(_name, _factory)
+
+
+# --------------------------------------------------------------------------- collisions
+
+
+def _fcl_object(model: ObjectModel, pose: Pose):
+    import fcl
+
+    return fcl.CollisionObject(model.bvh, fcl.Transform(pose.rotation_matrix, pose.translation))
+
+
+def in_collision(model_a: ObjectModel, pose_a: Pose, model_b: ObjectModel, pose_b: Pose) -> bool:
+    """True when the two posed meshes intersect (surface contact counts as collision)."""
+    import fcl
+
+    request = fcl.CollisionRequest()
+    result = fcl.CollisionResult()
+    return fcl.collide(_fcl_object(model_a, pose_a), _fcl_object(model_b, pose_b), request, result) > 0
+
+
+def distance(model_a: ObjectModel, pose_a: Pose, model_b: ObjectModel, pose_b: Pose) -> float:
+    """Minimum distance between the two posed meshes (m); 0 or less when they intersect."""
+    import fcl
+
+    request = fcl.DistanceRequest()
+    result = fcl.DistanceResult()
+    return float(fcl.distance(_fcl_object(model_a, pose_a), _fcl_object(model_b, pose_b), request, result))
+
+
+def min_height(model: ObjectModel, pose: Pose) -> float:
+    """Lowest z of the posed mesh (m); 0 means resting on the table plane."""
+    return float(pose.apply(model.mesh.vertices)[:, 2].min())
