@@ -1,0 +1,738 @@
+"""Sample-based pose search: where to put a new object so that a relation holds.
+
+Paper §6.2 and DESIGN.md §7.  The reference object stays at the origin with identity
+rotation (gravity-aligned, standing on the table z = 0); the object's pose is searched over
+a grid of translations × a set of rotations.  Every pose gets the loss of paper eq. 2, the
+smallest metric distance between its descriptor and any demonstration's descriptor; poses
+are then taken in order of loss and checked for feasibility until enough feasible ones are
+found.
+
+Descriptors are computed rotation by rotation, in slabs of translations (the descriptor
+kernel shares the per-rotation products across the translations of one call); between
+slabs the search reports progress and honours a cancel event.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from teachbot.descriptor import DEFAULT_PRESET, Preset, describe_poses, get_preset
+from teachbot.errors import InputError
+from teachbot.geometry import DEFAULT_LEAF, ObjectModel, Pose, distance, in_collision
+
+Progress = Callable[[int, int], None]
+
+# How far below the table plane (m) the object's lowest vertex may reach: rounding only.
+TABLE_TOLERANCE = 1e-4
+# Translations per descriptor call: small enough for prompt progress and cancel, large
+# enough that the kernel's per-rotation work is shared by many poses.
+DEFAULT_CHUNK = 1024
+
+
+# --------------------------------------------------------------------------- the grid
+
+
+@dataclass(frozen=True)
+class Grid:
+    """An axis-aligned grid of object translations (m), bounds inclusive.
+
+    The released code's default: x, y ∈ [−0.20, 0.20], z ∈ [0, 0.20], step 0.02
+    (21 × 21 × 11 = 4,851 translations).
+    """
+
+    x: tuple[float, float] = (-0.20, 0.20)
+    y: tuple[float, float] = (-0.20, 0.20)
+    z: tuple[float, float] = (0.0, 0.20)
+    step: float = 0.02
+
+    def __post_init__(self) -> None:
+        values = [*self.x, *self.y, *self.z, self.step]
+        if not all(math.isfinite(v) for v in values):
+            raise InputError(f"grid bounds and step must be finite, got {self}")
+        if not self.step > 0:
+            raise InputError(f"grid step must be positive, got {self.step}")
+        for axis, (lo, hi) in zip("xyz", (self.x, self.y, self.z), strict=True):
+            if hi < lo:
+                raise InputError(f"grid {axis} range is empty: [{lo}, {hi}]")
+
+    def axis(self, bounds: tuple[float, float]) -> np.ndarray:
+        lo, hi = bounds
+        count = math.floor((hi - lo) / self.step + 1e-6) + 1
+        return lo + self.step * np.arange(count)
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return tuple(len(self.axis(b)) for b in (self.x, self.y, self.z))  # type: ignore[return-value]
+
+    def translations(self) -> np.ndarray:
+        """(T, 3) translations, x slowest and z fastest."""
+        xs, ys, zs = (self.axis(b) for b in (self.x, self.y, self.z))
+        grid = np.stack(np.meshgrid(xs, ys, zs, indexing="ij"), axis=-1)
+        return grid.reshape(-1, 3)
+
+    def scaled(self, factor: float, centre_xy: Sequence[float] = (0.0, 0.0)) -> Grid:
+        """The grid stretched by ``factor`` (bounds and step alike) around ``centre_xy``."""
+        cx, cy = (float(c) for c in centre_xy)
+        return Grid(
+            x=(cx + self.x[0] * factor, cx + self.x[1] * factor),
+            y=(cy + self.y[0] * factor, cy + self.y[1] * factor),
+            z=(self.z[0] * factor, self.z[1] * factor),
+            step=self.step * factor,
+        )
+
+
+DEFAULT_GRID = Grid()
+
+
+def grid_for(
+    reference_model: ObjectModel, object_model: ObjectModel, base: Grid = DEFAULT_GRID
+) -> Grid:
+    """The search grid for two objects: ``base``, stretched when the objects are larger.
+
+    The default box is 0.40 m wide; when the reference's and the object's largest extents
+    add up to more than that, bounds and step are scaled by their ratio (so the number of
+    poses stays the same).  The grid is centred on the reference's footprint.
+    """
+    span = float(np.max(reference_model.extents) + np.max(object_model.extents))
+    width = max(base.x[1] - base.x[0], base.y[1] - base.y[0])
+    factor = max(1.0, span / width) if width > 0 else 1.0
+    bounds = reference_model.bounds
+    centre = 0.5 * (bounds[0, :2] + bounds[1, :2])
+    return base.scaled(factor, centre)
+
+
+def search_rotations(count: int = 10, seed: int = 0) -> np.ndarray:
+    """(count, 3, 3) rotations: identity, 90° about x, then seeded uniform random ones."""
+    if count < 1:
+        raise InputError(f"the number of rotations must be at least 1, got {count}")
+    fixed = [np.eye(3), Rotation.from_euler("x", 90, degrees=True).as_matrix()][:count]
+    extra = count - len(fixed)
+    if extra:
+        rng = np.random.default_rng(seed)
+        fixed += list(Rotation.random(extra, random_state=rng).as_matrix())
+    return np.asarray(fixed)
+
+
+# --------------------------------------------------------------------------- results
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A searched pose of the object (world frame; the reference at the origin, identity)."""
+
+    pose: Pose
+    loss: float
+    collision_free: bool = True
+
+    def to_json(self) -> dict:
+        return {
+            **self.pose.to_json(),
+            "loss": float(self.loss),
+            "collision_free": self.collision_free,
+        }
+
+
+@dataclass
+class SearchResult:
+    """What `search_pose` found.
+
+    Attributes
+    ----------
+    poses : list of Candidate
+        Feasible poses, best (lowest loss) first; at most ``top``.
+    evaluated : int
+        Poses whose descriptor was computed (grid plus refinement).
+    seconds : float
+        Wall time of the whole search.
+    cancelled : bool
+        True when the cancel event stopped the search early (``poses`` then come from the
+        poses evaluated so far).
+    checked : int
+        Poses checked for feasibility.
+    grid : Grid or None
+        The translation grid used (None when explicit translations were given).
+    timings : dict
+        Seconds per stage: ``descriptors``, ``loss``, ``feasibility``, ``refine``.
+    """
+
+    poses: list[Candidate]
+    evaluated: int
+    seconds: float
+    cancelled: bool = False
+    checked: int = 0
+    grid: Grid | None = None
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def best(self) -> Candidate | None:
+        return self.poses[0] if self.poses else None
+
+    def to_json(self) -> dict:
+        return {
+            "poses": [c.to_json() for c in self.poses],
+            "evaluated": int(self.evaluated),
+            "seconds": float(self.seconds),
+            "cancelled": self.cancelled,
+        }
+
+
+# --------------------------------------------------------------------------- checks
+
+
+def check_inputs(demo_descriptors: np.ndarray, metric, preset: Preset) -> np.ndarray:
+    """Validate demo descriptors against the preset and the metric; return them as (D, K).
+
+    Raises
+    ------
+    InputError
+        No demos, descriptors of another length than the preset's, or a metric fitted for
+        other descriptor blocks.
+    """
+    demos = np.asarray(demo_descriptors, dtype=float)
+    if demos.ndim == 1:
+        demos = demos[None]
+    if demos.ndim != 2 or len(demos) == 0:
+        raise InputError("pose search needs at least one demonstration descriptor")
+    if demos.shape[1] != preset.size:
+        raise InputError(
+            f"demo descriptors have {demos.shape[1]} values but preset "
+            f"'{preset.name}' has {preset.size}"
+        )
+    if not np.all(np.isfinite(demos)):
+        raise InputError("demo descriptors hold non-finite values")
+    blocks = getattr(metric, "block_sizes", None)
+    if blocks is not None and tuple(int(b) for b in blocks) != tuple(preset.block_sizes):
+        raise InputError(
+            f"the metric was fitted for descriptor blocks {tuple(blocks)} but preset "
+            f"'{preset.name}' has {preset.block_sizes}: describe the demos with the metric's preset"
+        )
+    return demos
+
+
+def _lowest_offsets(model: ObjectModel, rotations: np.ndarray) -> np.ndarray:
+    """Per rotation, the lowest z of the rotated mesh (before translation)."""
+    vertices = np.asarray(model.mesh.vertices, dtype=float)
+    return np.min(np.einsum("rj,vj->rv", rotations[:, 2, :], vertices), axis=1)
+
+
+def _contains_any(
+    container: ObjectModel, pose_container: Pose, other: ObjectModel, pose_other: Pose
+) -> bool:
+    """True when a vertex of ``other`` lies inside the closed mesh of ``container``.
+
+    Mesh–mesh collision tests only surfaces: a small object entirely inside a closed box
+    is not a collision for fcl.  One vertex suffices when the surfaces do not intersect.
+    """
+    mesh = container.mesh
+    if not mesh.is_watertight:
+        return False
+    point = pose_other.apply(np.asarray(other.mesh.vertices[:1], dtype=float))
+    local = pose_container.inverse().apply(point)
+    return bool(mesh.contains(local)[0])
+
+
+def is_feasible(
+    reference_model: ObjectModel,
+    object_model: ObjectModel,
+    pose: Pose,
+    *,
+    require_support: bool = False,
+    support_tolerance: float = 0.02,
+) -> bool:
+    """Whether the object at ``pose`` may stand there next to the reference at the origin.
+
+    Infeasible: the object's lowest point below the table (z < 0), its mesh intersecting
+    the reference's (python-fcl; touching counts as collision), one object inside the other's
+    closed volume, and with ``require_support`` a floating object: its gap to both the
+    reference and the table larger than ``support_tolerance`` (m).
+    """
+    origin = Pose()
+    lowest = float(pose.apply(object_model.mesh.vertices)[:, 2].min())
+    if lowest < -TABLE_TOLERANCE:
+        return False
+    if in_collision(reference_model, origin, object_model, pose):
+        return False
+    if _contains_any(reference_model, origin, object_model, pose) or _contains_any(
+        object_model, pose, reference_model, origin
+    ):
+        return False
+    if require_support and lowest > support_tolerance:
+        gap = distance(reference_model, origin, object_model, pose)
+        if gap > support_tolerance:
+            return False
+    return True
+
+
+# --------------------------------------------------------------------------- evaluation
+
+
+def _kernel_is_parallel() -> bool:
+    """True when `describe_poses` runs the compiled kernel (it parallelises over poses itself)."""
+    import importlib.util
+
+    return importlib.util.find_spec("teachbot._descriptor_kernel") is not None
+
+
+def _losses(metric, descriptors: np.ndarray, demos: np.ndarray) -> np.ndarray:
+    """Paper eq. 2: the smallest metric distance to any demonstration."""
+    return np.asarray(metric.pairwise(descriptors, demos), dtype=float).min(axis=1)
+
+
+@dataclass
+class _Evaluation:
+    rotation_index: np.ndarray  # (P,) into the rotation set
+    translations: np.ndarray  # (P, 3)
+    loss: np.ndarray  # (P,), inf where not evaluated
+    evaluated: int
+    cancelled: bool
+    seconds_descriptors: float = 0.0
+
+
+def _evaluate(
+    demos: np.ndarray,
+    metric,
+    reference_points: np.ndarray,
+    object_points: np.ndarray,
+    rotations: np.ndarray,
+    translations: np.ndarray,
+    preset: Preset,
+    *,
+    chunk: int,
+    workers: int,
+    progress: Progress | None,
+    cancel: threading.Event | None,
+    done_before: int = 0,
+    total: int | None = None,
+) -> _Evaluation:
+    """Losses of every (rotation, translation) pair, rotation-major, in chunks."""
+    n_rot, n_trans = len(rotations), len(translations)
+    total = n_rot * n_trans if total is None else total
+    jobs = [(r, s, min(s + chunk, n_trans)) for r in range(n_rot) for s in range(0, n_trans, chunk)]
+    loss = np.full(n_rot * n_trans, np.inf)
+    lock = threading.Lock()
+    state = {"done": done_before, "evaluated": 0, "seconds": 0.0}
+
+    def run(job: tuple[int, int, int]) -> None:
+        r, start, stop = job
+        if cancel is not None and cancel.is_set():
+            return
+        count = stop - start
+        began = time.perf_counter()
+        rot = np.broadcast_to(rotations[r], (count, 3, 3))
+        desc = describe_poses(
+            reference_points, object_points, rot, translations[start:stop], preset
+        )
+        seconds = time.perf_counter() - began
+        loss[r * n_trans + start : r * n_trans + stop] = _losses(metric, desc, demos)
+        with lock:
+            state["done"] += count
+            state["evaluated"] += count
+            state["seconds"] += seconds
+            done = state["done"]
+        if progress is not None:
+            progress(done, total)
+
+    if workers <= 1 or len(jobs) == 1:
+        for job in jobs:
+            run(job)
+    else:
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            list(pool.map(run, jobs))
+    return _Evaluation(
+        rotation_index=np.repeat(np.arange(n_rot), n_trans),
+        translations=np.tile(translations, (n_rot, 1)),
+        loss=loss,
+        evaluated=state["evaluated"],
+        cancelled=bool(cancel is not None and cancel.is_set()),
+        seconds_descriptors=state["seconds"],
+    )
+
+
+def _pose(rotation: np.ndarray, translation: np.ndarray) -> Pose:
+    return Pose.from_rotation_matrix(rotation, translation)
+
+
+def _select_feasible(
+    order: np.ndarray,
+    loss: np.ndarray,
+    rotations: np.ndarray,
+    rotation_index: np.ndarray,
+    translations: np.ndarray,
+    reference_model: ObjectModel,
+    object_model: ObjectModel,
+    top: int,
+    require_support: bool,
+    support_tolerance: float,
+) -> tuple[list[Candidate], int]:
+    """Walk poses in order of loss; keep the first ``top`` feasible ones."""
+    found: list[Candidate] = []
+    checked = 0
+    for i in order:
+        if not np.isfinite(loss[i]):
+            break
+        checked += 1
+        pose = _pose(rotations[rotation_index[i]], translations[i])
+        if is_feasible(
+            reference_model,
+            object_model,
+            pose,
+            require_support=require_support,
+            support_tolerance=support_tolerance,
+        ):
+            found.append(Candidate(pose, float(loss[i]), True))
+            if len(found) >= top:
+                break
+    return found, checked
+
+
+# Local refinement: around each of the best grid poses, a local grid of half the step
+# (5 × 5 × 5 offsets spanning ± one step) × the pose's rotation and a few small tilts of
+# it, in two rounds, the second around the first's winners at half the spacing again.
+_REFINE_SEEDS = 5
+_REFINE_OFFSETS = 5
+_REFINE_TILTS = 4
+_REFINE_TILT_DEGREES = 10.0
+_REFINE_ROUNDS = 2
+
+
+def _refine_poses_per_round(seeds: int) -> int:
+    return seeds * (1 + _REFINE_TILTS) * _REFINE_OFFSETS**3
+
+
+def _refine(
+    seeds: list[Candidate],
+    step: float,
+    demos: np.ndarray,
+    metric,
+    reference_points: np.ndarray,
+    object_points: np.ndarray,
+    preset: Preset,
+    rng: np.random.Generator,
+    *,
+    chunk: int,
+    workers: int,
+    progress: Progress | None,
+    cancel: threading.Event | None,
+    done_before: int,
+    total: int,
+) -> tuple[list[tuple[np.ndarray, np.ndarray, np.ndarray]], int, int]:
+    """Evaluate local grids around ``seeds``; return per-seed (rotations, translations, loss)."""
+    spacing = step / 2
+    batches = []
+    evaluated = 0
+    done = done_before
+    current = [(c.pose.rotation_matrix, c.pose.translation) for c in seeds]
+    for _ in range(_REFINE_ROUNDS):
+        offsets_1d = spacing * (np.arange(_REFINE_OFFSETS) - _REFINE_OFFSETS // 2)
+        offsets = np.stack(
+            np.meshgrid(offsets_1d, offsets_1d, offsets_1d, indexing="ij"), -1
+        ).reshape(-1, 3)
+        next_round = []
+        for rotation, translation in current:
+            tilts = Rotation.from_rotvec(
+                rng.normal(size=(_REFINE_TILTS, 3))
+                * np.deg2rad(_REFINE_TILT_DEGREES)
+                / math.sqrt(3)
+            ).as_matrix()
+            rots = np.concatenate([rotation[None], tilts @ rotation], axis=0)
+            trans = translation + offsets
+            ev = _evaluate(
+                demos,
+                metric,
+                reference_points,
+                object_points,
+                rots,
+                trans,
+                preset,
+                chunk=chunk,
+                workers=workers,
+                progress=progress,
+                cancel=cancel,
+                done_before=done,
+                total=total,
+            )
+            done += len(rots) * len(trans)
+            evaluated += ev.evaluated
+            batches.append((rots[ev.rotation_index], ev.translations, ev.loss))
+            best = int(np.argmin(ev.loss))
+            next_round.append((rots[ev.rotation_index[best]], ev.translations[best]))
+            if ev.cancelled:
+                return batches, evaluated, done
+        current = next_round
+        spacing /= 2
+    return batches, evaluated, done
+
+
+# --------------------------------------------------------------------------- the search
+
+
+def search_pose(
+    demo_descriptors: np.ndarray,
+    metric,
+    reference_model: ObjectModel,
+    object_model: ObjectModel,
+    *,
+    preset: str | Preset = DEFAULT_PRESET,
+    leaf: float = DEFAULT_LEAF,
+    grid: Grid | np.ndarray | None = None,
+    rotations: int | np.ndarray = 10,
+    seed: int = 0,
+    top: int = 5,
+    refine: bool = False,
+    require_support: bool = False,
+    support_tolerance: float | None = None,
+    progress: Progress | None = None,
+    cancel: threading.Event | None = None,
+    workers: int | None = None,
+    chunk: int = DEFAULT_CHUNK,
+) -> SearchResult:
+    """Find poses of the object that imitate the demonstrations (paper §6.2).
+
+    The reference object is fixed at the origin with identity rotation; the object's pose
+    is searched over ``grid`` × ``rotations``.  Each pose's loss is the smallest metric
+    distance between its descriptor and any demo descriptor (paper eq. 2).  Poses are then
+    taken in order of loss and kept when feasible, until ``top`` are found.  A pose is
+    infeasible when the object's lowest point lies below the table (z < 0), when it
+    collides with the reference (python-fcl mesh check; touching counts as collision), when
+    one object lies inside the other's closed volume, and with ``require_support`` when it
+    floats (farther than ``support_tolerance`` from both the table and the reference).
+
+    Parameters
+    ----------
+    demo_descriptors : (D, K) array
+        Descriptors of the demonstrations, computed with ``preset`` and ``leaf``.
+    metric
+        Any teachbot metric (``pairwise(A, B)``; ``block_sizes`` is checked when set).
+    reference_model, object_model : ObjectModel
+    preset : str or Preset
+    leaf : float
+        Voxel leaf (m) of the clouds the descriptor sees.
+    grid : Grid, (T, 3) array of translations, or None
+        None: the default grid (x, y ∈ [−0.20, 0.20], z ∈ [0, 0.20], step 0.02 m), scaled
+        up when the objects are larger (`grid_for`).
+    rotations : int or (R, 3, 3) array
+        How many rotations (identity, 90° about x, then uniform random, seeded) or the
+        rotations themselves.
+    seed : int
+        Seed of the random rotations and of the refinement: same seed, same result.
+    top : int
+        How many feasible poses to return.
+    refine : bool
+        Refine around the best grid poses with two rounds of finer local grids (half, then
+        a quarter of the grid step) that also tilt the rotation by a few degrees.
+    require_support : bool
+        Reject floating poses.
+    support_tolerance : float, optional
+        Largest gap (m) that still counts as resting; default: the grid step.
+    progress : callable(done, total), optional
+        Called after each chunk of poses (from worker threads); ``done`` reaches ``total``.
+    cancel : threading.Event, optional
+        Checked between chunks; when set, the search stops and returns the best feasible
+        poses among those evaluated so far, with ``cancelled=True``.
+    workers : int, optional
+        Threads over chunks of translations; default: 1 when the descriptor kernel
+        parallelises itself (numba), else the number of cores.
+    chunk : int
+        Translations per descriptor call.
+
+    Returns
+    -------
+    SearchResult
+
+    Raises
+    ------
+    InputError
+        No demos, descriptors of the wrong length, a metric fitted for other descriptor
+        blocks, an empty grid, ``top`` < 1.
+    """
+    started = time.perf_counter()
+    preset = get_preset(preset)
+    demos = check_inputs(demo_descriptors, metric, preset)
+    if top < 1:
+        raise InputError(f"top must be at least 1, got {top}")
+    if not leaf > 0:
+        raise InputError(f"leaf must be positive, got {leaf}")
+    if chunk < 1:
+        raise InputError(f"chunk must be at least 1, got {chunk}")
+
+    used_grid: Grid | None
+    if grid is None:
+        used_grid = grid_for(reference_model, object_model)
+        translations = used_grid.translations()
+    elif isinstance(grid, Grid):
+        used_grid = grid
+        translations = grid.translations()
+    else:
+        used_grid = None
+        translations = np.asarray(grid, dtype=float).reshape(-1, 3)
+    if len(translations) == 0:
+        raise InputError("the search grid holds no translations")
+    if not np.all(np.isfinite(translations)):
+        raise InputError("the search grid holds non-finite translations")
+    step = used_grid.step if used_grid is not None else _spacing(translations)
+    tolerance = step * 1.01 if support_tolerance is None else float(support_tolerance)
+
+    rots = (
+        search_rotations(rotations, seed)
+        if isinstance(rotations, int)
+        else np.asarray(rotations, float)
+    )
+    if rots.ndim != 3 or rots.shape[1:] != (3, 3) or len(rots) == 0:
+        raise InputError(f"rotations must be a count or an (R, 3, 3) array, got shape {rots.shape}")
+    if workers is None:
+        workers = 1 if _kernel_is_parallel() else max(1, os.cpu_count() or 1)
+
+    ref_points = reference_model.downsampled(leaf)
+    obj_points = object_model.downsampled(leaf)
+    grid_total = len(rots) * len(translations)
+    total = grid_total + (_REFINE_ROUNDS * _refine_poses_per_round(_REFINE_SEEDS) if refine else 0)
+    timings: dict[str, float] = {}
+
+    began = time.perf_counter()
+    ev = _evaluate(
+        demos,
+        metric,
+        ref_points,
+        obj_points,
+        rots,
+        translations,
+        preset,
+        chunk=chunk,
+        workers=workers,
+        progress=progress,
+        cancel=cancel,
+        total=total,
+    )
+    timings["descriptors"] = ev.seconds_descriptors
+    timings["grid"] = time.perf_counter() - began
+
+    began = time.perf_counter()
+    # Cheap vectorised pre-filter: poses whose lowest point is below the table.
+    lowest = _lowest_offsets(object_model, rots)[ev.rotation_index] + ev.translations[:, 2]
+    loss = np.where(lowest < -TABLE_TOLERANCE, np.inf, ev.loss)
+    order = np.argsort(loss, kind="stable")
+    want = max(top, _REFINE_SEEDS) if refine and not ev.cancelled else top
+    found, checked = _select_feasible(
+        order,
+        loss,
+        rots,
+        ev.rotation_index,
+        ev.translations,
+        reference_model,
+        object_model,
+        want,
+        require_support,
+        tolerance,
+    )
+    timings["feasibility"] = time.perf_counter() - began
+    evaluated = ev.evaluated
+    cancelled = ev.cancelled
+
+    if refine and found and not cancelled:
+        began = time.perf_counter()
+        rng = np.random.default_rng([seed, 1])
+        batches, extra, _ = _refine(
+            found[:_REFINE_SEEDS],
+            step,
+            demos,
+            metric,
+            ref_points,
+            obj_points,
+            preset,
+            rng,
+            chunk=chunk,
+            workers=workers,
+            progress=progress,
+            cancel=cancel,
+            done_before=grid_total,
+            total=total,
+        )
+        evaluated += extra
+        cancelled = bool(cancel is not None and cancel.is_set())
+        all_rot = np.concatenate([b[0] for b in batches])
+        all_trans = np.concatenate([b[1] for b in batches])
+        all_loss = np.concatenate([b[2] for b in batches])
+        low = np.einsum("pj,vj->pv", all_rot[:, 2, :], np.asarray(object_model.mesh.vertices)).min(
+            axis=1
+        )
+        all_loss = np.where(low + all_trans[:, 2] < -TABLE_TOLERANCE, np.inf, all_loss)
+        refined, more = _select_feasible(
+            np.argsort(all_loss, kind="stable"),
+            all_loss,
+            all_rot,
+            np.arange(len(all_rot)),
+            all_trans,
+            reference_model,
+            object_model,
+            top,
+            require_support,
+            tolerance,
+        )
+        checked += more
+        found = sorted(found + refined, key=lambda c: c.loss)
+        timings["refine"] = time.perf_counter() - began
+    found = found[:top]
+    if progress is not None and not cancelled:
+        progress(total, total)
+    return SearchResult(
+        poses=found,
+        evaluated=evaluated,
+        seconds=time.perf_counter() - started,
+        cancelled=cancelled,
+        checked=checked,
+        grid=used_grid,
+        timings=timings,
+    )
+
+
+def _spacing(translations: np.ndarray) -> float:
+    """Smallest non-zero coordinate spacing of explicit translations (for the support check)."""
+    steps = [np.diff(np.unique(translations[:, i])) for i in range(3)]
+    positive = np.concatenate([s[s > 1e-9] for s in steps]) if steps else np.empty(0)
+    return float(positive.min()) if len(positive) else DEFAULT_GRID.step
+
+
+def loss_of_poses(
+    demo_descriptors: np.ndarray,
+    metric,
+    reference_model: ObjectModel,
+    object_model: ObjectModel,
+    poses: Sequence[Pose],
+    preset: str | Preset = DEFAULT_PRESET,
+    leaf: float = DEFAULT_LEAF,
+) -> np.ndarray:
+    """Loss (paper eq. 2) of given object poses, the reference at the origin with identity.
+
+    Parameters
+    ----------
+    demo_descriptors : (D, K) array
+    metric
+    reference_model, object_model : ObjectModel
+    poses : sequence of Pose
+        World poses of the object.
+    preset, leaf
+        As the demos were described.
+
+    Returns
+    -------
+    (P,) array: for each pose, the smallest metric distance to any demo.
+    """
+    preset = get_preset(preset)
+    demos = check_inputs(demo_descriptors, metric, preset)
+    if len(poses) == 0:
+        return np.empty(0)
+    rots = np.stack([p.rotation_matrix for p in poses])
+    trans = np.stack([p.translation for p in poses])
+    desc = describe_poses(
+        reference_model.downsampled(leaf), object_model.downsampled(leaf), rots, trans, preset
+    )
+    return _losses(metric, desc, demos)
