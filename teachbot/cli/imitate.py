@@ -1,0 +1,270 @@
+"""``teachbot imitate``: demos + two objects → the best collision-free pose."""
+
+from __future__ import annotations
+
+import os
+import sys
+import threading
+from pathlib import Path
+
+import click
+import numpy as np
+
+from teachbot.cli.common import db_option, emit_json, info, json_option, seed_option
+from teachbot.descriptor import DEFAULT_PRESET, PRESETS, Preset, get_preset
+from teachbot.errors import InputError
+from teachbot.geometry import DEFAULT_LEAF, Pose, load_model
+from teachbot.imitation import DEFAULT_GRID, Grid, SearchResult, search_pose
+from teachbot.scene import Placement, Scene, load_scene, save_scene
+
+
+def resolve_metric(name: str | None, db_path: Path | None, preset: Preset, leaf: float, seed: int):
+    """The metric to search with, and a one-line description of where it came from.
+
+    ``name=None``: the database's prior metric.  A baseline name: that distance.  A learned
+    kind: trained on the default synthetic dataset's base scenes.
+    """
+    from teachbot import metrics
+
+    if name is None:
+        from teachbot.cli.common import default_db_path
+        from teachbot.store import Store
+
+        path = db_path or default_db_path()
+        with Store.open(path) as store:
+            metric_id, metric = store.prior_metric()
+        return metric, f"prior metric #{metric_id} of {path}"
+    if name not in metrics.METRIC_NAMES:
+        raise InputError(f"unknown metric '{name}' (known: {', '.join(metrics.METRIC_NAMES)})")
+    metric = metrics.make_metric(name)
+    if name in _BASELINES:
+        return metric, f"{name} distance"
+    from teachbot.datasets import default_dataset
+
+    dataset = default_dataset(seed=0)
+    base = dataset.base()
+    info(f"training {name} on {len(base.scenes)} scenes of the default dataset …")
+    metric.fit(base.descriptors(preset=preset.name, leaf=leaf), base.similarity())
+    return metric, f"{name} trained on the default dataset"
+
+
+_BASELINES = ("euclidean", "kl", "correlation", "chi2", "bhattacharyya", "js")
+
+
+def _grid(x, y, z, step) -> Grid | None:
+    if x is None and y is None and z is None and step is None:
+        return None
+    return Grid(
+        x=tuple(x) if x else DEFAULT_GRID.x,
+        y=tuple(y) if y else DEFAULT_GRID.y,
+        z=tuple(z) if z else DEFAULT_GRID.z,
+        step=step if step is not None else DEFAULT_GRID.step,
+    )
+
+
+def _run_with_progress(search, as_json: bool) -> SearchResult:
+    """Run ``search(progress, cancel)`` with a rich progress bar on stderr."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    console = Console(stderr=True)
+    cancel = threading.Event()
+    columns = (TextColumn("poses"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
+    with Progress(
+        *columns, console=console, transient=as_json, disable=not console.is_terminal
+    ) as bar:
+        task = bar.add_task("search", total=None)
+
+        def progress(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        try:
+            return search(progress, cancel)
+        except KeyboardInterrupt:
+            cancel.set()
+            raise
+
+
+def _relative_model(spec: str, out: Path) -> str:
+    if spec.startswith("builtin:"):
+        return spec
+    return os.path.relpath(Path(spec).resolve(), out.resolve().parent)
+
+
+@click.command()
+@click.option(
+    "--demo",
+    "demo_paths",
+    multiple=True,
+    required=True,
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="A demonstration scene file (repeat for several).",
+)
+@click.option(
+    "--reference",
+    "reference_spec",
+    required=True,
+    help="The reference object: builtin:NAME or a mesh file (placed at the origin).",
+)
+@click.option(
+    "--object",
+    "object_spec",
+    required=True,
+    help="The object to place: builtin:NAME or a mesh file.",
+)
+@click.option(
+    "--metric",
+    "metric_name",
+    default=None,
+    help="lmnn, gb-lmnn, chi2-lmnn (trained on the default dataset) or a baseline "
+    "(euclidean, chi2, …) [default: the database's prior metric].",
+)
+@click.option("--top", type=int, default=5, show_default=True, help="How many poses to print.")
+@click.option(
+    "--out",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Write the best pose as a scene file.",
+)
+@click.option(
+    "--preset",
+    type=click.Choice(sorted(PRESETS)),
+    default=DEFAULT_PRESET,
+    show_default=True,
+    help="Descriptor preset of the demos (must match the metric's).",
+)
+@click.option(
+    "--leaf",
+    type=float,
+    default=DEFAULT_LEAF,
+    show_default=True,
+    help="Voxel leaf (m) of the descriptor clouds.",
+)
+@click.option(
+    "--rotations",
+    type=int,
+    default=10,
+    show_default=True,
+    help="Rotations per translation: identity, 90° about x, then seeded random ones.",
+)
+@click.option("--grid-x", type=(float, float), default=None, help="x range LO HI (m) [-0.2 0.2].")
+@click.option("--grid-y", type=(float, float), default=None, help="y range LO HI (m) [-0.2 0.2].")
+@click.option("--grid-z", type=(float, float), default=None, help="z range LO HI (m) [0 0.2].")
+@click.option(
+    "--step",
+    type=float,
+    default=None,
+    help="Grid step (m) [0.02; the default grid grows with large objects].",
+)
+@click.option("--refine", is_flag=True, help="Refine around the best grid poses on finer grids.")
+@click.option(
+    "--require-support",
+    is_flag=True,
+    help="Reject floating poses (not resting on the table or the reference).",
+)
+@db_option
+@seed_option
+@json_option
+def imitate(
+    demo_paths: tuple[Path, ...],
+    reference_spec: str,
+    object_spec: str,
+    metric_name: str | None,
+    top: int,
+    out: Path | None,
+    preset: str,
+    leaf: float,
+    rotations: int,
+    grid_x,
+    grid_y,
+    grid_z,
+    step,
+    refine: bool,
+    require_support: bool,
+    db_path: Path | None,
+    seed: int,
+    as_json: bool,
+) -> None:
+    """Place the OBJECT next to the REFERENCE so that the demonstrated relation holds.
+
+    Searches a grid of the object's poses (the reference fixed at the origin, upright),
+    ranks them by the metric distance to the closest demo (paper eq. 2) and prints the
+    best collision-free ones.
+
+    \b
+    Example:
+      teachbot imitate --demo demo1.json --demo demo2.json \\
+          --reference builtin:bowl --object builtin:cylinder --top 3 --out placed.json
+    """
+    if top < 1:
+        raise InputError(f"--top must be at least 1, got {top}")
+    if not leaf > 0:
+        raise InputError(f"--leaf must be positive, got {leaf}")
+    if rotations < 1:
+        raise InputError(f"--rotations must be at least 1, got {rotations}")
+    grid = _grid(grid_x, grid_y, grid_z, step)
+    if grid is not None and len(grid.translations()) == 0:
+        raise InputError("the search grid is empty")
+    preset_obj = get_preset(preset)
+    reference_model = load_model(reference_spec)
+    object_model = load_model(object_spec)
+    demos = [load_scene(path) for path in demo_paths]
+    descriptors = np.stack([scene.descriptor(preset_obj, leaf) for scene in demos])
+    metric, origin = resolve_metric(metric_name, db_path, preset_obj, leaf, seed)
+    info(f"metric: {origin}")
+
+    def search(progress, cancel) -> SearchResult:
+        return search_pose(
+            descriptors,
+            metric,
+            reference_model,
+            object_model,
+            preset=preset_obj,
+            leaf=leaf,
+            grid=grid,
+            rotations=rotations,
+            seed=seed,
+            top=top,
+            refine=refine,
+            require_support=require_support,
+            progress=progress,
+            cancel=cancel,
+        )
+
+    result = _run_with_progress(search, as_json)
+    if out is not None and result.poses:
+        relations = {scene.relation for scene in demos}
+        scene = Scene(
+            name=out.stem,
+            reference=Placement(_relative_model(reference_spec, out), Pose()),
+            object=Placement(_relative_model(object_spec, out), result.poses[0].pose),
+            relation=relations.pop() if len(relations) == 1 else None,
+            source="teachbot imitate",
+        )
+        save_scene(scene, out)
+    if as_json:
+        emit_json(result.to_json())
+    else:
+        _print_table(result)
+        if out is not None and result.poses:
+            info(f"wrote {out}")
+    if not result.poses:
+        info(
+            "no collision-free pose found on this grid "
+            "(try --refine, a larger grid or more rotations)"
+        )
+        sys.exit(1)
+
+
+def _print_table(result: SearchResult) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"{result.evaluated:,} poses in {result.seconds:.2f} s")
+    for column in ("#", "translation (m)", "rotation [w, x, y, z]", "loss"):
+        table.add_column(column, justify="right" if column in ("#", "loss") else "left")
+    for rank, candidate in enumerate(result.poses, 1):
+        t = ", ".join(f"{v:+.3f}" for v in candidate.pose.translation)
+        q = ", ".join(f"{v:+.3f}" for v in candidate.pose.rotation)
+        table.add_row(str(rank), f"[{t}]", f"[{q}]", f"{candidate.loss:.4f}")
+    Console().print(table)

@@ -1,0 +1,231 @@
+"""Behaviour of `teachbot.imitation.search_pose` on the built-in box and cylinder."""
+
+from __future__ import annotations
+
+import threading
+
+import fcl
+import numpy as np
+import pytest
+from conftest import COARSE
+
+from teachbot.errors import InputError
+from teachbot.geometry import Pose, box_mesh, load_model
+from teachbot.imitation import (
+    DEFAULT_GRID,
+    Grid,
+    grid_for,
+    is_feasible,
+    loss_of_poses,
+    search_pose,
+    search_rotations,
+)
+
+
+def _fcl_collide(mesh_a, pose_a: Pose, mesh_b, pose_b: Pose) -> bool:
+    """A collision check built from scratch (not through teachbot.geometry)."""
+
+    def obj(mesh, pose):
+        bvh = fcl.BVHModel()
+        bvh.beginModel(len(mesh.vertices), len(mesh.faces))
+        bvh.addSubModel(np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int32))
+        bvh.endModel()
+        return fcl.CollisionObject(bvh, fcl.Transform(pose.rotation_matrix, pose.translation))
+
+    return (
+        fcl.collide(
+            obj(mesh_a, pose_a), obj(mesh_b, pose_b), fcl.CollisionRequest(), fcl.CollisionResult()
+        )
+        > 0
+    )
+
+
+def test_returns_top_feasible_poses_best_first(box, cylinder, euclidean, on_top_descriptor):
+    result = search_pose(
+        on_top_descriptor, euclidean, box, cylinder, grid=COARSE, rotations=4, top=5
+    )
+    assert len(result.poses) == 5
+    losses = [c.loss for c in result.poses]
+    assert losses == sorted(losses)
+    assert result.evaluated == 4 * len(COARSE.translations())
+    for candidate in result.poses:
+        assert candidate.collision_free
+        assert not _fcl_collide(box.mesh, Pose(), cylinder.mesh, candidate.pose)
+        assert candidate.pose.apply(cylinder.mesh.vertices)[:, 2].min() >= -1e-4
+
+
+def test_best_pose_of_on_top_demo_is_above_the_box(box, cylinder, euclidean, on_top_descriptor):
+    best = search_pose(on_top_descriptor, euclidean, box, cylinder, grid=COARSE, rotations=4).best
+    lowest = best.pose.apply(cylinder.mesh.vertices)[:, 2].min()
+    assert lowest >= 0.10 - 1e-6  # resting above the box top, not beside it
+    assert abs(best.pose.translation[0]) <= 0.10 and abs(best.pose.translation[1]) <= 0.075
+
+
+def test_same_seed_same_result_and_seed_changes_rotations(
+    box, cylinder, euclidean, on_top_descriptor
+):
+    kwargs = dict(grid=COARSE, rotations=4, top=3, seed=7)
+    a = search_pose(on_top_descriptor, euclidean, box, cylinder, **kwargs)
+    b = search_pose(on_top_descriptor, euclidean, box, cylinder, **kwargs)
+    assert [c.to_json() for c in a.poses] == [c.to_json() for c in b.poses]
+    assert np.allclose(search_rotations(4, 7), search_rotations(4, 7))
+    assert not np.allclose(search_rotations(4, 7)[2:], search_rotations(4, 8)[2:])
+    assert np.allclose(search_rotations(4, 1)[:2], [np.eye(3), [[1, 0, 0], [0, 0, -1], [0, 1, 0]]])
+
+
+def test_progress_reaches_total_and_never_goes_back(box, cylinder, euclidean, on_top_descriptor):
+    calls = []
+    lock = threading.Lock()
+
+    def progress(done, total):
+        with lock:
+            calls.append((done, total))
+
+    result = search_pose(
+        on_top_descriptor,
+        euclidean,
+        box,
+        cylinder,
+        grid=COARSE,
+        rotations=3,
+        chunk=100,
+        progress=progress,
+        workers=2,
+    )
+    total = 3 * len(COARSE.translations())
+    assert calls[-1] == (total, total)
+    assert len(calls) > 3
+    assert {t for _, t in calls} == {total}
+    assert max(d for d, _ in calls) == total == result.evaluated
+
+
+def test_cancel_stops_early(box, cylinder, euclidean, on_top_descriptor):
+    cancel = threading.Event()
+    calls = []
+
+    def progress(done, total):
+        calls.append(done)
+        cancel.set()
+
+    result = search_pose(
+        on_top_descriptor,
+        euclidean,
+        box,
+        cylinder,
+        grid=COARSE,
+        rotations=4,
+        chunk=50,
+        progress=progress,
+        cancel=cancel,
+        workers=1,
+    )
+    total = 4 * len(COARSE.translations())
+    assert result.cancelled
+    assert result.evaluated == 50 < total
+    assert all(np.isfinite(c.loss) for c in result.poses)
+
+
+def test_refine_never_loses_and_support_keeps_poses_resting(
+    box, cylinder, euclidean, on_top_descriptor
+):
+    plain = search_pose(
+        on_top_descriptor, euclidean, box, cylinder, grid=COARSE, rotations=2, top=3
+    )
+    refined = search_pose(
+        on_top_descriptor, euclidean, box, cylinder, grid=COARSE, rotations=2, top=3, refine=True
+    )
+    assert refined.best.loss <= plain.best.loss
+    assert refined.evaluated > plain.evaluated
+    supported = search_pose(
+        on_top_descriptor,
+        euclidean,
+        box,
+        cylinder,
+        grid=COARSE,
+        rotations=2,
+        top=3,
+        require_support=True,
+        support_tolerance=0.005,
+    )
+    for candidate in supported.poses:
+        assert is_feasible(
+            box, cylinder, candidate.pose, require_support=True, support_tolerance=0.005
+        )
+
+
+def test_floating_pose_fails_support_check(box, cylinder):
+    floating = Pose(np.array([0.0, 0.0, 0.16]), np.array([1.0, 0, 0, 0]))
+    assert is_feasible(box, cylinder, floating)
+    assert not is_feasible(box, cylinder, floating, require_support=True, support_tolerance=0.01)
+    resting = Pose(np.array([0.0, 0.0, 0.105]), np.array([1.0, 0, 0, 0]))
+    assert is_feasible(box, cylinder, resting, require_support=True, support_tolerance=0.01)
+
+
+def test_below_table_inside_and_colliding_poses_are_infeasible(box, cylinder):
+    assert not is_feasible(box, cylinder, Pose(np.array([0.3, 0.0, -0.01])))
+    assert not is_feasible(box, cylinder, Pose(np.array([0.0, 0.0, 0.05])))  # through the box
+    from teachbot.geometry import ObjectModel
+
+    big = ObjectModel.from_mesh("big", box_mesh((0.4, 0.4, 0.4)))
+    small = ObjectModel.from_mesh("small", box_mesh((0.05, 0.05, 0.05)))
+    inside = Pose(np.array([0.0, 0.0, 0.1]))
+    assert not _fcl_collide(big.mesh, Pose(), small.mesh, inside)  # fcl alone misses it
+    assert not is_feasible(big, small, inside)
+
+
+def test_loss_of_poses_matches_search(box, cylinder, euclidean, on_top_descriptor):
+    result = search_pose(
+        on_top_descriptor, euclidean, box, cylinder, grid=COARSE, rotations=3, top=3
+    )
+    losses = loss_of_poses(
+        on_top_descriptor, euclidean, box, cylinder, [c.pose for c in result.poses]
+    )
+    assert np.allclose(losses, [c.loss for c in result.poses])
+
+
+def test_default_grid_has_the_released_code_size_and_grows_with_large_objects(box, cylinder):
+    assert DEFAULT_GRID.shape == (21, 21, 11)
+    assert len(DEFAULT_GRID.translations()) == 4851
+    assert grid_for(box, cylinder) == DEFAULT_GRID
+    from teachbot.geometry import ObjectModel
+
+    table = ObjectModel.from_mesh("table", box_mesh((0.6, 0.4, 0.3)))
+    grid = grid_for(table, cylinder)
+    assert grid.shape == (21, 21, 11)
+    assert grid.x[1] - grid.x[0] >= 0.6 + 0.12 - 1e-9
+    assert grid.z[1] >= 0.3
+
+
+class _BlockMetric:
+    name = "lmnn"
+    block_sizes = (9, 9, 21)
+
+    def pairwise(self, A, B):
+        raise AssertionError("must not be reached")
+
+
+@pytest.mark.parametrize(
+    "change",
+    ["no demos", "wrong length", "metric blocks", "empty grid", "reversed range", "top zero"],
+)
+def test_bad_inputs_raise_input_error(box, cylinder, euclidean, on_top_descriptor, change):
+    demos, metric, kwargs = on_top_descriptor, euclidean, {"grid": COARSE, "rotations": 1}
+    if change == "no demos":
+        demos = np.empty((0, 39))
+    elif change == "wrong length":
+        demos = demos[:, :30]
+    elif change == "metric blocks":
+        metric = _BlockMetric()
+    elif change == "empty grid":
+        kwargs["grid"] = np.empty((0, 3))
+    elif change == "top zero":
+        kwargs["top"] = 0
+    with pytest.raises(InputError):
+        if change == "reversed range":
+            kwargs["grid"] = Grid(z=(0.2, 0.0))
+        search_pose(demos, metric, box, cylinder, **kwargs)
+
+
+def test_loading_a_missing_model_is_input_error(tmp_path):
+    with pytest.raises(InputError):
+        load_model(tmp_path / "nope.obj")
