@@ -14,12 +14,15 @@ f(s) = [h_θ, h_φ, h_d], each histogram normalised to sum 1.  Pairs whose angle
 All cosines and distances come from inner products, so the products that do not depend on
 the translation are shared by every pose of one rotation; bins are found by comparing the
 cosine with precomputed bin-edge cosines (no arccos), and h_d by counting pairs under each
-distance edge (no sort).
+distance edge (no sort).  `describe` runs the plain numpy path; `describe_poses` runs a
+numba kernel (`teachbot._descriptor_kernel`) that bins every pair the same way.
 """
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import numpy as np
 
@@ -129,7 +132,9 @@ def get_preset(preset: str | Preset) -> Preset:
     try:
         return PRESETS[preset]
     except KeyError:
-        raise ValueError(f"unknown descriptor preset '{preset}' (known: {', '.join(PRESETS)})") from None
+        raise ValueError(
+            f"unknown descriptor preset '{preset}' (known: {', '.join(PRESETS)})"
+        ) from None
 
 
 def custom_preset(base: str | Preset = DEFAULT_PRESET, **changes) -> Preset:
@@ -150,8 +155,10 @@ def _check_cloud(points: np.ndarray, what: str) -> np.ndarray:
 
 def reference_centroid(reference_points: np.ndarray) -> np.ndarray:
     """Centroid of the reference cloud as the authors' code computes it (float32 mean)."""
-    return np.asarray(reference_points, dtype=np.float32).mean(axis=0, dtype=np.float32).astype(
-        np.float64
+    return (
+        np.asarray(reference_points, dtype=np.float32)
+        .mean(axis=0, dtype=np.float32)
+        .astype(np.float64)
     )
 
 
@@ -206,8 +213,12 @@ def _histograms(
     valid_phi = (n1_sq > _PARALLEL_EPS * r_squared) & (n2_sq > _PARALLEL_EPS * rd_norm2)
     cos_phi = n1_n2 / np.sqrt(np.where(valid_phi, n1_sq * n2_sq, 1.0))
     shape = np.broadcast_shapes(r_dot_d.shape, valid_theta.shape)
-    h_theta = _angle_histogram(np.broadcast_to(cos_theta, shape), np.broadcast_to(valid_theta, shape), preset)
-    h_phi = _angle_histogram(np.broadcast_to(cos_phi, shape), np.broadcast_to(valid_phi, shape), preset)
+    h_theta = _angle_histogram(
+        np.broadcast_to(cos_theta, shape), np.broadcast_to(valid_theta, shape), preset
+    )
+    h_phi = _angle_histogram(
+        np.broadcast_to(cos_phi, shape), np.broadcast_to(valid_phi, shape), preset
+    )
     h_d = _distance_histogram(np.broadcast_to(d_squared, shape), preset)
     return np.concatenate([h_theta, h_phi, h_d], axis=-1)
 
@@ -234,8 +245,9 @@ def describe(
     preset = get_preset(preset)
     ref = _check_cloud(reference_points, "reference_points")
     obj = _check_cloud(object_points, "object_points")
+    # One pose: the plain numpy path is fast enough and needs no compiled kernel.
     identity = np.eye(3)[None]
-    return describe_poses(ref, obj, identity, np.zeros((1, 3)), preset)[0]
+    return _describe_poses_numpy(ref, obj, identity, np.zeros((1, 3)), preset)[0]
 
 
 def _as_rotation_matrices(rotations: np.ndarray, count: int) -> np.ndarray:
@@ -254,35 +266,13 @@ def _as_rotation_matrices(rotations: np.ndarray, count: int) -> np.ndarray:
     return rot
 
 
-def describe_poses(
+def _check_poses(
     reference_points: np.ndarray,
     object_points: np.ndarray,
     rotations: np.ndarray,
     translations: np.ndarray,
-    preset: str | Preset = DEFAULT_PRESET,
-    *,
-    max_pairs_per_batch: int = 2_000_000,
-) -> np.ndarray:
-    """Descriptors of P poses of the object relative to a fixed reference.
-
-    Pose i moves the object's points as ``R_i p + t_i``; the reference points stay as
-    given.  Computed in batches of poses so that memory stays bounded.
-
-    Parameters
-    ----------
-    reference_points : (N, 3) array
-    object_points : (M, 3) array
-        The object in its own frame.
-    rotations : (P, 3, 3) rotation matrices or (P, 4) quaternions [w, x, y, z]
-    translations : (P, 3) array
-    preset : str or Preset
-    max_pairs_per_batch : int
-        Upper bound on pose·pair products held in memory at once.
-
-    Returns
-    -------
-    (P, K) float64 array.
-    """
+    preset: str | Preset,
+) -> tuple[Preset, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     preset = get_preset(preset)
     ref = _check_cloud(reference_points, "reference_points")
     obj = _check_cloud(object_points, "object_points")
@@ -292,6 +282,26 @@ def describe_poses(
     if not np.all(np.isfinite(trans)):
         raise ValueError("translations have non-finite values")
     rot = _as_rotation_matrices(rotations, len(trans))
+    return preset, ref, obj, rot, trans
+
+
+def _describe_poses_numpy(
+    reference_points: np.ndarray,
+    object_points: np.ndarray,
+    rotations: np.ndarray,
+    translations: np.ndarray,
+    preset: str | Preset = DEFAULT_PRESET,
+    *,
+    max_pairs_per_batch: int = 2_000_000,
+) -> np.ndarray:
+    """`describe_poses` in plain numpy: the reference implementation the kernel is tested on.
+
+    Batched over poses (at most ``max_pairs_per_batch`` pose·pair values in memory); all
+    cosines and distances come from inner products, binned against edge cosines.
+    """
+    preset, ref, obj, rot, trans = _check_poses(
+        reference_points, object_points, rotations, translations, preset
+    )
 
     centroid = reference_centroid(ref)
     r = ref - centroid  # (N, 3)
@@ -312,7 +322,9 @@ def describe_poses(
         pk_dot_q = np.einsum("ni,pmi->pnm", ref, moved)
         q_squared = np.einsum("pmi,pmi->pm", moved, moved)[:, None, :]
         r_dot_d = (r_dot_q - r_dot_pk).reshape(stop - start, -1)
-        d_squared = np.maximum(q_squared - 2.0 * pk_dot_q + pk_squared, 0.0).reshape(stop - start, -1)
+        d_squared = np.maximum(q_squared - 2.0 * pk_dot_q + pk_squared, 0.0).reshape(
+            stop - start, -1
+        )
         d_z = (moved[:, None, :, 2] - pk_z).reshape(stop - start, -1)
         out[start:stop] = _histograms(
             r_dot_d,
@@ -323,3 +335,125 @@ def describe_poses(
             preset,
         )
     return out
+
+
+# --------------------------------------------------------------------------- fast path
+
+_KERNEL_LOCK = threading.Lock()
+
+
+def _squared_distance_threshold(edge: float) -> float:
+    """The largest float64 x with float32(sqrt(x)) <= edge.
+
+    The authors' code compares float32 distances with the edges; comparing squared float64
+    distances with this threshold bins every pair exactly as that does, without a sqrt.
+    """
+
+    def inside(bits: int) -> bool:
+        x = np.array([bits], dtype=np.int64).view(np.float64)
+        return bool(np.sqrt(x).astype(np.float32).astype(np.float64)[0] <= edge)
+
+    # Non-negative doubles are ordered as their bit patterns: bisect on the bits.
+    lo = 0
+    hi = int(np.array([4.0 * edge * edge + 1.0]).view(np.int64)[0])
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if inside(mid):
+            lo = mid
+        else:
+            hi = mid
+    return float(np.array([lo], dtype=np.int64).view(np.float64)[0])
+
+
+@lru_cache(maxsize=32)
+def _kernel_edges(preset: Preset) -> tuple[np.ndarray, np.ndarray]:
+    cos_edges = preset.cosine_edges
+    angle = cos_edges * np.abs(cos_edges)  # compared with cos·|cos|: same order, no sqrt
+    dist = np.array([_squared_distance_threshold(e) for e in preset.distance_edges])
+    return angle, dist
+
+
+def _histograms_from_counts(
+    theta: np.ndarray, phi: np.ndarray, below: np.ndarray, pairs: int, preset: Preset
+) -> np.ndarray:
+    """Descriptors from the kernel's cumulative counts (see `_descriptor_kernel`)."""
+
+    def angle_histogram(cumulative: np.ndarray) -> np.ndarray:
+        # cumulative[:, j] = #pairs with cos < edge j (edges decreasing), last = #defined.
+        defined = cumulative[:, -1:]
+        stacked = np.concatenate([defined, cumulative[:, :-1], np.zeros_like(defined)], axis=1)
+        counts = stacked[:, :-1] - stacked[:, 1:]
+        return counts / np.where(defined > 0, defined, 1)
+
+    k = preset.nearest_count(pairs)
+    capped = np.minimum(below, k)
+    cumulative = np.concatenate([capped, np.full((len(below), 1), k)], axis=1)
+    h_d = np.diff(cumulative, axis=1, prepend=0) / float(k)
+    return np.concatenate([angle_histogram(theta), angle_histogram(phi), h_d], axis=1)
+
+
+def describe_poses(
+    reference_points: np.ndarray,
+    object_points: np.ndarray,
+    rotations: np.ndarray,
+    translations: np.ndarray,
+    preset: str | Preset = DEFAULT_PRESET,
+    *,
+    max_pairs_per_batch: int = 2_000_000,
+) -> np.ndarray:
+    """Descriptors of P poses of the object relative to a fixed reference.
+
+    Pose i moves the object's points as ``R_i p + t_i``; the reference points stay as
+    given.  Runs a compiled kernel parallel over poses (numba; compiled once per machine
+    and cached); memory does not grow with the number of pairs.
+
+    Parameters
+    ----------
+    reference_points : (N, 3) array
+    object_points : (M, 3) array
+        The object in its own frame.
+    rotations : (P, 3, 3) rotation matrices or (P, 4) quaternions [w, x, y, z]
+    translations : (P, 3) array
+    preset : str or Preset
+    max_pairs_per_batch : int
+        Kept for compatibility; the kernel holds no per-pair arrays.
+
+    Returns
+    -------
+    (P, K) float64 array, equal to the plain numpy computation (`_describe_poses_numpy`)
+    bin for bin.
+    """
+    del max_pairs_per_batch
+    preset, ref, obj, rot, trans = _check_poses(
+        reference_points, object_points, rotations, translations, preset
+    )
+    if len(trans) == 0:
+        return np.empty((0, preset.size))
+    import numba
+
+    from teachbot import _descriptor_kernel as kernel
+
+    r = ref - reference_centroid(ref)
+    r_squared = np.einsum("ij,ij->i", r, r)
+    n1_squared = r_squared - r[:, 2] ** 2
+    n1_squared = np.where(n1_squared > _PARALLEL_EPS * r_squared, n1_squared, 0.0)
+    angle_edges, distance_edges = _kernel_edges(preset)
+    # The workqueue threading layer must not be entered from two threads at once; the
+    # kernel already uses every core, so callers in threads simply take turns.
+    with _KERNEL_LOCK:
+        theta, phi, below = kernel.pose_counts(
+            np.ascontiguousarray(ref.T),
+            np.ascontiguousarray(r.T),
+            r_squared,
+            n1_squared,
+            np.ascontiguousarray(obj),
+            np.ascontiguousarray(rot),
+            np.ascontiguousarray(trans),
+            angle_edges,
+            distance_edges,
+            1.0 if preset.n2_is_d_cross_r else -1.0,
+            _PARALLEL_EPS,
+            float(np.finfo(float).tiny),
+            numba.get_num_threads(),
+        )
+    return _histograms_from_counts(theta, phi, below, len(ref) * len(obj), preset)

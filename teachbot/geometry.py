@@ -66,7 +66,9 @@ class Pose:
     rotation: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "translation", _as_finite_vector(self.translation, 3, "translation"))
+        object.__setattr__(
+            self, "translation", _as_finite_vector(self.translation, 3, "translation")
+        )
         object.__setattr__(self, "rotation", validate_quaternion(self.rotation))
 
     @classmethod
@@ -312,7 +314,9 @@ def load_model(spec: str | Path, base_dir: str | Path | None = None, seed: int =
     if cached is not None:
         return cached
     if spec_str.startswith(BUILTIN_PREFIX):
-        model = ObjectModel.from_mesh(spec_str, _builtin_mesh(spec_str[len(BUILTIN_PREFIX) :]), seed)
+        model = ObjectModel.from_mesh(
+            spec_str, _builtin_mesh(spec_str[len(BUILTIN_PREFIX) :]), seed
+        )
     else:
         model = ObjectModel.from_mesh(spec_str, _read_mesh(Path(key)), seed)
     with _MODEL_CACHE_LOCK:
@@ -333,7 +337,8 @@ def _read_mesh(path: Path) -> trimesh.Trimesh:
         raise ModelLoadError(f"{path}: mesh file not found")
     if path.suffix.lower() not in MESH_SUFFIXES:
         raise ModelLoadError(
-            f"{path}: unsupported mesh format '{path.suffix}' (use one of {', '.join(MESH_SUFFIXES)})"
+            f"{path}: unsupported mesh format '{path.suffix}' "
+            f"(use one of {', '.join(MESH_SUFFIXES)})"
         )
     try:
         loaded = trimesh.load(path, force="mesh", process=True)
@@ -376,8 +381,14 @@ def revolved_mesh(profile: Iterable[tuple[float, float]], sections: int = 48) ->
 def open_cup_mesh(radius: float, height: float, wall: float = 0.004) -> trimesh.Trimesh:
     """A hollow cup open at the top, standing on z = 0."""
     return revolved_mesh(
-        [(0.0, 0.0), (radius, 0.0), (radius, height), (radius - wall, height),
-         (radius - wall, wall), (0.0, wall)]
+        [
+            (0.0, 0.0),
+            (radius, 0.0),
+            (radius, height),
+            (radius - wall, height),
+            (radius - wall, wall),
+            (0.0, wall),
+        ]
     )
 
 
@@ -394,8 +405,14 @@ def plate_mesh(radius: float, height: float = 0.02, wall: float = 0.003) -> trim
     """A flat plate with a low raised rim, standing on z = 0."""
     well = 0.7 * radius
     return revolved_mesh(
-        [(0.0, 0.0), (well, 0.0), (radius, height), (radius - wall, height),
-         (well - wall, wall), (0.0, wall)]
+        [
+            (0.0, 0.0),
+            (well, 0.0),
+            (radius, height),
+            (radius - wall, height),
+            (well - wall, wall),
+            (0.0, wall),
+        ]
     )
 
 
@@ -438,7 +455,9 @@ def in_collision(model_a: ObjectModel, pose_a: Pose, model_b: ObjectModel, pose_
 
     request = fcl.CollisionRequest()
     result = fcl.CollisionResult()
-    return fcl.collide(_fcl_object(model_a, pose_a), _fcl_object(model_b, pose_b), request, result) > 0
+    return (
+        fcl.collide(_fcl_object(model_a, pose_a), _fcl_object(model_b, pose_b), request, result) > 0
+    )
 
 
 def distance(model_a: ObjectModel, pose_a: Pose, model_b: ObjectModel, pose_b: Pose) -> float:
@@ -447,7 +466,9 @@ def distance(model_a: ObjectModel, pose_a: Pose, model_b: ObjectModel, pose_b: P
 
     request = fcl.DistanceRequest()
     result = fcl.DistanceResult()
-    return float(fcl.distance(_fcl_object(model_a, pose_a), _fcl_object(model_b, pose_b), request, result))
+    return float(
+        fcl.distance(_fcl_object(model_a, pose_a), _fcl_object(model_b, pose_b), request, result)
+    )
 
 
 def min_height(model: ObjectModel, pose: Pose) -> float:

@@ -76,7 +76,9 @@ class Scene:
         obj = self.object.pose.apply(self.object_model().downsampled(leaf))
         return ref, obj
 
-    def descriptor(self, preset: str | Preset = DEFAULT_PRESET, leaf: float = DEFAULT_LEAF) -> np.ndarray:
+    def descriptor(
+        self, preset: str | Preset = DEFAULT_PRESET, leaf: float = DEFAULT_LEAF
+    ) -> np.ndarray:
         """The scene's relation descriptor f(s)."""
         return describe(*self.clouds(leaf), preset=preset)
 
@@ -117,9 +119,13 @@ def _numbers(value: Any, size: int, path: object, name: str) -> list[float]:
     return out
 
 
-def _placement(data: Any, key: str, path: object, base_dir: Path | None, check_model: bool) -> Placement:
+def _placement(
+    data: Any, key: str, path: object, base_dir: Path | None, check_model: bool
+) -> Placement:
     if not isinstance(data, dict):
-        raise SceneFormatError(path, key, "must be an object with 'model', 'translation', 'rotation'")
+        raise SceneFormatError(
+            path, key, "must be an object with 'model', 'translation', 'rotation'"
+        )
     model = _field(data, "model", path, f"{key}.")
     if not isinstance(model, str) or not model:
         raise SceneFormatError(path, f"{key}.model", "must be a non-empty string")
@@ -130,10 +136,14 @@ def _placement(data: Any, key: str, path: object, base_dir: Path | None, check_m
         pose = Pose(np.array(translation), np.array(rotation))
     except InputError:
         raise SceneFormatError(
-            path, f"{key}.rotation", f"must be a unit quaternion [w, x, y, z], its norm is {norm:.6g}"
+            path,
+            f"{key}.rotation",
+            f"must be a unit quaternion [w, x, y, z], its norm is {norm:.6g}",
         ) from None
     if check_model and not model.startswith("builtin:"):
-        mesh_path = Path(model) if base_dir is None or Path(model).is_absolute() else base_dir / model
+        mesh_path = (
+            Path(model) if base_dir is None or Path(model).is_absolute() else base_dir / model
+        )
         if not mesh_path.is_file():
             raise SceneFormatError(path, f"{key}.model", f"mesh file not found: {mesh_path}")
     return Placement(model, pose)
@@ -165,7 +175,9 @@ def scene_from_json(
         optional[key] = value
     return Scene(
         name=name,
-        reference=_placement(_field(data, "reference", path), "reference", path, base_dir, check_models),
+        reference=_placement(
+            _field(data, "reference", path), "reference", path, base_dir, check_models
+        ),
         object=_placement(_field(data, "object", path), "object", path, base_dir, check_models),
         base_dir=base_dir,
         **optional,
@@ -190,7 +202,9 @@ def load_scene(path: str | Path) -> Scene:
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise SceneFormatError(path, None, f"not valid JSON (line {exc.lineno}: {exc.msg})") from None
+        raise SceneFormatError(
+            path, None, f"not valid JSON (line {exc.lineno}: {exc.msg})"
+        ) from None
     return scene_from_json(data, path, path.resolve().parent)
 
 

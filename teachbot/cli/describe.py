@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import click
@@ -13,15 +14,22 @@ from teachbot.errors import InputError
 from teachbot.geometry import DEFAULT_LEAF
 from teachbot.scene import load_scene
 
-_BLOCK_TITLES = {"theta": "h_θ  angle θ = ∠(r, d)", "phi": "h_φ  angle φ about r, against gravity",
-                 "distance": "h_d  nearest pair distances"}
+_BLOCK_TITLES = {
+    "theta": "h_θ  angle θ = ∠(r, d)",
+    "phi": "h_φ  angle φ about r, against gravity",
+    "distance": "h_d  nearest pair distances",
+}
 _BAR_WIDTH = 40
 
 
 def _bin_labels(block: str, count: int, edges: tuple[float, ...]) -> list[str]:
     if block == "distance":
         cm = [f"{e * 100:g}" for e in edges]
-        return [f"≤{cm[0]} cm"] + [f"{a}–{b} cm" for a, b in zip(cm, cm[1:], strict=False)] + [f">{cm[-1]} cm"]
+        return (
+            [f"≤{cm[0]} cm"]
+            + [f"{a}–{b} cm" for a, b in itertools.pairwise(cm)]
+            + [f">{cm[-1]} cm"]
+        )
     width = 180 / count
     return [f"{i * width:3.0f}–{(i + 1) * width:3.0f}°" for i in range(count)]
 
@@ -36,17 +44,27 @@ def format_descriptor(values: np.ndarray, preset_name: str) -> str:
         labels = _bin_labels(block, len(part), preset.distance_edges)
         pad = max(len(label) for label in labels)
         for label, value in zip(labels, part, strict=True):
-            bar = "█" * int(round(value * _BAR_WIDTH))
+            bar = "█" * round(value * _BAR_WIDTH)
             lines.append(f"  {label:>{pad}} {value:7.4f} {bar}")
     return "\n".join(lines)
 
 
 @click.command()
 @click.argument("scenes", nargs=-1, required=True, type=click.Path(path_type=Path))
-@click.option("--preset", type=click.Choice(sorted(PRESETS)), default=DEFAULT_PRESET, show_default=True,
-              help="iros2017: the authors' code (39 values); paper-text: the paper's prose.")
-@click.option("--leaf", type=float, default=DEFAULT_LEAF, show_default=True,
-              help="Voxel size (m) the object clouds are downsampled to.")
+@click.option(
+    "--preset",
+    type=click.Choice(sorted(PRESETS)),
+    default=DEFAULT_PRESET,
+    show_default=True,
+    help="iros2017: the authors' code (39 values); paper-text: the paper's prose.",
+)
+@click.option(
+    "--leaf",
+    type=float,
+    default=DEFAULT_LEAF,
+    show_default=True,
+    help="Voxel size (m) the object clouds are downsampled to.",
+)
 @json_option
 def describe(scenes: tuple[Path, ...], preset: str, leaf: float, as_json: bool) -> None:
     """Print the relation descriptor f(s) = [h_θ, h_φ, h_d] of each SCENE file.
