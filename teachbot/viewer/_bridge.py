@@ -1,0 +1,79 @@
+"""The meshcat server process: meshcat's ZMQ/websocket bridge on free ports.
+
+Run as a script (``python -u _bridge.py --parent PID``) by `teachbot.viewer.server`; it does
+not import teachbot.  It differs from ``meshcat-server`` in three ways: both ports are free
+ones picked by the operating system (never the shared defaults 6000 / 7000), the URLs are
+printed as ``zmq_url=...`` / ``web_url=...`` lines, and it exits on its own when the process
+that started it is gone (so even a killed teachbot leaves no server behind).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import socket
+import sys
+import warnings
+
+warnings.filterwarnings(
+    "ignore", message="zmq.eventloop.ioloop is deprecated", category=DeprecationWarning
+)
+
+PORT_ATTEMPTS = 20
+PARENT_CHECK_MS = 500
+
+
+def _free_port(host: str) -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.bind((host, 0))
+        return probe.getsockname()[1]
+
+
+def _make_bridge(host: str):
+    import zmq
+    from meshcat.servers.zmqserver import ZMQWebSocketBridge
+
+    last_error: Exception | None = None
+    for _ in range(PORT_ATTEMPTS):
+        try:
+            # "*" lets zmq pick the port itself (no race); the web port is picked just
+            # before binding, so another process may take it first: then try again.
+            bridge = ZMQWebSocketBridge(zmq_url=f"tcp://{host}:*", host=host, port=_free_port(host))
+        except OSError as exc:
+            last_error = exc
+            continue
+        bridge.zmq_url = bridge.zmq_socket.getsockopt(zmq.LAST_ENDPOINT).decode()
+        return bridge
+    raise OSError(f"no free port for the meshcat web server ({last_error})")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--parent", type=int, default=None, help="exit when this process is gone")
+    parser.add_argument("--host", default="127.0.0.1")
+    args = parser.parse_args(argv)
+
+    import tornado.ioloop
+
+    bridge = _make_bridge(args.host)
+    print(f"zmq_url={bridge.zmq_url}", flush=True)
+    print(f"web_url={bridge.web_url}", flush=True)
+
+    if args.parent is not None:
+        parent = args.parent
+
+        def check_parent() -> None:
+            # Orphaned processes are re-parented, so getppid() changes when teachbot dies.
+            if os.getppid() != parent:
+                bridge.ioloop.stop()
+
+        tornado.ioloop.PeriodicCallback(check_parent, PARENT_CHECK_MS).start()
+    try:
+        bridge.run()
+    except KeyboardInterrupt:
+        pass
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
