@@ -730,9 +730,39 @@ def loss_of_poses(
     demos = check_inputs(demo_descriptors, metric, preset)
     if len(poses) == 0:
         return np.empty(0)
+    return loss_of_descriptors(
+        demos, metric, describe_poses_of(reference_model, object_model, poses, preset, leaf)
+    )
+
+
+def describe_poses_of(
+    reference_model: ObjectModel,
+    object_model: ObjectModel,
+    poses: Sequence[Pose],
+    preset: str | Preset = DEFAULT_PRESET,
+    leaf: float = DEFAULT_LEAF,
+) -> np.ndarray:
+    """(P, K) descriptors of the object at world ``poses``, the reference at the origin."""
+    preset = get_preset(preset)
+    if len(poses) == 0:
+        return np.empty((0, preset.size))
     rots = np.stack([p.rotation_matrix for p in poses])
     trans = np.stack([p.translation for p in poses])
-    desc = describe_poses(
+    return describe_poses(
         reference_model.downsampled(leaf), object_model.downsampled(leaf), rots, trans, preset
     )
-    return _losses(metric, desc, demos)
+
+
+def loss_of_descriptors(
+    demo_descriptors: np.ndarray, metric, descriptors: np.ndarray
+) -> np.ndarray:
+    """Paper eq. 2 for descriptors already computed: (P,) smallest distance to any demo."""
+    demos = np.atleast_2d(np.asarray(demo_descriptors, dtype=float))
+    descriptors = np.atleast_2d(np.asarray(descriptors, dtype=float))
+    if len(descriptors) == 0 or descriptors.shape[1] == 0:
+        return np.empty(0)
+    if descriptors.shape[1] != demos.shape[1]:
+        raise InputError(
+            f"descriptors have {descriptors.shape[1]} values, the demos {demos.shape[1]}"
+        )
+    return _losses(metric, descriptors, demos)
