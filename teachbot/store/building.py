@@ -1,0 +1,157 @@
+"""The default database: the synthetic dataset's base scenes with an LMNN prior.
+
+Built on first use, deterministically and only once: the build runs under an exclusive lock
+file (``fcntl.flock``, released by the kernel if the builder dies) into a temporary file in
+the same folder, which is renamed over the target only when complete.  A crash mid-build
+leaves no half-made database, and a second process waiting on the lock opens the finished
+file instead of building again.
+
+Dataset labels are explicit rows: y = 1 for two base scenes of the same relation, 0
+otherwise, for every pair (≈ 149k rows for 546 scenes).
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+from collections.abc import Callable, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from teachbot.descriptor import DEFAULT_PRESET
+from teachbot.geometry import DEFAULT_LEAF
+from teachbot.scene import Scene
+from teachbot.store.database import Store
+
+Progress = Callable[[str], None] | None
+PRIOR_KIND = "lmnn"
+
+
+def _say(progress: Progress, message: str) -> None:
+    if progress is not None:
+        progress(message)
+
+
+def relation_similarity(relations: Sequence[str | None]) -> np.ndarray:
+    """Y from relation names: 1 same relation, 0 different, NaN where a name is unknown."""
+    names = np.array([r if r is not None else "" for r in relations], dtype=object)
+    Y = (names[:, None] == names[None, :]).astype(float)
+    unknown = np.array([r is None for r in relations])
+    Y[unknown, :] = np.nan
+    Y[:, unknown] = np.nan
+    np.fill_diagonal(Y, 1.0)
+    return Y
+
+
+def populate(
+    store: Store,
+    scenes: Sequence[Scene],
+    descriptors: np.ndarray,
+    prior: Any,
+    *,
+    preset: str = DEFAULT_PRESET,
+    leaf: float = DEFAULT_LEAF,
+    source: str = "dataset",
+) -> list[int]:
+    """Fill an empty store: scenes, their descriptors, dataset labels, the prior metric.
+
+    Parameters
+    ----------
+    scenes : scenes with ``relation`` set.
+    descriptors : (N, K) array, row i for scene i under ``preset``.
+    prior : a fitted metric (stored as the prior).
+
+    Returns
+    -------
+    list of int
+        The scenes' ids.
+    """
+    relations = [s.relation for s in scenes]
+    with store.transaction():
+        ids = [store.add_scene(s, source=s.source or source) for s in scenes]
+        store.put_descriptors(ids, descriptors, preset, leaf)
+        Y = relation_similarity(relations)
+        a, b = np.triu_indices(len(ids), k=1)
+        known = ~np.isnan(Y[a, b])
+        id_array = np.asarray(ids)
+        store.add_labels(
+            zip(
+                id_array[a[known]].tolist(),
+                id_array[b[known]].tolist(),
+                Y[a, b][known].astype(int).tolist(),
+                strict=True,
+            ),
+            "dataset",
+        )
+        store.add_metric(
+            prior, prior=True, preset=preset, note="built-in prior (synthetic dataset)"
+        )
+    return ids
+
+
+def fit_prior(X: np.ndarray, Y: np.ndarray, kind: str = PRIOR_KIND, seed: int = 0) -> Any:
+    """A metric of ``kind`` fitted on (X, Y), deterministically."""
+    from teachbot.metrics import make_metric
+
+    metric = make_metric(kind)
+    if "random_state" in metric.get_params():
+        metric.set_params(random_state=seed)
+    return metric.fit(X, Y)
+
+
+def build_default_database(path: Path, progress: Progress = None, seed: int = 0) -> None:
+    """Write the default database to ``path`` (which must not exist)."""
+    from teachbot.datasets import default_dataset
+
+    _say(progress, "generating the synthetic household dataset")
+    dataset = default_dataset(seed=seed)
+    base = [i for i, held in enumerate(dataset.held_out) if not held]
+    scenes = [dataset.scenes[i] for i in base]
+    _say(progress, f"describing {len(scenes)} base scenes")
+    X = np.asarray(dataset.descriptors(DEFAULT_PRESET), dtype=np.float64)[base]
+    _say(progress, f"learning the LMNN prior on {len(scenes)} scenes")
+    prior = fit_prior(X, relation_similarity([s.relation for s in scenes]), seed=seed)
+    _say(progress, "writing the database")
+    with Store.create_empty(path) as store:
+        populate(store, scenes, X, prior)
+
+
+@contextmanager
+def _exclusive(lock_path: Path):
+    handle = open(lock_path, "a+")  # held for the duration of the build
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        yield
+    finally:
+        handle.close()
+
+
+def ensure_default_database(
+    path: Path, progress: Progress = None, builder: Callable[[Path, Progress], None] | None = None
+) -> None:
+    """Make sure ``path`` exists, building the default database there once if it does not.
+
+    ``builder(path, progress)`` replaces `build_default_database` (tests use a small one).
+    """
+    builder = builder or build_default_database
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lock_path = path.with_name(path.name + ".lock")
+    with _exclusive(lock_path):
+        if path.exists():  # built by another process while this one waited for the lock
+            return
+        for stale in path.parent.glob(f".{path.name}.building-*"):
+            stale.unlink(missing_ok=True)
+        temporary = path.with_name(f".{path.name}.building-{os.getpid()}")
+        _say(progress, f"creating the default database {path} (first use)")
+        try:
+            builder(temporary, progress)
+            os.replace(temporary, path)
+        except BaseException:
+            temporary.unlink(missing_ok=True)
+            raise
+        # Safe to remove while still holding it: a waiter re-checks that the file exists.
+        lock_path.unlink(missing_ok=True)

@@ -1,0 +1,560 @@
+"""`Store`: the lifelong SQLite database of DESIGN.md §8.
+
+One file in WAL mode with foreign keys on.  Every write happens inside `Store.transaction`
+(``BEGIN IMMEDIATE`` … ``COMMIT``), so a process killed at any moment leaves the file as it
+was after the last committed transaction, and a second process (a reader such as
+``teachbot sessions list``, or another writer) waits on the busy timeout instead of failing.
+
+The database D of the paper is every scene that is not a demonstration of an unfinished
+session: the base dataset plus the demos of finished sessions (`Store.scene_ids`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sqlite3
+import threading
+from collections.abc import Iterable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from teachbot.descriptor import DEFAULT_PRESET, get_preset
+from teachbot.errors import InputError
+from teachbot.geometry import BUILTIN_PREFIX, DEFAULT_LEAF
+from teachbot.scene import Placement, Scene, scene_from_json
+from teachbot.store import schema
+from teachbot.store.schema import LABEL_SOURCES, now
+
+BUSY_TIMEOUT_MS = 30_000
+
+# When several sources state a label for the same pair, the first of these wins.  A teacher's
+# answer is direct evidence; dataset labels come from the dataset's own relation names; an
+# implication (yes/yes → 1, yes/no → 0 between two neighbours of one session) is the weakest.
+LABEL_PRECEDENCE = ("teacher", "dataset", "implied")
+
+
+def _load_metric(blob: bytes):
+    """Load a metric blob (npz, no pickle); a module-level hook so tests can stand in."""
+    from teachbot.metrics import load_metric
+
+    return load_metric(blob)
+
+
+def _metric_parameters(metric: Any) -> dict[str, Any]:
+    get_params = getattr(metric, "get_params", None)
+    if get_params is None:
+        return {}
+    params = {}
+    for key, value in get_params(deep=False).items():
+        try:
+            json.dumps(value)
+        except TypeError:
+            value = repr(value)
+        params[key] = value
+    return params
+
+
+def _round(values: Iterable[float]) -> list[float]:
+    return [round(float(v), 9) + 0.0 for v in values]
+
+
+def _absolute_model(model: str, base_dir: Path | None) -> str:
+    if model.startswith(BUILTIN_PREFIX):
+        return model
+    path = Path(model)
+    if not path.is_absolute() and base_dir is not None:
+        path = Path(base_dir) / path
+    return str(path.resolve()) if base_dir is not None or path.is_absolute() else model
+
+
+def scene_content_hash(scene: Scene) -> str:
+    """Hash of a scene's models and poses (not its name): equal scenes have equal hashes."""
+    content = {
+        part: {
+            "model": placement.model,
+            "translation": _round(placement.pose.translation),
+            "rotation": _round(placement.pose.rotation),
+        }
+        for part, placement in (("reference", scene.reference), ("object", scene.object))
+    }
+    return hashlib.sha256(json.dumps(content, sort_keys=True).encode()).hexdigest()
+
+
+@dataclass(frozen=True)
+class MetricInfo:
+    """A row of the metrics table without its blob."""
+
+    id: int
+    kind: str
+    parameters: dict[str, Any]
+    preset: str
+    is_prior: bool
+    created: str
+    note: str | None
+
+
+class Store:
+    """The teachbot database.
+
+    Use `Store.open`; a `Store` is a context manager that closes its connection.
+    """
+
+    def __init__(self, connection: sqlite3.Connection, path: Path) -> None:
+        self._connection = connection
+        self.path = path
+        self._lock = threading.RLock()
+        self._depth = 0
+
+    # ------------------------------------------------------------------ opening
+
+    @classmethod
+    def open(cls, path: str | Path, create: bool = True, progress=None) -> Store:
+        """Open a database, creating the default one when the file does not exist.
+
+        Parameters
+        ----------
+        path : path
+            The database file.
+        create : bool
+            Build the default database (synthetic dataset + LMNN prior) if ``path`` is
+            missing; otherwise a missing file is an `InputError`.
+        progress : callable, optional
+            ``progress(message: str)``, told what the first-use build is doing.
+
+        Raises
+        ------
+        InputError
+            Missing file (``create=False``), or a file that is not a teachbot database, is
+            corrupt, or has a newer schema.  Such a file is left byte-for-byte unchanged.
+        """
+        path = Path(path)
+        if path.is_dir():
+            raise InputError(f"{path} is a folder, not a database file")
+        if not path.exists():
+            if not create:
+                raise InputError(f"no database at {path}")
+            from teachbot.store.building import ensure_default_database
+
+            ensure_default_database(path, progress=progress)
+        return cls._open_existing(path)
+
+    @classmethod
+    def _open_existing(cls, path: Path) -> Store:
+        schema.check_file_header(path)
+        connection = cls._connect(path)
+        try:
+            schema.validate_connection(connection, path)
+            connection.execute("PRAGMA journal_mode = WAL")
+            schema.migrate(connection)
+        except BaseException:
+            connection.close()
+            raise
+        return cls(connection, path)
+
+    @classmethod
+    def create_empty(cls, path: str | Path) -> Store:
+        """Create a new database with the current schema and nothing in it.
+
+        Raises
+        ------
+        InputError
+            If ``path`` already exists.
+        """
+        path = Path(path)
+        if path.exists():
+            raise InputError(f"{path} already exists")
+        connection = cls._connect(path)
+        connection.execute("PRAGMA journal_mode = WAL")
+        schema.migrate(connection)
+        return cls(connection, path)
+
+    @staticmethod
+    def _connect(path: Path) -> sqlite3.Connection:
+        connection = sqlite3.connect(
+            str(path), timeout=BUSY_TIMEOUT_MS / 1000, isolation_level=None, check_same_thread=False
+        )
+        connection.execute(f"PRAGMA busy_timeout = {BUSY_TIMEOUT_MS}")
+        connection.execute("PRAGMA foreign_keys = ON")
+        # FULL: a committed answer survives a power cut, not only a killed process.
+        connection.execute("PRAGMA synchronous = FULL")
+        return connection
+
+    def close(self) -> None:
+        """Close the connection (idempotent)."""
+        if self._connection is not None:
+            self._connection.close()
+            self._connection = None
+
+    def __enter__(self) -> Store:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ plumbing
+
+    @property
+    def connection(self) -> sqlite3.Connection:
+        if self._connection is None:
+            raise RuntimeError("the store is closed")
+        return self._connection
+
+    @contextmanager
+    def transaction(self) -> Iterator[sqlite3.Connection]:
+        """One write transaction; nested uses join the outermost one."""
+        with self._lock:
+            if self._depth:
+                self._depth += 1
+                try:
+                    yield self.connection
+                finally:
+                    self._depth -= 1
+                return
+            self.connection.execute("BEGIN IMMEDIATE")
+            self._depth = 1
+            try:
+                yield self.connection
+            except BaseException:
+                self._depth = 0
+                self.connection.execute("ROLLBACK")
+                raise
+            self._depth = 0
+            self.connection.execute("COMMIT")
+
+    def execute(self, sql: str, parameters: Sequence[Any] = ()) -> sqlite3.Cursor:
+        with self._lock:
+            return self.connection.execute(sql, parameters)
+
+    def query(self, sql: str, parameters: Sequence[Any] = ()) -> list[sqlite3.Row]:
+        """Rows as tuples (read-only helper)."""
+        with self._lock:
+            return self.connection.execute(sql, parameters).fetchall()
+
+    @property
+    def schema_version(self) -> int:
+        return self.query("PRAGMA user_version")[0][0]
+
+    # ------------------------------------------------------------------ objects and scenes
+
+    def object_id(self, spec: str) -> int:
+        """Id of an object model spec, added if new."""
+        with self.transaction() as db:
+            row = db.execute("SELECT id FROM objects WHERE spec = ?", (spec,)).fetchone()
+            if row:
+                return row[0]
+            name = (
+                spec[len(BUILTIN_PREFIX) :] if spec.startswith(BUILTIN_PREFIX) else Path(spec).stem
+            )
+            return db.execute(
+                "INSERT INTO objects(spec, name) VALUES (?, ?)", (spec, name)
+            ).lastrowid
+
+    def add_scene(
+        self,
+        scene: Scene,
+        *,
+        relation: str | None = None,
+        source: str | None = None,
+        session_id: int | None = None,
+    ) -> int:
+        """Store a scene; mesh paths are made absolute.  Returns its id.
+
+        ``relation`` and ``source`` default to the scene's own.
+        """
+        reference = Placement(
+            _absolute_model(scene.reference.model, scene.base_dir), scene.reference.pose
+        )
+        obj = Placement(_absolute_model(scene.object.model, scene.base_dir), scene.object.pose)
+        relation = scene.relation if relation is None else relation
+        source = scene.source if source is None else source
+        stored = Scene(scene.name, reference, obj, relation=relation, source=source)
+        poses = {"reference": reference.pose.to_json(), "object": obj.pose.to_json()}
+        with self.transaction() as db:
+            return db.execute(
+                "INSERT INTO scenes(name, reference_id, object_id, poses, relation, source,"
+                " session_id, scene_json, content_hash, created)"
+                " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                (
+                    scene.name,
+                    self.object_id(reference.model),
+                    self.object_id(obj.model),
+                    json.dumps(poses),
+                    relation,
+                    source or "unknown",
+                    session_id,
+                    json.dumps(stored.to_json()),
+                    scene_content_hash(stored),
+                    now(),
+                ),
+            ).lastrowid
+
+    def scene(self, scene_id: int) -> Scene:
+        """The stored scene with this id."""
+        rows = self.query(
+            "SELECT scene_json, relation, source FROM scenes WHERE id = ?", (scene_id,)
+        )
+        if not rows:
+            raise InputError(f"no scene with id {scene_id}")
+        data, relation, source = rows[0]
+        scene = scene_from_json(json.loads(data), f"scene {scene_id}", None, check_models=False)
+        scene.relation, scene.source = relation, source
+        return scene
+
+    def scenes(self, scene_ids: Sequence[int]) -> list[Scene]:
+        return [self.scene(i) for i in scene_ids]
+
+    def scene_ids(self, in_database: bool = True) -> list[int]:
+        """Scene ids in id order.
+
+        ``in_database``: only the database D — base scenes and demos of finished sessions,
+        not the demos of a session still in progress.
+        """
+        if not in_database:
+            return [r[0] for r in self.query("SELECT id FROM scenes ORDER BY id")]
+        return [
+            r[0]
+            for r in self.query(
+                "SELECT s.id FROM scenes s LEFT JOIN sessions t ON s.session_id = t.id"
+                " WHERE s.session_id IS NULL OR t.status = 'finished' ORDER BY s.id"
+            )
+        ]
+
+    def scene_relations(self, scene_ids: Sequence[int]) -> list[str | None]:
+        relation = dict(self.query("SELECT id, relation FROM scenes"))
+        return [relation[i] for i in scene_ids]
+
+    def scene_names(self, scene_ids: Sequence[int]) -> list[str]:
+        names = dict(self.query("SELECT id, name FROM scenes"))
+        return [names[i] for i in scene_ids]
+
+    def count(self, table: str) -> int:
+        if table not in schema.EXPECTED_TABLES:
+            raise ValueError(f"unknown table {table}")
+        return self.query(f"SELECT COUNT(*) FROM {table}")[0][0]
+
+    # ------------------------------------------------------------------ descriptors
+
+    def put_descriptors(
+        self,
+        scene_ids: Sequence[int],
+        X: np.ndarray,
+        preset: str = DEFAULT_PRESET,
+        leaf: float = DEFAULT_LEAF,
+    ) -> None:
+        """Cache descriptors computed elsewhere (e.g. a dataset's)."""
+        definition = json.dumps(get_preset(preset).to_json(), sort_keys=True)
+        name = get_preset(preset).name
+        X = np.asarray(X, dtype="<f8")
+        with self.transaction() as db:
+            db.executemany(
+                "INSERT OR REPLACE INTO descriptors(scene_id, preset, leaf, preset_json, vector)"
+                " VALUES (?, ?, ?, ?, ?)",
+                [
+                    (int(i), name, float(leaf), definition, x.tobytes())
+                    for i, x in zip(scene_ids, X, strict=True)
+                ],
+            )
+
+    def descriptors(
+        self, scene_ids: Sequence[int], preset: str = DEFAULT_PRESET, leaf: float = DEFAULT_LEAF
+    ) -> np.ndarray:
+        """Descriptors of scenes (N, K), from the cache or computed and cached.
+
+        A cached vector computed with a different definition of the preset is recomputed.
+        """
+        definition = json.dumps(get_preset(preset).to_json(), sort_keys=True)
+        name = get_preset(preset).name
+        cached = {
+            scene_id: np.frombuffer(vector, dtype="<f8")
+            for scene_id, vector in self.query(
+                "SELECT scene_id, vector FROM descriptors"
+                " WHERE preset = ? AND leaf = ? AND preset_json = ?",
+                (name, float(leaf), definition),
+            )
+        }
+        missing = [i for i in dict.fromkeys(scene_ids) if i not in cached]
+        if missing:
+            computed = np.array([self.scene(i).descriptor(preset, leaf) for i in missing])
+            self.put_descriptors(missing, computed, preset, leaf)
+            cached.update(zip(missing, computed, strict=True))
+        size = get_preset(preset).size
+        if not scene_ids:
+            return np.zeros((0, size))
+        return np.array([cached[i] for i in scene_ids], dtype=np.float64)
+
+    # ------------------------------------------------------------------ labels
+
+    def add_label(self, i: int, j: int, y: int, source: str, session_id: int | None = None) -> None:
+        """State y(i, j) ∈ {0, 1} from ``source``; replaces that source's earlier statement."""
+        self.add_labels([(i, j, y)], source, session_id)
+
+    def add_labels(
+        self, triples: Iterable[tuple[int, int, int]], source: str, session_id: int | None = None
+    ) -> None:
+        """Many labels of one source at once (one transaction)."""
+        if source not in LABEL_SOURCES:
+            raise ValueError(f"label source must be one of {LABEL_SOURCES}, got {source!r}")
+        rows = []
+        for i, j, y in triples:
+            if i == j:
+                continue
+            a, b = (int(i), int(j)) if i < j else (int(j), int(i))
+            if y not in (0, 1):
+                raise ValueError(f"a label is 0 or 1, got {y!r}")
+            rows.append((a, b, int(y), source, session_id))
+        with self.transaction() as db:
+            db.executemany(
+                "INSERT INTO labels(scene_a, scene_b, y, source, session_id) VALUES (?, ?, ?, ?, ?)"
+                " ON CONFLICT(scene_a, scene_b, source) DO UPDATE SET y = excluded.y,"
+                " session_id = excluded.session_id",
+                rows,
+            )
+
+    def remove_labels(
+        self, pairs: Iterable[tuple[int, int]], source: str, session_id: int | None
+    ) -> None:
+        """Withdraw labels a session stated (an undone answer)."""
+        rows = [(min(i, j), max(i, j), source, session_id) for i, j in pairs if i != j]
+        with self.transaction() as db:
+            db.executemany(
+                "DELETE FROM labels"
+                " WHERE scene_a = ? AND scene_b = ? AND source = ? AND session_id IS ?",
+                rows,
+            )
+
+    def similarity(self, scene_ids: Sequence[int]) -> np.ndarray:
+        """Y over these scenes: 1 / 0 where a label is stored, NaN where none; diagonal 1.
+
+        Where several sources label a pair, `LABEL_PRECEDENCE` decides.
+        """
+        n = len(scene_ids)
+        Y = np.full((n, n), np.nan)
+        np.fill_diagonal(Y, 1.0)
+        if n == 0:
+            return Y
+        position = np.full(
+            max(self.query("SELECT COALESCE(MAX(id), 0) FROM scenes")[0][0], max(scene_ids)) + 1, -1
+        )
+        position[np.asarray(scene_ids)] = np.arange(n)
+        for source in reversed(LABEL_PRECEDENCE):  # the strongest source is written last
+            rows = self.query("SELECT scene_a, scene_b, y FROM labels WHERE source = ?", (source,))
+            if not rows:
+                continue
+            a, b, y = np.array(rows, dtype=np.int64).T
+            pa, pb = position[a], position[b]
+            keep = (pa >= 0) & (pb >= 0)
+            Y[pa[keep], pb[keep]] = y[keep]
+            Y[pb[keep], pa[keep]] = y[keep]
+        return Y
+
+    # ------------------------------------------------------------------ metrics
+
+    def add_metric(
+        self,
+        metric: Any,
+        prior: bool = False,
+        preset: str = DEFAULT_PRESET,
+        note: str | None = None,
+        parameters: dict[str, Any] | None = None,
+    ) -> int:
+        """Store a fitted metric; ``prior=True`` makes it the prior (older priors are kept)."""
+        parameters = _metric_parameters(metric) if parameters is None else parameters
+        with self.transaction() as db:
+            return db.execute(
+                "INSERT INTO metrics(kind, parameters, preset, blob, is_prior, created, note)"
+                " VALUES (?, ?, ?, ?, ?, ?, ?)",
+                (
+                    metric.name,
+                    json.dumps(parameters),
+                    get_preset(preset).name,
+                    metric.to_bytes(),
+                    int(prior),
+                    now(),
+                    note,
+                ),
+            ).lastrowid
+
+    def metric(self, metric_id: int):
+        """The metric with this id, loaded without pickle."""
+        rows = self.query("SELECT blob FROM metrics WHERE id = ?", (metric_id,))
+        if not rows:
+            raise InputError(f"no metric with id {metric_id}")
+        return _load_metric(bytes(rows[0][0]))
+
+    def metric_info(self, metric_id: int) -> MetricInfo:
+        rows = self.query(
+            "SELECT id, kind, parameters, preset, is_prior, created, note"
+            " FROM metrics WHERE id = ?",
+            (metric_id,),
+        )
+        if not rows:
+            raise InputError(f"no metric with id {metric_id}")
+        i, kind, parameters, preset, is_prior, created, note = rows[0]
+        return MetricInfo(i, kind, json.loads(parameters), preset, bool(is_prior), created, note)
+
+    def prior_metric_id(self) -> int:
+        rows = self.query("SELECT id FROM metrics WHERE is_prior = 1 ORDER BY id DESC LIMIT 1")
+        if not rows:
+            raise InputError(f"{self.path} has no prior metric; run `teachbot retrain`")
+        return rows[0][0]
+
+    def prior_metric(self) -> tuple[int, Any]:
+        """(id, metric) of the current prior: the most recently stored one."""
+        metric_id = self.prior_metric_id()
+        return metric_id, self.metric(metric_id)
+
+    def prior_history(self) -> list[MetricInfo]:
+        return [
+            self.metric_info(r[0])
+            for r in self.query("SELECT id FROM metrics WHERE is_prior = 1 ORDER BY id")
+        ]
+
+    # ------------------------------------------------------------------ sessions
+
+    def session_row(self, session_id: int) -> dict[str, Any]:
+        """A session's row as a dict (``demos`` parsed)."""
+        with self._lock:
+            cursor = self.connection.execute("SELECT * FROM sessions WHERE id = ?", (session_id,))
+            row = cursor.fetchone()
+            names = [d[0] for d in cursor.description]
+        if row is None:
+            raise InputError(f"no session with id {session_id}")
+        data = dict(zip(names, row, strict=True))
+        data["demos"] = json.loads(data["demos"])
+        return data
+
+    def session_ids(self) -> list[int]:
+        return [r[0] for r in self.query("SELECT id FROM sessions ORDER BY id")]
+
+    def queries(self, session_id: int) -> list[dict[str, Any]]:
+        """A session's queries in asking order."""
+        with self._lock:
+            cursor = self.connection.execute(
+                "SELECT position, demo_index, scene_id, rank, distance, answer, answered_at"
+                " FROM queries WHERE session_id = ? ORDER BY position",
+                (session_id,),
+            )
+            names = [d[0] for d in cursor.description]
+            return [dict(zip(names, row, strict=True)) for row in cursor.fetchall()]
+
+    def results(self, session_id: int) -> list[dict[str, Any]]:
+        """A session's imitation results, oldest first."""
+        with self._lock:
+            cursor = self.connection.execute(
+                "SELECT id, metric_id, reference_model, object_model, pose, loss, collision_free,"
+                " score, created FROM results WHERE session_id = ? ORDER BY id",
+                (session_id,),
+            )
+            names = [d[0] for d in cursor.description]
+            rows = [dict(zip(names, row, strict=True)) for row in cursor.fetchall()]
+        for row in rows:
+            row["pose"] = json.loads(row["pose"])
+            row["collision_free"] = (
+                None if row["collision_free"] is None else bool(row["collision_free"])
+            )
+        return rows

@@ -1,0 +1,679 @@
+"""The teaching session (paper §6.1, DESIGN.md §6) as a UI-free state machine.
+
+States: ``asking`` → ``decided`` → ``placed`` → ``scored`` → ``finished``.
+
+* ``start``: the demos D′ are described; for each demo the Q = 8 nearest scenes of the
+  database D under the prior metric are retrieved; D_NN, their union, is asked once per
+  scene, round-robin by rank over the demos (every demo's nearest neighbour first, then every
+  demo's second, …), so the most telling questions come first.
+* The teacher answers yes / no per neighbour, may skip one (a skipped query does not count in
+  ε_NN and its scene stays out of D*), change an earlier answer, or undo the last action.
+  A neighbour's answer says whether that scene shows the *new relation*, so it applies to
+  every demo: answering neighbour j labels (d, j) for every demo d.  Each answer is committed
+  (with its labels) in its own transaction as it is given.
+* ``decide``: ε_NN = yes / answered; ε_NN ≥ 0.77 (compared exactly on integers) keeps the
+  prior metric, otherwise a local metric of the prior's kind is learned on D* = D′ ∪ D_NN
+  with the full Y* of `local_similarity` (no/no → 1 is used here only).
+* ``imitate`` runs the pose search with the chosen metric; ``score`` records 0 / 0.5 / 1.
+* ``finish``: the demos join D and Y grows by demo–demo 1, the teacher's answers and the
+  valid implications of `implied_labels` (yes/yes → 1, yes/no → 0, never no/no → 1).
+
+Nothing is kept only in memory: a session object is a view of its rows in the store, so a
+session interrupted at any point resumes (`TeachingSession.resume`) exactly where it stopped.
+"""
+
+from __future__ import annotations
+
+import json
+import uuid
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Final
+
+import numpy as np
+
+from teachbot.errors import InputError
+from teachbot.geometry import DEFAULT_LEAF, ObjectModel
+from teachbot.scene import Scene
+from teachbot.store import Store
+from teachbot.store.schema import now
+
+NEIGHBOURS = 8  # Q, neighbours retrieved per demo (paper §6.1)
+EPS_STAR_PERCENT = 77  # ε*: the prior is kept when ε_NN ≥ 77 %
+SCORES = (0.0, 0.5, 1.0)
+
+
+class _Skipped:
+    """The answer of a skipped query (a singleton, distinct from True / False / None)."""
+
+    _instance = None
+
+    def __new__(cls) -> _Skipped:
+        if cls._instance is None:
+            cls._instance = super().__new__(cls)
+        return cls._instance
+
+    def __repr__(self) -> str:
+        return "SKIPPED"
+
+    def __bool__(self) -> bool:
+        raise TypeError("SKIPPED is neither yes nor no; compare with `is SKIPPED`")
+
+
+SKIPPED: Final = _Skipped()
+
+_TO_DB = {True: "yes", False: "no"}
+_FROM_DB = {"yes": True, "no": False, "skipped": SKIPPED, None: None}
+
+
+def _db_answer(answer: Any) -> str | None:
+    if answer is SKIPPED:
+        return "skipped"
+    if answer is None:
+        return None
+    return _TO_DB[bool(answer)]
+
+
+def _make_metric(kind: str) -> Any:
+    """A new, unfitted metric of ``kind``; a module-level hook so tests can stand in."""
+    from teachbot.metrics import make_metric
+
+    return make_metric(kind)
+
+
+# --------------------------------------------------------------------------- the rules
+
+
+def keeps_prior(yes: int, answered: int) -> bool:
+    """ε_NN = yes / answered ≥ 0.77, decided on integers (exactly 77 % keeps the prior)."""
+    if answered <= 0:
+        raise InputError("no neighbour was answered yes or no: ε_NN is undefined")
+    return yes * 100 >= EPS_STAR_PERCENT * answered
+
+
+def round_robin(
+    neighbour_ids: np.ndarray, distances: np.ndarray
+) -> list[tuple[int, int, int, float]]:
+    """Order D_NN for asking: by rank, then by demo; each scene once (at its first occurrence).
+
+    Parameters
+    ----------
+    neighbour_ids : (D, Q) scene ids, row d the neighbours of demo d, nearest first.
+    distances : (D, Q) their distances under the prior.
+
+    Returns
+    -------
+    list of (demo_index, scene_id, rank, distance)
+    """
+    order, seen = [], set()
+    demos, ranks = neighbour_ids.shape
+    for rank in range(ranks):
+        for demo in range(demos):
+            scene_id = int(neighbour_ids[demo, rank])
+            if scene_id not in seen:
+                seen.add(scene_id)
+                order.append((demo, scene_id, rank, float(distances[demo, rank])))
+    return order
+
+
+def local_similarity(demo_count: int, answers: Sequence[bool]) -> np.ndarray:
+    """Y* of the local problem over D* = the demos followed by the answered neighbours.
+
+    demo–demo 1; demo–neighbour = the answer; neighbour–neighbour by transitivity:
+    yes,yes → 1; yes,no → 0; no,no → 1 (the paper's fill-in, for the local problem only).
+    The matrix is completely specified (no NaN), diagonal 1.
+    """
+    yes = np.array([bool(a) for a in answers], dtype=bool)
+    n = demo_count + len(yes)
+    Y = np.ones((n, n))
+    neighbours = slice(demo_count, n)
+    Y[:demo_count, neighbours] = yes[None, :]
+    Y[neighbours, :demo_count] = yes[:, None]
+    Y[neighbours, neighbours] = (yes[:, None] == yes[None, :]).astype(float)
+    return Y
+
+
+def implied_labels(answers: Mapping[int, bool]) -> list[tuple[int, int, int]]:
+    """Labels between neighbours that the answers imply and that are valid in the global Y.
+
+    yes,yes → 1 (both show the new relation); yes,no → 0.  no,no implies nothing: two scenes
+    that both differ from the new relation may differ from each other too.
+
+    Parameters
+    ----------
+    answers : scene id → answer (yes = True), answered neighbours only.
+    """
+    items = sorted(answers.items())
+    labels = []
+    for index, (j, yes_j) in enumerate(items):
+        for k, yes_k in items[index + 1 :]:
+            if yes_j and yes_k:
+                labels.append((j, k, 1))
+            elif yes_j != yes_k:
+                labels.append((j, k, 0))
+    return labels
+
+
+# --------------------------------------------------------------------------- results
+
+
+@dataclass(frozen=True)
+class Query:
+    """One neighbour asked of the teacher.
+
+    Attributes
+    ----------
+    index : position in asking order.
+    demo_index : the demo it was retrieved for (first).
+    scene_id, scene : the neighbour scene of D.
+    rank : 0-based rank among that demo's neighbours.
+    distance : its prior-metric distance to that demo.
+    answer : True (yes), False (no), None (unanswered) or `SKIPPED`.
+    """
+
+    index: int
+    demo_index: int
+    scene_id: int
+    scene: Scene
+    rank: int
+    distance: float
+    answer: Any
+
+
+@dataclass(frozen=True)
+class Decision:
+    """Which metric the session uses: the prior (ε_NN ≥ 0.77) or a local one."""
+
+    eps_nn: float
+    use_prior: bool
+    metric: Any
+    metric_id: int
+
+
+@dataclass(frozen=True)
+class Summary:
+    """What `TeachingSession.finish` added to the database."""
+
+    session_id: int
+    relation: str
+    demo_ids: list[int]
+    eps_nn: float | None
+    decision: str | None
+    metric_id: int | None
+    score: float | None
+    labels: dict[str, int]  # source → labels of this session now in Y
+
+
+# --------------------------------------------------------------------------- the session
+
+
+class TeachingSession:
+    """A teaching session stored in a `Store`; see the module docstring for the rules."""
+
+    def __init__(self, store: Store, session_id: int) -> None:
+        self.store = store
+        self.id = int(session_id)
+        self._scenes: dict[int, Scene] = {}
+        self._metrics: dict[int, Any] = {}
+        self._row = store.session_row(self.id)
+        self._queries: list[Query] = []
+        self._reload()
+
+    # ------------------------------------------------------------------ creating
+
+    @classmethod
+    def start(
+        cls,
+        store: Store,
+        relation: str,
+        teacher: str,
+        demos: Sequence[Scene],
+        neighbours: int = NEIGHBOURS,
+        *,
+        descriptors: np.ndarray | None = None,
+        leaf: float = DEFAULT_LEAF,
+    ) -> TeachingSession:
+        """Start a session: store the demos and the queries of their nearest neighbours.
+
+        Parameters
+        ----------
+        store : the database; its prior metric retrieves the neighbours from D.
+        relation : name of the new relation.
+        teacher : who is teaching.
+        demos : the demonstrations D′ (at least one).
+        neighbours : Q, neighbours per demo.
+        descriptors : (len(demos), K), optional
+            The demos' descriptors under the prior's preset, if already computed.
+        leaf : voxel size of the descriptors.
+        """
+        relation = (relation or "").strip()
+        teacher = (teacher or "").strip()
+        if not relation:
+            raise InputError("a session needs the new relation's name")
+        if not teacher:
+            raise InputError("a session needs the teacher's name")
+        if len(demos) < 1:
+            raise InputError("a session needs at least one demonstration")
+        if not isinstance(neighbours, int) or neighbours < 1:
+            raise InputError(f"neighbours per demo must be a positive integer, got {neighbours!r}")
+        prior_id, prior = store.prior_metric()
+        preset = store.metric_info(prior_id).preset
+        if descriptors is None:
+            demo_X = np.array([scene.descriptor(preset, leaf) for scene in demos])
+        else:
+            demo_X = np.asarray(descriptors, dtype=np.float64)
+            if demo_X.shape[0] != len(demos):
+                raise InputError(f"{len(demos)} demos but {demo_X.shape[0]} descriptors")
+        database = store.scene_ids(in_database=True)
+        if not database:
+            raise InputError(f"{store.path} holds no scenes to ask about")
+        X_database = store.descriptors(database, preset, leaf)
+        k = min(neighbours, len(database))
+        distances, indices = prior.kneighbors(demo_X, X_database, k)
+        order = round_robin(np.asarray(database)[indices], distances)
+        with store.transaction() as db:
+            session_id = db.execute(
+                "INSERT INTO sessions(uid, relation, teacher, status, started, neighbours, preset,"
+                " leaf, prior_metric_id) VALUES (?, ?, ?, 'asking', ?, ?, ?, ?, ?)",
+                (uuid.uuid4().hex, relation, teacher, now(), neighbours, preset, leaf, prior_id),
+            ).lastrowid
+            demo_ids = [
+                store.add_scene(scene, relation=relation, source="session", session_id=session_id)
+                for scene in demos
+            ]
+            store.put_descriptors(demo_ids, demo_X, preset, leaf)
+            db.execute(
+                "UPDATE sessions SET demos = ? WHERE id = ?", (json.dumps(demo_ids), session_id)
+            )
+            db.executemany(
+                "INSERT INTO queries(session_id, position, demo_index, scene_id, rank, distance)"
+                " VALUES (?, ?, ?, ?, ?, ?)",
+                [(session_id, position, *item) for position, item in enumerate(order)],
+            )
+        return cls(store, session_id)
+
+    @classmethod
+    def resume(cls, store: Store, session_id: int) -> TeachingSession:
+        """The stored session, in the state it was left in."""
+        return cls(store, session_id)
+
+    # ------------------------------------------------------------------ reading
+
+    def _reload(self) -> None:
+        self._row = self.store.session_row(self.id)
+        queries = []
+        for row in self.store.queries(self.id):
+            scene_id = row["scene_id"]
+            if scene_id not in self._scenes:
+                self._scenes[scene_id] = self.store.scene(scene_id)
+            queries.append(
+                Query(
+                    row["position"],
+                    row["demo_index"],
+                    scene_id,
+                    self._scenes[scene_id],
+                    row["rank"],
+                    row["distance"],
+                    _FROM_DB[row["answer"]],
+                )
+            )
+        self._queries = queries
+
+    @property
+    def state(self) -> str:
+        """``asking``, ``decided``, ``placed``, ``scored`` or ``finished``."""
+        return self._row["status"]
+
+    @property
+    def relation(self) -> str:
+        return self._row["relation"]
+
+    @property
+    def teacher(self) -> str:
+        return self._row["teacher"]
+
+    @property
+    def demo_ids(self) -> list[int]:
+        return list(self._row["demos"])
+
+    @property
+    def demos(self) -> list[Scene]:
+        return [self._scene(i) for i in self.demo_ids]
+
+    @property
+    def preset(self) -> str:
+        return self._row["preset"]
+
+    @property
+    def leaf(self) -> float:
+        return self._row["leaf"]
+
+    @property
+    def queries(self) -> list[Query]:
+        return list(self._queries)
+
+    @property
+    def current(self) -> Query | None:
+        """The next unanswered query in asking order (skipped ones are not unanswered)."""
+        return next((q for q in self._queries if q.answer is None), None)
+
+    @property
+    def finished_asking(self) -> bool:
+        return all(q.answer is not None for q in self._queries)
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Queries by answer: ``yes``, ``no``, ``skipped``, ``unanswered``, ``total``."""
+        answers = [q.answer for q in self._queries]
+        return {
+            "yes": sum(a is True for a in answers),
+            "no": sum(a is False for a in answers),
+            "skipped": sum(a is SKIPPED for a in answers),
+            "unanswered": sum(a is None for a in answers),
+            "total": len(answers),
+        }
+
+    @property
+    def eps_nn(self) -> float | None:
+        """ε_NN = yes / answered (skipped queries excluded); ``None`` before any answer."""
+        counts = self.counts
+        answered = counts["yes"] + counts["no"]
+        return counts["yes"] / answered if answered else None
+
+    @property
+    def decision(self) -> Decision | None:
+        if self._row["decision"] is None:
+            return None
+        use_prior = self._row["decision"] == "prior"
+        metric_id = self._row["prior_metric_id"] if use_prior else self._row["local_metric_id"]
+        return Decision(self._row["eps_nn"], use_prior, self._metric(metric_id), metric_id)
+
+    @property
+    def score_value(self) -> float | None:
+        results = self.store.results(self.id)
+        return results[-1]["score"] if results else None
+
+    def _scene(self, scene_id: int) -> Scene:
+        if scene_id not in self._scenes:
+            self._scenes[scene_id] = self.store.scene(scene_id)
+        return self._scenes[scene_id]
+
+    def _metric(self, metric_id: int) -> Any:
+        if metric_id not in self._metrics:
+            self._metrics[metric_id] = self.store.metric(metric_id)
+        return self._metrics[metric_id]
+
+    def demo_descriptors(self) -> np.ndarray:
+        """(D′, K) descriptors of the demos under the session's preset."""
+        return self.store.descriptors(self.demo_ids, self.preset, self.leaf)
+
+    # ------------------------------------------------------------------ answering
+
+    def _require(self, *states: str) -> None:
+        self._reload()
+        if self.state not in states:
+            if self.state == "finished":
+                raise InputError(f"session {self.id} is finished")
+            raise InputError(
+                f"session {self.id} is {self.state}; this needs it {' or '.join(states)}"
+            )
+
+    def _reopen_if_decided(self, db) -> None:
+        """A changed answer after the decision invalidates it: back to asking."""
+        if self.state == "decided":
+            db.execute(
+                "UPDATE sessions SET status = 'asking', decision = NULL, eps_nn = NULL,"
+                " local_metric_id = NULL WHERE id = ?",
+                (self.id,),
+            )
+
+    def _query(self, index: int | None) -> Query:
+        if index is None:
+            query = self.current
+            if query is None:
+                raise InputError("every query is answered or skipped")
+            return query
+        if not isinstance(index, int) or not 0 <= index < len(self._queries):
+            raise InputError(f"no query {index!r} (the session has {len(self._queries)})")
+        return self._queries[index]
+
+    def _write_labels(self, scene_id: int, answer: Any) -> None:
+        """The teacher labels (demo, neighbour) for every demo, or withdraw them."""
+        pairs = [(demo, scene_id) for demo in self.demo_ids]
+        if answer is True or answer is False:
+            self.store.add_labels([(d, j, int(answer)) for d, j in pairs], "teacher", self.id)
+        else:
+            self.store.remove_labels(pairs, "teacher", self.id)
+
+    def _set_answer(self, query: Query, answer: Any) -> Query:
+        with self.store.transaction() as db:
+            self._reopen_if_decided(db)
+            stamp = now()
+            db.execute(
+                "UPDATE queries SET answer = ?, answered_at = ?"
+                " WHERE session_id = ? AND position = ?",
+                (_db_answer(answer), stamp, self.id, query.index),
+            )
+            db.execute(
+                "INSERT INTO answer_log(session_id, position, previous, answer, at)"
+                " VALUES (?, ?, ?, ?, ?)",
+                (self.id, query.index, _db_answer(query.answer), _db_answer(answer), stamp),
+            )
+            self._write_labels(query.scene_id, answer)
+        self._reload()
+        return self._queries[query.index]
+
+    def answer(self, yes: bool, index: int | None = None) -> Query:
+        """Answer the current query (or change the answer of query ``index``).
+
+        Returns the query with its new answer.  Committed before returning.
+        """
+        self._require("asking", "decided")
+        if not isinstance(yes, bool | np.bool_):
+            raise InputError(f"an answer is yes (True) or no (False), got {yes!r}")
+        return self._set_answer(self._query(index), bool(yes))
+
+    def skip(self, index: int | None = None) -> Query:
+        """Skip the current query (or query ``index``): it does not count in ε_NN."""
+        self._require("asking", "decided")
+        return self._set_answer(self._query(index), SKIPPED)
+
+    def undo(self) -> Query | None:
+        """Undo the last answer, skip or change.
+
+        Returns the restored query, or ``None`` when there is nothing to undo.
+        """
+        self._require("asking", "decided")
+        with self.store.transaction() as db:
+            row = db.execute(
+                "SELECT id, position, previous FROM answer_log WHERE session_id = ?"
+                " ORDER BY id DESC LIMIT 1",
+                (self.id,),
+            ).fetchone()
+            if row is None:
+                return None
+            log_id, position, previous = row
+            self._reopen_if_decided(db)
+            answered_at = None
+            if previous is not None:
+                before = db.execute(
+                    "SELECT at FROM answer_log WHERE session_id = ? AND position = ? AND id < ?"
+                    " ORDER BY id DESC LIMIT 1",
+                    (self.id, position, log_id),
+                ).fetchone()
+                answered_at = before[0] if before else None
+            db.execute(
+                "UPDATE queries SET answer = ?, answered_at = ?"
+                " WHERE session_id = ? AND position = ?",
+                (previous, answered_at, self.id, position),
+            )
+            db.execute("DELETE FROM answer_log WHERE id = ?", (log_id,))
+            self._write_labels(self._queries[position].scene_id, _FROM_DB[previous])
+        self._reload()
+        return self._queries[position]
+
+    # ------------------------------------------------------------------ deciding
+
+    def local_problem(self) -> tuple[list[int], np.ndarray, np.ndarray]:
+        """D* (scene ids: demos, then answered neighbours in asking order), X*, Y*."""
+        answered = [q for q in self._queries if q.answer is True or q.answer is False]
+        ids = self.demo_ids + [q.scene_id for q in answered]
+        X = self.store.descriptors(ids, self.preset, self.leaf)
+        Y = local_similarity(len(self.demo_ids), [q.answer for q in answered])
+        return ids, X, Y
+
+    def decide(self, progress: Callable[[str], None] | None = None) -> Decision:
+        """Keep the prior (ε_NN ≥ 0.77) or learn a local metric on D*; committed.
+
+        Every query must be answered or skipped, and at least one answered.
+        """
+        self._reload()
+        if self.state != "asking":
+            if self.decision is None:
+                raise InputError(f"session {self.id} is {self.state}")
+            return self.decision
+        counts = self.counts
+        if counts["unanswered"]:
+            raise InputError(
+                f"{counts['unanswered']} queries are still unanswered (answer or skip them)"
+            )
+        yes, answered = counts["yes"], counts["yes"] + counts["no"]
+        use_prior = keeps_prior(yes, answered)
+        eps_nn = yes / answered
+        local_id = None
+        if not use_prior:
+            if progress is not None:
+                progress(f"ε_NN = {eps_nn:.0%} < {EPS_STAR_PERCENT}%: learning a local metric")
+            local_id = self._learn_local_metric()
+        with self.store.transaction() as db:
+            db.execute(
+                "UPDATE sessions SET status = 'decided', eps_nn = ?, decision = ?,"
+                " local_metric_id = ? WHERE id = ? AND status = 'asking'",
+                (eps_nn, "prior" if use_prior else "local", local_id, self.id),
+            )
+        self._reload()
+        return self.decision
+
+    def _learn_local_metric(self) -> int:
+        prior = self._metric(self._row["prior_metric_id"])
+        _, X, Y = self.local_problem()
+        local = _make_metric(prior.name)
+        if "random_state" in local.get_params():
+            local.set_params(random_state=0)
+        local.fit(X, Y)
+        return self.store.add_metric(
+            local, preset=self.preset, note=f"local metric of session {self.id}"
+        )
+
+    # ------------------------------------------------------------------ imitating
+
+    def imitate(
+        self,
+        reference_model: ObjectModel,
+        object_model: ObjectModel,
+        progress=None,
+        cancel=None,
+        **search_options,
+    ):
+        """Search the object's pose with the decided metric (`teachbot.imitation.search_pose`).
+
+        The best candidate is stored as the session's result (state ``placed``); a cancelled
+        search that found nothing stores nothing.
+        """
+        self._require("decided", "placed", "scored")
+        try:
+            from teachbot.imitation import search_pose
+        except ImportError as exc:
+            raise RuntimeError(
+                f"the pose search (teachbot.imitation) is not available: {exc}"
+            ) from None
+        decision = self.decision
+        result = search_pose(
+            self.demo_descriptors(),
+            decision.metric,
+            reference_model,
+            object_model,
+            preset=self.preset,
+            leaf=self.leaf,
+            progress=progress,
+            cancel=cancel,
+            **search_options,
+        )
+        if result.poses:
+            best = result.poses[0]
+            with self.store.transaction() as db:
+                db.execute(
+                    "INSERT INTO results(session_id, metric_id, reference_model, object_model,"
+                    " pose, loss, collision_free, created) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                    (
+                        self.id,
+                        decision.metric_id,
+                        reference_model.name,
+                        object_model.name,
+                        json.dumps(best.pose.to_json()),
+                        float(best.loss),
+                        int(bool(best.collision_free)),
+                        now(),
+                    ),
+                )
+                db.execute("UPDATE sessions SET status = 'placed' WHERE id = ?", (self.id,))
+            self._reload()
+        return result
+
+    def score(self, value: float) -> None:
+        """The teacher's score of the latest result: 0, 0.5 or 1."""
+        self._require("placed", "scored")
+        if isinstance(value, bool) or value not in SCORES:
+            raise InputError(f"a score is 0, 0.5 or 1, got {value!r}")
+        with self.store.transaction() as db:
+            db.execute(
+                "UPDATE results SET score = ?"
+                " WHERE id = (SELECT MAX(id) FROM results WHERE session_id = ?)",
+                (float(value), self.id),
+            )
+            db.execute("UPDATE sessions SET status = 'scored' WHERE id = ?", (self.id,))
+        self._reload()
+
+    # ------------------------------------------------------------------ saving
+
+    def finish(self) -> Summary:
+        """Save: the demos join D; Y grows by demo–demo 1, the answers and valid implications.
+
+        A session still asking with every query answered or skipped is decided first.
+        """
+        self._reload()
+        if self.state == "asking":
+            self.decide()
+        self._require("decided", "placed", "scored")
+        demos = self.demo_ids
+        answers = {
+            q.scene_id: q.answer for q in self._queries if q.answer is True or q.answer is False
+        }
+        with self.store.transaction() as db:
+            self.store.add_labels(
+                [(a, b, 1) for i, a in enumerate(demos) for b in demos[i + 1 :]], "teacher", self.id
+            )
+            self.store.add_labels(
+                [(d, j, int(y)) for j, y in answers.items() for d in demos], "teacher", self.id
+            )
+            self.store.add_labels(implied_labels(answers), "implied", self.id)
+            db.execute(
+                "UPDATE sessions SET status = 'finished', ended = ? WHERE id = ?", (now(), self.id)
+            )
+        self._reload()
+        counts = dict(
+            self.store.query(
+                "SELECT source, COUNT(*) FROM labels WHERE session_id = ? GROUP BY source",
+                (self.id,),
+            )
+        )
+        return Summary(
+            self.id,
+            self.relation,
+            demos,
+            self._row["eps_nn"],
+            self._row["decision"],
+            self.decision.metric_id if self.decision else None,
+            self.score_value,
+            counts,
+        )
