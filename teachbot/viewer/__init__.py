@@ -63,10 +63,12 @@ def open_viewer(
     """
     if not enabled:
         return NullViewer("the 3-D view is off")
+    from teachbot.viewer.meshcat_viewer import MeshcatViewer, import_meshcat
+
     try:
-        from teachbot.viewer.meshcat_viewer import MeshcatViewer
+        import_meshcat()
     except ImportError as exc:
-        return NullViewer(f"meshcat is not installed ({exc.name or exc}); pip install meshcat")
+        return NullViewer(f"meshcat is not installed ({exc}); pip install meshcat")
     server = None
     try:
         if url is not None:

@@ -98,11 +98,10 @@ def grid_layout(bounds: Sequence[np.ndarray], columns: int | None = None) -> Lay
         )
         footprint_center = (box[0] + box[1]) / 2
         offset = center - np.array([footprint_center[0], footprint_center[1], 0.0])
-        caption_y = center[1] + min(box[1][1] - footprint_center[1], cell_depth / 2)
         cells.append(
             Cell(
                 offset=offset,
-                caption_position=np.array([center[0], caption_y, caption_z]),
+                caption_position=np.array([center[0], center[1], caption_z]),
                 caption_max_width=0.92 * cell_width,
                 caption_height=caption_height,
             )
