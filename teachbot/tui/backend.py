@@ -1,0 +1,369 @@
+"""What the teaching app needs from the database and the teaching layer, in one place.
+
+`TeachBackend` wraps a `teachbot.store.Store` and `teachbot.teaching.TeachingSession`: the
+screens ask it for plain records (`SceneSummary`, `DemoSet`, `SessionRow`) and never touch
+the store themselves, so they can be tested against a small stand-in.
+"""
+
+from __future__ import annotations
+
+import getpass
+import threading
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from teachbot.descriptor import DEFAULT_PRESET, get_preset
+from teachbot.errors import InputError
+from teachbot.geometry import BUILTIN_PREFIX, Pose, load_model
+from teachbot.scene import Placement, Scene, load_scene
+from teachbot.teaching import EPS_STAR_PERCENT, TeachingSession
+
+DEMOS_PER_RELATION = 3
+EPS_THRESHOLD = EPS_STAR_PERCENT / 100  # shown to the teacher; the rule is teaching.keeps_prior
+
+
+@dataclass(frozen=True)
+class SceneSummary:
+    """What the app shows of a scene in text.
+
+    Attributes
+    ----------
+    name : str
+    reference, object : str
+        The two objects' model names (``builtin:`` dropped).
+    offset : tuple of float
+        The object's position relative to the gravity-aligned reference frame (m).
+    histograms : dict
+        ``theta`` / ``phi`` / ``distance`` → the descriptor's histogram values.
+    """
+
+    name: str
+    reference: str
+    object: str
+    offset: tuple[float, float, float]
+    histograms: dict[str, list[float]] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class DemoSet:
+    """A ready-made set of demonstrations of one relation."""
+
+    title: str
+    relation: str
+    scenes: list[Scene]
+
+
+@dataclass(frozen=True)
+class Placed:
+    """A pose search's outcome as the placement screen shows it.
+
+    Attributes
+    ----------
+    search : teachbot.imitation.SearchResult
+    scene : Scene or None
+        The two new objects with the object at the best pose (``None``: nothing feasible).
+    summary : SceneSummary or None
+        Its text summary.
+    """
+
+    search: Any
+    scene: Scene | None
+    summary: SceneSummary | None
+
+
+@dataclass(frozen=True)
+class SessionRow:
+    """One past or unfinished session as listed in the app."""
+
+    id: int
+    relation: str
+    teacher: str
+    status: str
+    answered: int
+    queries: int
+    eps_nn: float | None
+    decision: str | None
+    score: float | None
+    started: str
+
+
+def model_name(spec: str) -> str:
+    """A model spec as a person reads it: ``builtin:cup`` → ``cup``, a path → its file name."""
+    if spec.startswith(BUILTIN_PREFIX):
+        return spec[len(BUILTIN_PREFIX) :]
+    return Path(spec).name
+
+
+def summarize_scene(
+    scene: Scene, descriptor: Sequence[float] | None = None, preset: str = DEFAULT_PRESET
+) -> SceneSummary:
+    """The text summary of ``scene``; its descriptor is computed unless given."""
+    values = list(scene.descriptor(preset) if descriptor is None else descriptor)
+    histograms = {
+        block: [float(v) for v in values[sl]] for block, sl in get_preset(preset).blocks.items()
+    }
+    x, y, z = (float(v) for v in scene.relative_pose().translation)
+    return SceneSummary(
+        name=scene.name,
+        reference=model_name(scene.reference.model),
+        object=model_name(scene.object.model),
+        offset=(x, y, z),
+        histograms=histograms,
+    )
+
+
+def load_scene_files(text: str) -> list[Scene]:
+    """Scenes from a path the teacher typed: one scene file, several (space separated), or a folder.
+
+    Raises
+    ------
+    InputError
+        When nothing is given, a path does not exist, or a folder holds no ``.json`` file.
+    """
+    parts = text.split()
+    if not parts:
+        raise InputError("type a scene file or a folder of scene files")
+    paths: list[Path] = []
+    for part in parts:
+        path = Path(part).expanduser()
+        if path.is_dir():
+            found = sorted(path.glob("*.json"))
+            if not found:
+                raise InputError(f"no .json scene files in {path}")
+            paths.extend(found)
+        elif path.is_file():
+            paths.append(path)
+        else:
+            raise InputError(f"no such file or folder: {path}")
+    return [load_scene(path) for path in paths]
+
+
+def builtin_demo_sets(per_relation: int = DEMOS_PER_RELATION, seed: int = 0) -> list[DemoSet]:
+    """Demo sets of the held-out relations: the first scenes of each in the default dataset."""
+    from teachbot.datasets import HELD_OUT_RELATIONS, default_dataset
+
+    dataset = default_dataset(seed=seed)
+    sets = []
+    for relation in HELD_OUT_RELATIONS:
+        scenes = [
+            scene
+            for scene, held in zip(dataset.scenes, dataset.held_out, strict=True)
+            if held and scene.relation == relation
+        ][:per_relation]
+        if scenes:
+            sets.append(DemoSet(f"{relation}  ({len(scenes)} demos, built-in)", relation, scenes))
+    return sets
+
+
+class TeachBackend:
+    """The store and teaching calls behind the teaching app.
+
+    Parameters
+    ----------
+    store : teachbot.store.Store
+        The open database.
+    demo_sets : callable, optional
+        Returns the built-in demo sets (default: `builtin_demo_sets`; it generates the
+        synthetic dataset, so the start screen calls it in a worker).
+    """
+
+    def __init__(self, store: Any, demo_sets: Callable[[], list[DemoSet]] | None = None) -> None:
+        self.store = store
+        self.path = Path(store.path)
+        self._demo_sets = demo_sets or builtin_demo_sets
+        self._summaries: dict[Any, SceneSummary] = {}
+
+    # ------------------------------------------------------------------ database
+
+    def database_path_text(self) -> str:
+        return str(self.path)
+
+    def database_lines(self) -> list[str]:
+        """Lines describing the database and its prior metric for the start screen."""
+        from teachbot.metrics import DISPLAY_NAMES, METRIC_NAMES
+
+        scenes = len(self.store.scene_ids(in_database=True))
+        relations = {r for r in self.store.scene_relations(self.store.scene_ids()) if r}
+        try:
+            info = self.store.metric_info(self.store.prior_metric_id())
+        except InputError as exc:
+            prior = f"none ({exc})"
+        else:
+            names = dict(zip(METRIC_NAMES, DISPLAY_NAMES, strict=False))
+            prior = f"{names.get(info.kind, info.kind)} (metric {info.id}, {info.created[:10]})"
+        return [
+            f"database  {self.path}  ·  {scenes} scenes of {len(relations)} relations",
+            f"prior metric  {prior}",
+        ]
+
+    # ------------------------------------------------------------------ demos
+
+    def demo_sets(self) -> list[DemoSet]:
+        """The built-in demo sets (slow the first time: call it from a worker)."""
+        return self._demo_sets()
+
+    def default_relation_name(self, demos: Sequence[Scene]) -> str:
+        """The relation named in the demo files, else ``new relation``."""
+        names = {scene.relation for scene in demos if scene.relation}
+        return names.pop() if len(names) == 1 else "new relation"
+
+    @staticmethod
+    def default_teacher() -> str:
+        try:
+            return getpass.getuser()
+        except Exception:  # no login name (containers): any name will do
+            return "teacher"
+
+    def load_scene_files(self, text: str) -> list[Scene]:
+        return load_scene_files(text)
+
+    def summary(self, scene: Scene, key: Any = None) -> SceneSummary:
+        """The cached text summary of a scene (``key`` identifies it; default its name)."""
+        key = scene.name if key is None else key
+        if key not in self._summaries:
+            self._summaries[key] = summarize_scene(scene)
+        return self._summaries[key]
+
+    # ------------------------------------------------------------------ sessions
+
+    def start_session(
+        self, relation: str, teacher: str, demos: list[Scene], neighbours: int
+    ) -> TeachingSession:
+        return TeachingSession.start(self.store, relation, teacher, demos, neighbours)
+
+    def resume_session(self, session_id: int) -> TeachingSession:
+        return TeachingSession.resume(self.store, session_id)
+
+    def finish_session(self, session: TeachingSession) -> Any:
+        return session.finish()
+
+    def _rows(self) -> list[SessionRow]:
+        rows = []
+        for session_id in reversed(self.store.session_ids()):
+            row = self.store.session_row(session_id)
+            queries = self.store.queries(session_id)
+            results = self.store.results(session_id)
+            rows.append(
+                SessionRow(
+                    id=session_id,
+                    relation=row["relation"],
+                    teacher=row["teacher"],
+                    status=row["status"],
+                    answered=sum(1 for q in queries if q["answer"] is not None),
+                    queries=len(queries),
+                    eps_nn=row["eps_nn"],
+                    decision=row["decision"],
+                    score=results[-1]["score"] if results else None,
+                    started=row["started"],
+                )
+            )
+        return rows
+
+    def unfinished_sessions(self) -> list[SessionRow]:
+        """Sessions not finished yet, newest first."""
+        return [row for row in self._rows() if row.status != "finished"]
+
+    def past_sessions(self) -> list[SessionRow]:
+        """Every session, newest first."""
+        return self._rows()
+
+    def session_lines(self, session_id: int) -> list[str]:
+        """A few lines about one session for the review screen."""
+        row = self.store.session_row(session_id)
+        queries = self.store.queries(session_id)
+        results = self.store.results(session_id)
+        answers = [q["answer"] for q in queries]
+        lines = [
+            f"session {session_id}: '{row['relation']}' taught by {row['teacher']},"
+            f" started {row['started'][:19].replace('T', ' ')}, {row['status']}",
+            f"{len(row['demos'])} demos · {len(queries)} queries: {answers.count('yes')} yes,"
+            f" {answers.count('no')} no, {answers.count('skipped')} skipped,"
+            f" {answers.count(None)} open",
+        ]
+        if row["decision"]:
+            metric = (
+                row["prior_metric_id"] if row["decision"] == "prior" else row["local_metric_id"]
+            )
+            lines.append(f"ε_NN {row['eps_nn']:.0%} → {row['decision']} metric (metric {metric})")
+        for result in results[-1:]:
+            score = "not scored" if result["score"] is None else f"score {result['score']:g}"
+            lines.append(
+                f"placed {model_name(result['object_model'])} by"
+                f" {model_name(result['reference_model'])}: loss {result['loss']:.3f}, {score}"
+            )
+        return lines
+
+    def summary_lines(self, session: TeachingSession, summary: Any) -> tuple[list[str], list[str]]:
+        """(what was saved, what the robot now knows) after `TeachingSession.finish`."""
+        if summary is None:
+            return ([f"Session {session.id} '{session.relation}' is {session.state}."], [])
+        labels = summary.labels
+        saved = [
+            f"Session {summary.session_id}: '{summary.relation}', taught by {session.teacher}.",
+            f"{len(summary.demo_ids)} demos joined the database.",
+            f"{labels.get('teacher', 0)} labels from your answers and the demos,"
+            f" {labels.get('implied', 0)} implied by them.",
+        ]
+        if summary.decision is not None and summary.eps_nn is not None:
+            which = "the prior metric" if summary.decision == "prior" else "a local metric"
+            saved.append(
+                f"ε_NN {summary.eps_nn:.0%}: the placement used {which}"
+                f" (metric {summary.metric_id})."
+            )
+        if summary.score is not None:
+            saved.append(f"Your score of the placement: {summary.score:g}.")
+        scene_ids = self.store.scene_ids(in_database=True)
+        relations = {r for r in self.store.scene_relations(scene_ids) if r}
+        knows = [
+            f"The robot now knows {len(scene_ids)} scenes of {len(relations)} relations,"
+            f" '{summary.relation}' among them.",
+            "`teachbot retrain` re-learns the prior metric from every saved session.",
+        ]
+        return saved, knows
+
+    # ------------------------------------------------------------------ placement
+
+    def object_names(self) -> list[str]:
+        """The built-in household library, for picking the new objects."""
+        from teachbot.datasets.objects import HOUSEHOLD_OBJECTS
+
+        return list(HOUSEHOLD_OBJECTS)
+
+    def default_new_objects(self, session: TeachingSession) -> tuple[str, str]:
+        """Two library objects to offer first: ones that none of the demos used, if any."""
+        names = self.object_names()
+        used = {s.reference.model for s in session.demos} | {s.object.model for s in session.demos}
+        fresh = [f"builtin:{n}" for n in names if f"builtin:{n}" not in used]
+        pool = fresh if len(fresh) >= 2 else [f"builtin:{n}" for n in names]
+        return pool[0], pool[1]
+
+    @staticmethod
+    def display_name(spec: str) -> str:
+        return model_name(spec)
+
+    def place(
+        self,
+        session: TeachingSession,
+        reference_spec: str,
+        object_spec: str,
+        search_options: dict[str, Any],
+        progress: Callable[[int, int], None] | None = None,
+        cancel: threading.Event | None = None,
+    ) -> Placed:
+        """Search where the object goes next to the reference (`TeachingSession.imitate`)."""
+        reference = load_model(reference_spec)
+        obj = load_model(object_spec)
+        search = session.imitate(reference, obj, progress=progress, cancel=cancel, **search_options)
+        best = search.best
+        if best is None:
+            return Placed(search, None, None)
+        scene = Scene(
+            name="placement",
+            reference=Placement(reference_spec, Pose.identity()),
+            object=Placement(object_spec, best.pose),
+            relation=session.relation,
+            source=f"session {session.id}",
+        )
+        return Placed(search, scene, summarize_scene(scene, preset=session.preset))

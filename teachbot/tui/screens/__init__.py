@@ -1,0 +1,1 @@
+"""The teaching app's screens, one per module."""

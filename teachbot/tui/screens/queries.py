@@ -1,0 +1,155 @@
+"""Queries screen: the teacher answers, for each nearest neighbour, "same relation as the demo?"."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+from textual.app import ComposeResult
+from textual.binding import Binding, BindingType
+from textual.containers import Horizontal, Vertical
+from textual.screen import Screen
+from textual.widgets import Footer, Header, Static
+
+from teachbot.tui.widgets import AnswerTable, QueryProgress, SceneCard, answer_text
+
+
+def eps_text(session: Any) -> str:
+    """ε_NN so far, as the teacher reads it."""
+    if session.eps_nn is None:
+        return "ε_NN so far —"
+    counts = session.counts
+    return f"ε_NN so far {session.eps_nn:.0%} ({counts['yes']} of {counts['yes'] + counts['no']})"
+
+
+class QueriesScreen(Screen[None]):
+    """Demo and neighbour side by side; y / n / s / u, and the answers so far."""
+
+    AUTO_FOCUS = None
+    BINDINGS: ClassVar[list[BindingType]] = [
+        Binding("y,a", "answer(True)", "yes"),
+        Binding("n,x", "answer(False)", "no"),
+        Binding("s,space", "skip", "skip"),
+        Binding("u,backspace", "undo", "undo"),
+        Binding("tab", "change", "change"),
+        Binding("escape", "back_to_query", "back", show=False),
+        Binding("enter", "decide", "decide", show=False),
+        Binding("question_mark", "help", "help"),
+        Binding("q", "app.quit", "quit"),
+    ]
+
+    def compose(self) -> ComposeResult:
+        yield Header()
+        with Vertical(id="queries"):
+            yield QueryProgress(id="query-progress")
+            with Horizontal(id="cards"):
+                yield SceneCard("demo", id="demo-card")
+                yield SceneCard("neighbour", id="neighbour-card")
+            yield Static("", id="question")
+            yield AnswerTable(id="answers")
+        yield Footer()
+
+    def on_mount(self) -> None:
+        self.refresh_view()
+        self.set_focus(None)
+
+    @property
+    def session(self) -> Any:
+        return self.app.session
+
+    # ------------------------------------------------------------------ display
+
+    def refresh_view(self, keep_cursor: bool = False) -> None:
+        """Show the current query, the progress and the answers so far."""
+        session = self.session
+        queries = session.queries
+        current = session.current
+        answered = session.counts["total"] - session.counts["unanswered"]
+        position = (current.index + 1) if current is not None else len(queries)
+        self.query_one(QueryProgress).show(position, len(queries), answered, eps_text(session))
+        demo_card = self.query_one("#demo-card", SceneCard)
+        neighbour_card = self.query_one("#neighbour-card", SceneCard)
+        question = self.query_one("#question", Static)
+        relation = session.relation
+        if current is not None:
+            demo = session.demos[current.demo_index]
+            demo_title = f"demo {current.demo_index + 1} of {len(session.demos)}"
+            neighbour_title = f"neighbour {current.rank + 1} of demo {current.demo_index + 1}"
+            backend = self.app.backend
+            demo_card.show(backend.summary(demo, ("demo", current.demo_index)), demo_title)
+            neighbour_card.show(
+                backend.summary(current.scene, ("scene", current.scene_id)), neighbour_title
+            )
+            question.update(f"Does the [b]neighbour[/b] show [b]'{relation}'[/b] like the demo?")
+            self.app.show_in_viewer(
+                lambda viewer: viewer.show_pair(demo, current.scene, demo_title, neighbour_title)
+            )
+        else:
+            question.update(
+                f"All {len(queries)} queries answered.  [b]enter[/b] decide  "
+                "[b]u[/b] undo  [b]tab[/b] change an answer"
+            )
+        rows = [
+            (q.index + 1, f"{q.demo_index + 1}", self._objects(q), answer_text(q.answer))
+            for q in queries
+            if q.answer is not None
+        ]
+        self.query_one(AnswerTable).show(rows, keep_cursor=keep_cursor)
+
+    def _objects(self, query: Any) -> str:
+        summary = self.app.backend.summary(query.scene, ("scene", query.scene_id))
+        return f"{summary.reference} ← {summary.object}"
+
+    # ------------------------------------------------------------------ actions
+
+    def action_answer(self, yes: bool) -> None:
+        table = self.query_one(AnswerTable)
+        if table.has_focus:
+            number = table.selected_query()
+            if number is None:
+                return
+            self.session.answer(yes, index=number - 1)
+            self.refresh_view(keep_cursor=True)
+            return
+        if self.session.current is None:
+            self.notify("Every query is answered: enter to decide, tab to change one.")
+            return
+        self.session.answer(yes)
+        self.refresh_view()
+
+    def action_skip(self) -> None:
+        if self.session.current is None:
+            return
+        self.session.skip()
+        self.refresh_view()
+
+    def action_undo(self) -> None:
+        if not any(q.answer is not None for q in self.session.queries):
+            self.notify("Nothing to undo.")
+            return
+        self.session.undo()
+        self.refresh_view()
+
+    def action_change(self) -> None:
+        table = self.query_one(AnswerTable)
+        if table.has_focus:
+            self.action_back_to_query()
+        elif table.row_count:
+            table.can_focus = True
+            table.focus()
+            self.notify("↑ ↓ pick an answer, y / n change it, esc back.", timeout=3)
+
+    def action_back_to_query(self) -> None:
+        # The answers list takes the keys only while the teacher is changing an answer.
+        self.set_focus(None)
+        self.query_one(AnswerTable).can_focus = False
+
+    def action_decide(self) -> None:
+        if not self.session.finished_asking:
+            self.notify("Answer (or skip) every query first.")
+            return
+        self.app.show_decision()
+
+    def action_help(self) -> None:
+        from teachbot.tui.screens.help import HelpScreen
+
+        self.app.push_screen(HelpScreen())

@@ -1,0 +1,75 @@
+"""Review screen: past and unfinished sessions, as `teachbot sessions` lists them."""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+from textual.app import ComposeResult
+from textual.binding import Binding, BindingType
+from textual.containers import Vertical
+from textual.screen import Screen
+from textual.widgets import DataTable, Footer, Header, Static
+
+
+class ReviewScreen(Screen[None]):
+    """A table of sessions; the highlighted one's details below it."""
+
+    BINDINGS: ClassVar[list[BindingType]] = [
+        Binding("escape,b", "back", "back"),
+        Binding("r", "resume", "resume this one"),
+        Binding("q", "app.quit", "quit"),
+    ]
+
+    def compose(self) -> ComposeResult:
+        yield Header()
+        with Vertical(id="review"):
+            yield Static("[b]Past sessions[/b] — ↑ ↓ to pick one", id="review-title")
+            yield DataTable(id="session-table", cursor_type="row", zebra_stripes=True)
+            yield Static("", id="session-details")
+        yield Footer()
+
+    def on_mount(self) -> None:
+        self.rows = self.app.backend.past_sessions()
+        table = self.query_one("#session-table", DataTable)
+        table.add_columns(
+            "id", "relation", "teacher", "status", "answered", "ε_NN", "metric", "score"
+        )
+        for row in self.rows:
+            table.add_row(
+                str(row.id),
+                row.relation,
+                row.teacher,
+                row.status,
+                f"{row.answered}/{row.queries}",
+                "—" if row.eps_nn is None else f"{row.eps_nn:.0%}",
+                row.decision or "—",
+                "—" if row.score is None else f"{row.score:g}",
+                key=str(row.id),
+            )
+        if not self.rows:
+            self.query_one("#session-details", Static).update(
+                "No sessions yet: teach a relation from the start screen."
+            )
+        table.focus()
+
+    def on_data_table_row_highlighted(self, event: DataTable.RowHighlighted) -> None:
+        if event.row_key is None or event.row_key.value is None:
+            return
+        lines = self.app.backend.session_lines(int(event.row_key.value))
+        self.query_one("#session-details", Static).update("\n".join(lines))
+
+    def _selected(self):
+        table = self.query_one("#session-table", DataTable)
+        if not self.rows:
+            return None
+        return self.rows[table.cursor_row]
+
+    def action_resume(self) -> None:
+        row = self._selected()
+        if row is None or row.status == "finished":
+            self.notify("Only an unfinished session can be resumed.")
+            return
+        self.app.resume_session(row.id)
+
+    def action_back(self) -> None:
+        self.app.pop_screen()
