@@ -1,0 +1,128 @@
+"""``teachbot eval generalize``: the paper's §7.E experiment (new relations, new objects)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from teachbot.cli.common import emit_json, info, json_option, seed_option
+from teachbot.errors import InputError
+
+_DEFAULT_METRICS = "euclidean,lmnn,gb-lmnn,chi2-lmnn"
+
+
+def _metric_list(text: str) -> list[str]:
+    from teachbot.metrics import METRIC_NAMES
+
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    if not names:
+        raise InputError("--metrics needs at least one metric name")
+    unknown = [name for name in names if name not in METRIC_NAMES]
+    if unknown:
+        raise InputError(f"unknown metric {', '.join(unknown)} (known: {', '.join(METRIC_NAMES)})")
+    return list(dict.fromkeys(names))
+
+
+@click.command()
+@click.option(
+    "--orders",
+    type=int,
+    default=50,
+    show_default=True,
+    help="Random orders of the demos to average over (fewer: faster, noisier).",
+)
+@click.option(
+    "--metrics",
+    "metric_names",
+    default=_DEFAULT_METRICS,
+    show_default=True,
+    help="Comma-separated metric kinds to compare.",
+)
+@click.option(
+    "--plot",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Write the mAP curve (PNG, SVG or PDF).",
+)
+@click.option("--workers", type=int, default=None, help="Processes [default: all cores].")
+@click.option(
+    "--full-retrain",
+    is_flag=True,
+    help="Re-learn each prior from scratch (slow) instead of warm-started with a small budget.",
+)
+@seed_option
+@json_option
+def generalize(
+    orders: int,
+    metric_names: str,
+    plot: Path | None,
+    workers: int | None,
+    full_retrain: bool,
+    seed: int,
+    as_json: bool,
+) -> None:
+    """Generalize five new relations to new objects (paper §7.E).
+
+    For each held-out relation: five demos at a time, oracle answers to the neighbour
+    queries, a local metric when ε_NN < 0.77, and the mean average precision of ranking 75
+    candidate poses between two new objects; the demos then join the database and the prior
+    is re-learned, six times up to 30 demos.  Averaged over random orders and relations.
+
+    \b
+    Example:
+      teachbot eval generalize --orders 5 --plot generalize.png
+    """
+    from teachbot.evaluation.generalize import plot_generalize, run_generalize
+
+    if orders < 1:
+        raise InputError(f"--orders must be at least 1, got {orders}")
+    if workers is not None and workers < 1:
+        raise InputError(f"--workers must be at least 1, got {workers}")
+    if plot is not None and plot.suffix.lower() not in (".png", ".svg", ".pdf"):
+        raise InputError(f"--plot must end in .png, .svg or .pdf, got {plot.name}")
+    kinds = _metric_list(metric_names)
+
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    console = Console(stderr=True)
+    columns = (TextColumn("runs"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
+    with Progress(*columns, console=console, disable=not console.is_terminal) as bar:
+        task = bar.add_task("runs", total=None)
+        result = run_generalize(
+            kinds,
+            orders,
+            seed,
+            workers=workers,
+            fast_retrain=not full_retrain,
+            progress=lambda done, total: bar.update(task, completed=done, total=total),
+            message=lambda text: bar.console.print(text, markup=False, highlight=False),
+        )
+    payload = result.to_json()
+    if plot is not None:
+        plot_generalize(result, plot)
+        info(f"wrote {plot}")
+    if as_json:
+        emit_json(payload)
+        return
+    _print_table(payload)
+
+
+def _print_table(payload: dict) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(
+        title=f"mAP of ranking 75 candidates — {payload['orders']} orders × "
+        f"{len(payload['relations'])} relations ({payload['seconds']:.0f} s)"
+    )
+    table.add_column("metric")
+    for count in payload["demos"]:
+        table.add_column(f"{count} demos", justify="right")
+    for data in payload["metrics"].values():
+        cells = [f"{m:.3f} ± {e:.3f}" for m, e in zip(data["map"], data["stderr"], strict=True)]
+        table.add_row(data["name"], *cells)
+    Console().print(table)
+    for relation, (reference, obj) in payload["objects"].items():
+        click.echo(f"  {relation}: {reference} + {obj}", err=True)

@@ -1,0 +1,1 @@
+"""The paper's experiments, driving teaching and imitation with an oracle."""

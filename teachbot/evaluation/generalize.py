@@ -1,0 +1,614 @@
+"""Generalizing a relation to new objects (paper §7.E).
+
+For each of the five held-out relations: two new objects that none of the relation's
+scenes uses, 75 candidate poses between them (15 realise the relation).  The relation's
+30 held-out scenes are shown five at a time, in a random order: each five demos start a
+teaching session (`teachbot.teaching.TeachingSession`) whose neighbour queries an oracle
+answers (yes when the neighbour shows the demos' relation); the session decides between the
+prior and a local metric (ε_NN < 0.77); the 75 candidates are ranked by the loss of paper
+eq. 2 under the decided metric and scored by average precision.  The session is then saved
+(the demos and labels join the database) and, after every relation had its turn, the prior
+is re-learned from the whole database.  Six steps reach 30 demos per relation.  Everything
+is averaged over random orders and relations, per metric.
+
+Each (metric, order) runs in its own worker process on its own copy of a database, so
+orders run in parallel on all cores.  Descriptors are computed once, up front.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import shutil
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from teachbot.descriptor import DEFAULT_PRESET
+from teachbot.errors import InputError
+from teachbot.geometry import DEFAULT_LEAF
+from teachbot.scene import Scene
+
+DEFAULT_METRICS = ("euclidean", "lmnn", "gb-lmnn", "chi2-lmnn")
+STEPS = 6
+DEMOS_PER_STEP = 5
+NEIGHBOURS = 8
+# Re-learning the prior after every step: a warm start from the previous prior with a
+# smaller iteration budget (measured: see the module's report in the project notes).
+FAST_RETRAIN = {"max_iter": 30, "max_outer": 2}
+
+Progress = Callable[[int, int], None] | None
+
+
+# --------------------------------------------------------------------------- scoring
+
+
+def average_precision(losses: np.ndarray, correct: np.ndarray) -> float:
+    """Average precision of ranking candidates by ascending loss.
+
+    Tied losses form one rank (scikit-learn's convention), so ties cannot favour either
+    class by the candidates' order.
+    """
+    from sklearn.metrics import average_precision_score
+
+    correct = np.asarray(correct, dtype=bool)
+    if not correct.any():
+        raise ValueError("average precision needs at least one correct candidate")
+    return float(average_precision_score(correct, -np.asarray(losses, dtype=float)))
+
+
+# --------------------------------------------------------------------------- the setup
+
+
+@dataclass
+class RelationTask:
+    """One held-out relation: its scenes (demos) and the candidates between two new objects."""
+
+    relation: str
+    scenes: list[Scene]
+    descriptors: np.ndarray  # (30, K)
+    reference_model: str
+    object_model: str
+    candidate_descriptors: np.ndarray  # (75, K)
+    correct: np.ndarray  # (75,) bool
+
+
+def _kind_counts(models: Sequence[str]) -> list[str]:
+    from teachbot.datasets.objects import object_kind
+
+    kinds: dict[str, int] = {}
+    for model in models:
+        kind = object_kind(model)
+        if kind is not None:
+            kinds[kind] = kinds.get(kind, 0) + 1
+    return sorted(kinds, key=lambda k: -kinds[k])
+
+
+def choose_new_objects(
+    relation: str, scenes: Sequence[Scene], seed: int = 0
+) -> tuple[str, str, list]:
+    """Two library objects unused by ``scenes`` for which the relation's candidates exist.
+
+    The reference is of the kind most demos use as reference (e.g. a container for
+    "inside"), the object of the kind most demos place; objects of other kinds are tried
+    when no unused one of the preferred kind admits the relation.
+
+    Returns
+    -------
+    (reference spec, object spec, candidates from `datasets.candidate_poses`)
+    """
+    from teachbot.datasets import HOUSEHOLD_OBJECTS, candidate_poses
+    from teachbot.datasets.objects import object_kind
+    from teachbot.geometry import load_model
+
+    used = {s.reference.model.removeprefix("builtin:") for s in scenes}
+    used |= {s.object.model.removeprefix("builtin:") for s in scenes}
+    unused = [name for name in HOUSEHOLD_OBJECTS if name not in used]
+
+    def ranked(kinds: list[str]) -> list[str]:
+        rank = {kind: i for i, kind in enumerate(kinds)}
+        return sorted(unused, key=lambda n: (rank.get(object_kind(n), len(rank)), n))
+
+    references = ranked(_kind_counts([s.reference.model for s in scenes]))
+    objects = ranked(_kind_counts([s.object.model for s in scenes]))
+    failures = []
+    for reference in references:
+        for obj in objects:
+            if obj == reference:
+                continue
+            try:
+                candidates = candidate_poses(
+                    relation,
+                    load_model(f"builtin:{reference}"),
+                    load_model(f"builtin:{obj}"),
+                    seed=seed,
+                )
+            except (InputError, ValueError, RuntimeError) as exc:
+                failures.append(f"{reference}/{obj}: {exc}")
+                continue
+            if sum(bool(ok) for _, ok in candidates) > 0:
+                return f"builtin:{reference}", f"builtin:{obj}", candidates
+    raise RuntimeError(f"no unused object pair admits '{relation}' ({len(failures)} tried)")
+
+
+def build_tasks(
+    dataset, preset: str = DEFAULT_PRESET, leaf: float = DEFAULT_LEAF, seed: int = 0
+) -> list[RelationTask]:
+    """The five held-out relations with their scenes, new objects and candidates."""
+    from teachbot.datasets import HELD_OUT_RELATIONS
+    from teachbot.geometry import load_model
+    from teachbot.imitation import describe_poses_of
+
+    X = np.asarray(dataset.descriptors(preset=preset, leaf=leaf), dtype=float)
+    tasks = []
+    for relation in HELD_OUT_RELATIONS:
+        index = [
+            i
+            for i, (scene, held) in enumerate(zip(dataset.scenes, dataset.held_out, strict=True))
+            if held and scene.relation == relation
+        ]
+        if not index:
+            raise RuntimeError(f"the dataset has no held-out scenes of '{relation}'")
+        scenes = [dataset.scenes[i] for i in index]
+        reference, obj, candidates = choose_new_objects(relation, scenes, seed=seed)
+        poses = [pose for pose, _ in candidates]
+        tasks.append(
+            RelationTask(
+                relation=relation,
+                scenes=scenes,
+                descriptors=X[index],
+                reference_model=reference,
+                object_model=obj,
+                candidate_descriptors=describe_poses_of(
+                    load_model(reference), load_model(obj), poses, preset, leaf
+                ),
+                correct=np.array([bool(ok) for _, ok in candidates]),
+            )
+        )
+    return tasks
+
+
+# --------------------------------------------------------------------------- metrics
+
+
+def _fit(kind: str, X: np.ndarray, Y: np.ndarray, seed: int, params: dict[str, Any] | None = None):
+    from teachbot.metrics import make_metric
+
+    metric = make_metric(kind)
+    available = metric.get_params() if hasattr(metric, "get_params") else {}
+    settings = {k: v for k, v in (params or {}).items() if k in available}
+    if "random_state" in available:
+        settings["random_state"] = seed
+    if settings:
+        metric.set_params(**settings)
+    return metric.fit(X, Y)
+
+
+def _is_baseline(kind: str) -> bool:
+    return kind not in ("lmnn", "gb-lmnn", "chi2-lmnn")
+
+
+def retrain_prior(kind: str, previous, X: np.ndarray, Y: np.ndarray, seed: int, fast: bool = True):
+    """Re-learn the prior of ``kind`` on the whole database (X, Y).
+
+    Baselines need no learning.  ``fast``: LMNN starts from the previous prior's map with a
+    smaller iteration budget (`FAST_RETRAIN`); the other learned kinds are fitted afresh
+    with that budget.
+    """
+    if _is_baseline(kind):
+        return previous
+    if not fast:
+        return _fit(kind, X, Y, seed)
+    if kind == "lmnn" and hasattr(previous, "L_"):
+        warm = _warm_lmnn(previous, X, Y)
+        if warm is not None:
+            return warm
+    return _fit(kind, X, Y, seed, FAST_RETRAIN)
+
+
+def _warm_lmnn(previous, X: np.ndarray, Y: np.ndarray):
+    """LMNN fitted from the previous map L (fewer iterations than a cold start)."""
+    try:
+        from teachbot.metrics import make_metric
+        from teachbot.metrics.base import as_similarity, blas_single_thread, infer_block_sizes
+        from teachbot.metrics.lmnn import fit_linear_lmnn
+        from teachbot.metrics.triplets import find_targets, squared_euclidean
+    except ImportError:
+        return None
+    metric = make_metric("lmnn")
+    metric.set_params(**{k: v for k, v in FAST_RETRAIN.items() if k in metric.get_params()})
+    Y = as_similarity(Y, len(X))
+    metric.block_sizes_ = infer_block_sizes(X.shape[1], metric.blocks)
+    targets = find_targets(squared_euclidean(X), Y, metric.k)
+    with blas_single_thread():
+        metric.L_, metric.n_iter_, metric.loss_ = fit_linear_lmnn(
+            X,
+            targets,
+            np.asarray(previous.L_, dtype=float),
+            metric.margin,
+            metric.push_weight,
+            metric.max_iter,
+            metric.max_outer,
+            metric.slack,
+        )
+    return metric
+
+
+# --------------------------------------------------------------------------- one order
+
+
+@dataclass
+class _Job:
+    kind: str
+    order: int
+    seed: int
+    template: Path
+    workdir: Path
+    tasks: list[RelationTask]
+    preset: str
+    leaf: float
+    steps: int
+    per_step: int
+    neighbours: int
+    fast_retrain: bool
+
+
+@dataclass
+class StepRecord:
+    kind: str
+    order: int
+    step: int
+    relation: str
+    average_precision: float
+    eps_nn: float | None
+    used_prior: bool
+    seconds: float
+
+
+def _run_order(job: _Job) -> tuple[list[StepRecord], dict[str, float]]:
+    """One random order of demos for one metric kind, on a private copy of the database."""
+    from teachbot.imitation import loss_of_descriptors
+    from teachbot.store import Store
+    from teachbot.teaching import TeachingSession
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    path = job.workdir / f"{job.kind}-{job.order}.sqlite"
+    shutil.copyfile(job.template, path)
+    rng = np.random.default_rng([job.seed, job.order])  # the same orders for every metric
+    orders = {t.relation: rng.permutation(len(t.scenes)) for t in job.tasks}
+    records: list[StepRecord] = []
+    timing = {"sessions": 0.0, "retrain": 0.0}
+    with Store.open(path, create=False) as store:
+        for step in range(job.steps):
+            for task in job.tasks:
+                began = time.perf_counter()
+                chosen = orders[task.relation][step * job.per_step : (step + 1) * job.per_step]
+                if len(chosen) == 0:
+                    continue
+                session = TeachingSession.start(
+                    store,
+                    task.relation,
+                    "oracle",
+                    [task.scenes[i] for i in chosen],
+                    job.neighbours,
+                    descriptors=task.descriptors[chosen],
+                    leaf=job.leaf,
+                )
+                while (query := session.current) is not None:
+                    session.answer(query.scene.relation == task.relation)
+                decision = session.decide()
+                losses = loss_of_descriptors(
+                    task.descriptors[chosen], decision.metric, task.candidate_descriptors
+                )
+                session.finish()
+                seconds = time.perf_counter() - began
+                timing["sessions"] += seconds
+                records.append(
+                    StepRecord(
+                        job.kind,
+                        job.order,
+                        step,
+                        task.relation,
+                        average_precision(losses, task.correct),
+                        decision.eps_nn,
+                        bool(decision.use_prior),
+                        seconds,
+                    )
+                )
+            if step < job.steps - 1 and not _is_baseline(job.kind):
+                began = time.perf_counter()
+                _, previous = store.prior_metric()
+                ids = store.scene_ids(in_database=True)
+                X = store.descriptors(ids, job.preset, job.leaf)
+                Y = store.similarity(ids)
+                prior = retrain_prior(job.kind, previous, X, Y, job.seed, job.fast_retrain)
+                store.add_metric(
+                    prior, prior=True, preset=job.preset, note=f"re-learned after step {step + 1}"
+                )
+                timing["retrain"] += time.perf_counter() - began
+    path.unlink(missing_ok=True)
+    return records, timing
+
+
+# --------------------------------------------------------------------------- the experiment
+
+
+@dataclass
+class GeneralizeResult:
+    """Mean average precision per metric and step, averaged over orders and relations."""
+
+    metrics: list[str]
+    relations: list[str]
+    objects: dict[str, tuple[str, str]]
+    demos: list[int]  # cumulative demos per relation after each step
+    records: list[StepRecord]
+    orders: int
+    seed: int
+    seconds: float
+    timings: dict[str, dict[str, float]] = field(default_factory=dict)
+
+    def mean_ap(self, kind: str) -> np.ndarray:
+        """(steps,) mAP over orders and relations."""
+        return np.array(
+            [
+                np.mean(
+                    [r.average_precision for r in self.records if r.kind == kind and r.step == s]
+                )
+                for s in range(len(self.demos))
+            ]
+        )
+
+    def spread(self, kind: str) -> np.ndarray:
+        """(steps,) standard error over orders of the relation-averaged AP."""
+        out = []
+        for s in range(len(self.demos)):
+            per_order = [
+                np.mean(
+                    [
+                        r.average_precision
+                        for r in self.records
+                        if r.kind == kind and r.step == s and r.order == o
+                    ]
+                )
+                for o in sorted({r.order for r in self.records if r.kind == kind})
+            ]
+            out.append(
+                np.std(per_order, ddof=1) / np.sqrt(len(per_order)) if len(per_order) > 1 else 0.0
+            )
+        return np.array(out)
+
+    def to_json(self) -> dict:
+        from teachbot.metrics import DISPLAY_NAMES
+
+        def display(kind: str) -> str:
+            return DISPLAY_NAMES.get(kind, kind) if isinstance(DISPLAY_NAMES, dict) else kind
+
+        per_metric = {}
+        for kind in self.metrics:
+            mine = [r for r in self.records if r.kind == kind]
+            per_metric[kind] = {
+                "name": display(kind),
+                "map": self.mean_ap(kind).round(4).tolist(),
+                "stderr": self.spread(kind).round(4).tolist(),
+                "per_relation": {
+                    rel: [
+                        round(
+                            float(
+                                np.mean(
+                                    [
+                                        r.average_precision
+                                        for r in mine
+                                        if r.relation == rel and r.step == s
+                                    ]
+                                )
+                            ),
+                            4,
+                        )
+                        for s in range(len(self.demos))
+                    ]
+                    for rel in self.relations
+                },
+                "local_metric_share": [
+                    round(float(np.mean([not r.used_prior for r in mine if r.step == s])), 3)
+                    for s in range(len(self.demos))
+                ],
+                "mean_eps_nn": [
+                    round(
+                        float(
+                            np.mean(
+                                [r.eps_nn for r in mine if r.step == s and r.eps_nn is not None]
+                            )
+                        ),
+                        3,
+                    )
+                    for s in range(len(self.demos))
+                ],
+                "seconds": self.timings.get(kind, {}),
+            }
+        return {
+            "experiment": "generalize",
+            "orders": self.orders,
+            "seed": self.seed,
+            "relations": self.relations,
+            "objects": {rel: list(pair) for rel, pair in self.objects.items()},
+            "demos": self.demos,
+            "metrics": per_metric,
+            "seconds": round(self.seconds, 2),
+        }
+
+
+def _template(kind: str, path: Path, scenes, X, Y, preset, leaf, seed) -> None:
+    from teachbot.store import Store
+    from teachbot.store.building import populate
+
+    prior = _fit(kind, X, Y, seed)
+    with Store.create_empty(path) as store:
+        populate(store, scenes, X, prior, preset=preset, leaf=leaf)
+
+
+def run_generalize(
+    metrics: Sequence[str] = DEFAULT_METRICS,
+    orders: int = 50,
+    seed: int = 0,
+    *,
+    dataset=None,
+    preset: str = DEFAULT_PRESET,
+    leaf: float = DEFAULT_LEAF,
+    steps: int = STEPS,
+    per_step: int = DEMOS_PER_STEP,
+    neighbours: int = NEIGHBOURS,
+    workers: int | None = None,
+    fast_retrain: bool = True,
+    progress: Progress = None,
+    message: Callable[[str], None] | None = None,
+) -> GeneralizeResult:
+    """Run the generalization experiment.
+
+    Parameters
+    ----------
+    metrics : metric kinds (`teachbot.metrics.METRIC_NAMES`).
+    orders : random orders of the demos; more orders, less variance, more time.
+    seed : seeds the orders, the candidates and the learned metrics.
+    dataset : a `teachbot.datasets.Dataset` (default: `default_dataset(seed)`).
+    steps, per_step : steps × demos per step (paper: 6 × 5 = 30 demos per relation).
+    neighbours : Q, neighbours per demo.
+    workers : processes over (metric, order) jobs; default: all cores.
+    fast_retrain : re-learn the prior warm-started with a small budget (see `retrain_prior`).
+    progress : ``progress(done, total)`` over (metric, order) jobs.
+    message : ``message(text)`` for stage descriptions.
+    """
+    from teachbot.store.building import relation_similarity
+
+    if orders < 1:
+        raise InputError(f"--orders must be at least 1, got {orders}")
+    started = time.perf_counter()
+    say = message or (lambda text: None)
+    if dataset is None:
+        from teachbot.datasets import default_dataset
+
+        say("generating the synthetic dataset")
+        dataset = default_dataset(seed=seed)
+    say("describing the held-out scenes and the candidate poses")
+    tasks = build_tasks(dataset, preset, leaf, seed)
+    for task in tasks:
+        say(
+            f"  {task.relation}: {task.reference_model} + {task.object_model}, "
+            f"{len(task.scenes)} scenes, "
+            f"{int(task.correct.sum())}/{len(task.correct)} correct candidates"
+        )
+    if steps * per_step > min(len(t.scenes) for t in tasks):
+        raise InputError(
+            f"{steps} steps × {per_step} demos exceed the held-out scenes per relation"
+        )
+    base = [i for i, held in enumerate(dataset.held_out) if not held]
+    base_scenes = [dataset.scenes[i] for i in base]
+    X_base = np.asarray(dataset.descriptors(preset=preset, leaf=leaf), dtype=float)[base]
+    Y_base = relation_similarity([s.relation for s in base_scenes])
+
+    workers = workers or max(1, os.cpu_count() or 1)
+    timings: dict[str, dict[str, float]] = {}
+    records: list[StepRecord] = []
+    with tempfile.TemporaryDirectory(prefix="teachbot-generalize-") as tmp:
+        workdir = Path(tmp)
+        jobs = []
+        for kind in metrics:
+            began = time.perf_counter()
+            say(f"learning the {kind} prior on {len(base_scenes)} base scenes")
+            template = workdir / f"{kind}.template.sqlite"
+            _template(kind, template, base_scenes, X_base, Y_base, preset, leaf, seed)
+            timings[kind] = {
+                "prior": round(time.perf_counter() - began, 2),
+                "sessions": 0.0,
+                "retrain": 0.0,
+            }
+            jobs += [
+                _Job(
+                    kind,
+                    o,
+                    seed,
+                    template,
+                    workdir,
+                    tasks,
+                    preset,
+                    leaf,
+                    steps,
+                    per_step,
+                    neighbours,
+                    fast_retrain,
+                )
+                for o in range(orders)
+            ]
+        say(f"running {len(jobs)} (metric, order) runs on {workers} processes")
+        done = 0
+        if progress is not None:
+            progress(0, len(jobs))
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+            pending = {pool.submit(_run_order, job) for job in jobs}
+            while pending:
+                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for future in finished:
+                    job_records, timing = future.result()
+                    records += job_records
+                    kind = job_records[0].kind if job_records else None
+                    if kind is not None:
+                        for key, value in timing.items():
+                            timings[kind][key] = round(timings[kind][key] + value, 2)
+                    done += 1
+                    if progress is not None:
+                        progress(done, len(jobs))
+    records.sort(key=lambda r: (r.kind, r.order, r.step, r.relation))
+    return GeneralizeResult(
+        metrics=list(metrics),
+        relations=[t.relation for t in tasks],
+        objects={t.relation: (t.reference_model, t.object_model) for t in tasks},
+        demos=[per_step * (s + 1) for s in range(steps)],
+        records=records,
+        orders=orders,
+        seed=seed,
+        seconds=time.perf_counter() - started,
+        timings=timings,
+    )
+
+
+def plot_generalize(result: GeneralizeResult, path: str | Path) -> Path:
+    """mAP against cumulative demos per metric (the paper's Fig. 6), written to ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from teachbot.metrics import DISPLAY_NAMES
+
+    fig, ax = plt.subplots(figsize=(5.5, 3.8))
+    for kind in result.metrics:
+        label = DISPLAY_NAMES.get(kind, kind) if isinstance(DISPLAY_NAMES, dict) else kind
+        ax.errorbar(
+            result.demos,
+            result.mean_ap(kind),
+            yerr=result.spread(kind),
+            marker="o",
+            capsize=3,
+            label=label,
+        )
+    ax.set_xlabel("demonstrations of the relation seen so far")
+    ax.set_ylabel("mean average precision")
+    ax.set_title(
+        f"Generalizing to new objects ({result.orders} orders × {len(result.relations)} relations)"
+    )
+    ax.set_ylim(0.0, 1.0)
+    ax.set_xticks(result.demos)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+    return path
