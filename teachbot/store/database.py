@@ -146,13 +146,19 @@ class Store:
     @classmethod
     def _open_existing(cls, path: Path) -> Store:
         schema.check_file_header(path)
-        connection = cls._connect(path)
+        connection = None
         try:
+            connection = cls._connect(path)
             schema.validate_connection(connection, path)
             connection.execute("PRAGMA journal_mode = WAL")
             schema.migrate(connection)
-        except BaseException:
-            connection.close()
+        except BaseException as exc:
+            if connection is not None:
+                connection.close()
+            if isinstance(exc, sqlite3.DatabaseError):
+                raise InputError(
+                    f"{path} is a corrupt or unreadable database ({exc}); nothing was changed"
+                ) from None
             raise
         return cls(connection, path)
 

@@ -242,7 +242,7 @@ def _check_version(path: Path, user_version: int) -> None:
     if user_version > SCHEMA_VERSION:
         raise InputError(
             f"{path} has database schema version {user_version}, newer than this teachbot "
-            f"reads ({SCHEMA_VERSION}); upgrade teachbot. Nothing was changed"
+            f"reads ({SCHEMA_VERSION}): upgrade teachbot; nothing was changed"
         )
     if user_version < 1:
         raise _not_teachbot(path, "no schema version")
