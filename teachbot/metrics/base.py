@@ -1,0 +1,184 @@
+"""The interface every metric shares (DESIGN.md §5, ARCHITECTURE.md §metrics).
+
+A metric is a scikit-learn style estimator: the constructor only stores parameters,
+``fit(X, Y)`` learns from descriptors ``X`` (N×K) and a similarity matrix ``Y`` (N×N of
+1 / 0 / NaN = missing) and returns ``self``; learned attributes end in an underscore.
+``pairwise(A, B)`` gives all distances, ``kneighbors`` the nearest rows of a reference set.
+"""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+from typing import Any, ClassVar, Self
+
+import numpy as np
+from sklearn.base import BaseEstimator
+
+from teachbot.descriptor import PRESETS
+from teachbot.errors import InputError
+
+
+def as_descriptors(X: Any, what: str = "X", dim: int | None = None) -> np.ndarray:
+    """``X`` as a finite float64 (N, K) array, or an `InputError` saying what is wrong."""
+    array = np.asarray(X, dtype=np.float64)
+    if array.ndim == 1 and dim is not None and array.shape[0] == dim:
+        array = array[None, :]
+    if array.ndim != 2:
+        raise InputError(f"{what} must be a 2-D array of descriptors, got shape {array.shape}")
+    if dim is not None and array.shape[1] != dim:
+        raise InputError(f"{what} has {array.shape[1]} columns, the metric expects {dim}")
+    if not np.all(np.isfinite(array)):
+        raise InputError(f"{what} has non-finite values")
+    return array
+
+
+def as_similarity(Y: Any, n: int) -> np.ndarray:
+    """``Y`` as an (n, n) float array of 1 / 0 / NaN (missing), symmetric in what it states."""
+    array = np.asarray(Y, dtype=np.float64)
+    if array.shape != (n, n):
+        raise InputError(f"Y must be {n}×{n} for {n} examples, got shape {array.shape}")
+    known = ~np.isnan(array)
+    if not np.all((array[known] == 0) | (array[known] == 1)):
+        raise InputError("Y may only hold 1 (similar), 0 (dissimilar) or NaN (missing)")
+    return array
+
+
+def infer_block_sizes(dim: int, blocks: Any = None) -> tuple[int, ...]:
+    """Histogram blocks of a K-dimensional descriptor.
+
+    Given ``blocks`` are checked to sum to ``dim``; otherwise the blocks of the descriptor
+    preset of that size (39 → 18, 18, 3), or one block spanning everything.
+    """
+    if blocks is not None:
+        try:
+            sizes = tuple(int(b) for b in blocks)
+        except (TypeError, ValueError):
+            raise InputError(f"block sizes must be a list of integers, got {blocks!r}") from None
+        if any(s < 1 for s in sizes) or sum(sizes) != dim:
+            raise InputError(f"block sizes {list(sizes)} do not split {dim} descriptor values")
+        return sizes
+    for preset in PRESETS.values():
+        if preset.size == dim:
+            return tuple(preset.block_sizes)
+    return (dim,)
+
+
+def block_slices(block_sizes: tuple[int, ...]) -> list[slice]:
+    """Slices of the consecutive blocks."""
+    edges = np.concatenate([[0], np.cumsum(block_sizes)])
+    return [slice(int(a), int(b)) for a, b in itertools.pairwise(edges)]
+
+
+class Metric(BaseEstimator):
+    """Base class: pairwise distances, neighbour queries, saving.
+
+    Subclasses set ``name`` (the kind, e.g. ``"lmnn"``), implement ``fit`` and
+    ``_pairwise`` and, for saving, ``_arrays`` / ``_restore``.
+    """
+
+    name: ClassVar[str] = ""
+    #: True when pairwise(A, A) is symmetric with a zero diagonal.
+    symmetric: ClassVar[bool] = True
+
+    @property
+    def block_sizes(self) -> tuple[int, ...] | None:
+        """Descriptor blocks the metric was fitted for (``None`` before fitting)."""
+        return getattr(self, "block_sizes_", None)
+
+    @property
+    def n_features_(self) -> int:
+        sizes = self.block_sizes
+        if sizes is None:
+            raise AttributeError("the metric is not fitted")
+        return int(sum(sizes))
+
+    def _check_fitted(self) -> None:
+        if self.block_sizes is None:
+            raise RuntimeError(f"{type(self).__name__} is not fitted; call fit(X, Y) first")
+
+    def _pairwise(self, A: np.ndarray, B: np.ndarray, blocks: tuple[int, ...]) -> np.ndarray:
+        raise NotImplementedError
+
+    def _blocks_for(self, dim: int) -> tuple[int, ...]:
+        """Blocks to use for descriptors of size ``dim`` (learned metrics must be fitted)."""
+        self._check_fitted()
+        return self.block_sizes
+
+    def pairwise(self, A: Any, B: Any = None) -> np.ndarray:
+        """All distances between the rows of ``A`` and of ``B`` (default: ``A``).
+
+        Returns
+        -------
+        (len A, len B) float64 array.
+        """
+        dim = self.n_features_ if self.block_sizes is not None else None
+        A = as_descriptors(A, "A", dim)
+        B = A if B is None else as_descriptors(B, "B", A.shape[1])
+        return self._pairwise(A, B, self._blocks_for(A.shape[1]))
+
+    def kneighbors(
+        self, X: Any, X_ref: Any, k: int, exclude_self: bool = False
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The ``k`` nearest rows of ``X_ref`` for each row of ``X``.
+
+        Parameters
+        ----------
+        X : (n, K) array
+        X_ref : (m, K) array
+        k : int
+        exclude_self : bool
+            ``X`` is ``X_ref`` itself: row i never returns itself.
+
+        Returns
+        -------
+        distances, indices : (n, k) arrays, nearest first.
+        """
+        distances = self.pairwise(X, X_ref)
+        n, m = distances.shape
+        if exclude_self:
+            if n != m:
+                raise InputError("exclude_self needs X and X_ref to be the same rows")
+            np.fill_diagonal(distances, np.inf)
+            m -= 1
+        if not 1 <= k <= m:
+            raise InputError(f"k must lie in 1..{m}, got {k}")
+        part = np.argpartition(distances, k - 1, axis=1)[:, :k]
+        part_d = np.take_along_axis(distances, part, axis=1)
+        order = np.lexsort((part, part_d), axis=1)  # ties: lower index first
+        indices = np.take_along_axis(part, order, axis=1)
+        return np.take_along_axis(distances, indices, axis=1), indices
+
+    # -- saving -----------------------------------------------------------------
+    def _arrays(self) -> dict[str, np.ndarray]:
+        """Learned arrays to save (numeric only)."""
+        return {}
+
+    def _restore(self, arrays: dict[str, np.ndarray]) -> None:
+        """Set learned attributes from validated arrays (raise InputError if inconsistent)."""
+
+    def save(self, path: str | Path) -> Path:
+        """Write the metric to ``path`` (npz, no pickle, with a JSON header)."""
+        from teachbot.metrics.io import save_metric
+
+        return save_metric(self, path)
+
+    def to_bytes(self) -> bytes:
+        """The saved file's content."""
+        from teachbot.metrics.io import metric_to_bytes
+
+        return metric_to_bytes(self)
+
+    def fit(self, X: Any, Y: Any = None) -> Self:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+
+def blas_single_thread():
+    """Context manager: BLAS on one thread.
+
+    The matrices of metric learning are small (hundreds × 39); multi-threaded BLAS on them
+    is several times slower than one thread, worst on a busy machine.
+    """
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")

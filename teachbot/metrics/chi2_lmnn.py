@@ -1,0 +1,283 @@
+"""χ²-LMNN: a simplex-preserving linear map with the χ² distance (Kedem et al. 2012).
+
+x ↦ L x with L block-diagonal over the descriptor's histogram blocks and every block
+column-stochastic (non-negative, columns summing to 1), so each mapped block is still a
+histogram; d(x, y) = χ²(L x, L y) = ½ Σ (a − b)² / (a + b).  Each column of a block is the
+softmax of an unconstrained column, so L-BFGS runs without constraints.  The loss is
+LMNN's (`teachbot.metrics.triplets`) with χ² in place of the squared distance.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Self
+
+import numba
+import numpy as np
+from scipy.optimize import minimize
+
+from teachbot.errors import InputError
+from teachbot.metrics.base import (
+    Metric,
+    as_descriptors,
+    as_similarity,
+    blas_single_thread,
+    block_slices,
+    infer_block_sizes,
+)
+from teachbot.metrics.baselines import chi2_distances
+from teachbot.metrics.lmnn import check_lmnn_params
+from teachbot.metrics.triplets import Targets, TripletSet, candidate_triplets, find_targets
+
+# A block column is M[:, c] / Σ M[:, c] with M ≥ 0 (L-BFGS-B bounds): the identity is
+# reachable exactly and zero entries keep a gradient, unlike a softmax that saturates.
+# The column sums are pinned near 1 by a small penalty (the map ignores their scale).
+_SCALE_PENALTY = 1e-3
+
+
+def _normalise_columns(M: np.ndarray) -> np.ndarray:
+    return M / np.maximum(M.sum(axis=0, keepdims=True), 1e-12)
+
+
+@numba.njit(cache=True, fastmath=False)
+def _pair_chi2(Z: np.ndarray, pa: np.ndarray, pb: np.ndarray) -> np.ndarray:  # pragma: no cover
+    out = np.empty(len(pa))
+    for u in range(len(pa)):
+        a, b = pa[u], pb[u]
+        total = 0.0
+        for f in range(Z.shape[1]):
+            s = Z[a, f] + Z[b, f]
+            if s > 0.0:
+                t = Z[a, f] - Z[b, f]
+                total += t * t / s
+        out[u] = 0.5 * total
+    return out
+
+
+@numba.njit(cache=True, fastmath=False)
+def _pair_chi2_gradient(
+    Z: np.ndarray, pa: np.ndarray, pb: np.ndarray, w: np.ndarray
+) -> np.ndarray:  # pragma: no cover
+    """∂/∂Z of Σ_u w_u χ²(z_pa[u], z_pb[u])."""
+    grad = np.zeros_like(Z)
+    for u in range(len(pa)):
+        wu = w[u]
+        if wu == 0.0:
+            continue
+        a, b = pa[u], pb[u]
+        for f in range(Z.shape[1]):
+            s = Z[a, f] + Z[b, f]
+            if s > 0.0:
+                r = (Z[a, f] - Z[b, f]) / s
+                h = 0.5 * r * r
+                grad[a, f] += wu * (r - h)
+                grad[b, f] -= wu * (r + h)
+    return grad
+
+
+class Chi2LMNN(Metric):
+    """LMNN with the χ² distance on a learned histogram-to-histogram map.
+
+    Parameters
+    ----------
+    k : int
+        Target neighbours per example (nearest similar ones under χ² in the input space).
+    margin : float or None
+        Margin in χ² units; ``None``: the median χ² distance of the target pairs in the
+        input space (the map cannot rescale χ², so the margin has to match its scale).
+    push_weight : float
+        λ, weight of the impostor hinges.
+    max_iter, max_outer : int
+        L-BFGS iterations per round, rounds of rebuilding the candidate impostors.
+    slack : float
+        Candidates are impostors within (1 + slack) · margin of the target.
+    blocks : sequence of int, optional
+        Histogram blocks; default: the descriptor preset's (18, 18, 3 for 39 values).
+
+    Attributes
+    ----------
+    L_ : (K, K) block-diagonal column-stochastic array
+    margin_ : float
+    n_iter_ : int
+    loss_ : float
+    block_sizes_ : tuple of int
+    """
+
+    name = "chi2-lmnn"
+
+    def __init__(
+        self,
+        k: int = 3,
+        margin: float | None = None,
+        push_weight: float = 1.0,
+        max_iter: int = 60,
+        max_outer: int = 4,
+        slack: float = 1.0,
+        blocks: Any = None,
+    ) -> None:
+        self.k = k
+        self.margin = margin
+        self.push_weight = push_weight
+        self.max_iter = max_iter
+        self.max_outer = max_outer
+        self.slack = slack
+        self.blocks = blocks
+
+    def fit(self, X: Any, Y: Any) -> Self:
+        """Learn the block maps from descriptors ``X`` and similarities ``Y``.  Returns self."""
+        check_lmnn_params(self.k, self.margin, self.push_weight, self.max_iter, self.max_outer)
+        X = as_descriptors(X)
+        if np.any(X < 0):
+            raise InputError("χ²-LMNN needs non-negative histograms")
+        Y = as_similarity(Y, len(X))
+        self.block_sizes_ = infer_block_sizes(X.shape[1], self.blocks)
+        with blas_single_thread():
+            base = chi2_distances(X, X)
+            targets = find_targets(base, Y, self.k)
+            if self.margin is None:
+                typical = np.median(base[targets.i, targets.j]) if targets.count else 1.0
+                self.margin_ = float(typical) if typical > 0 else 1.0
+            else:
+                self.margin_ = float(self.margin)
+            initial = [np.eye(s) for s in self.block_sizes_]
+            blocks, self.n_iter_, self.loss_ = _fit_blocks(
+                X,
+                targets,
+                initial,
+                self.block_sizes_,
+                self.margin_,
+                self.push_weight,
+                self.max_iter,
+                self.max_outer,
+                self.slack * self.margin_,
+            )
+        self.L_ = _assemble(blocks, self.block_sizes_)
+        return self
+
+    def transform(self, X: Any) -> np.ndarray:
+        """Map descriptors: L x (each block stays a histogram)."""
+        self._check_fitted()
+        return as_descriptors(X, "X", self.n_features_) @ self.L_.T
+
+    def _pairwise(self, A: np.ndarray, B: np.ndarray, blocks: tuple[int, ...]) -> np.ndarray:
+        return chi2_distances(A @ self.L_.T, B @ self.L_.T)
+
+    def _arrays(self) -> dict[str, np.ndarray]:
+        return {"L": self.L_, "margin": np.array([self.margin_])}
+
+    def _restore(self, arrays: dict[str, np.ndarray]) -> None:
+        L = arrays["L"]
+        K = self.n_features_
+        if L.shape != (K, K):
+            raise InputError(f"L must have shape ({K}, {K}), got {L.shape}")
+        mask = _assemble([np.ones((s, s)) for s in self.block_sizes], self.block_sizes) > 0
+        if np.any(L[~mask] != 0) or np.any(L < 0) or not np.allclose(L.sum(axis=0), 1.0):
+            raise InputError("L is not block-diagonal and column-stochastic")
+        margin = arrays["margin"]
+        if margin.shape != (1,) or not margin[0] > 0:
+            raise InputError("margin must be one positive number")
+        self.L_ = L
+        self.margin_ = float(margin[0])
+
+
+def _assemble(blocks: list[np.ndarray], sizes: tuple[int, ...]) -> np.ndarray:
+    K = sum(sizes)
+    L = np.zeros((K, K))
+    for sl, B in zip(block_slices(sizes), blocks, strict=True):
+        L[sl, sl] = B
+    return L
+
+
+def _fit_blocks(
+    X: np.ndarray,
+    targets: Targets,
+    initial: list[np.ndarray],
+    sizes: tuple[int, ...],
+    margin: float,
+    push_weight: float,
+    max_iter: int,
+    max_outer: int,
+    slack: float,
+) -> tuple[list[np.ndarray], int, float]:
+    """Minimise the χ²-LMNN loss over the column-stochastic blocks, from ``initial``."""
+    n = len(X)
+    slices = block_slices(sizes)
+    shapes = [A.shape for A in initial]
+    cuts = np.cumsum([0] + [A.size for A in initial])
+    if targets.count == 0:
+        return initial, 0, 0.0
+
+    def unpack(flat: np.ndarray) -> list[np.ndarray]:
+        return [flat[a:b].reshape(s) for a, b, s in zip(cuts[:-1], cuts[1:], shapes, strict=True)]
+
+    def mapped(blocks: list[np.ndarray]) -> np.ndarray:
+        return np.ascontiguousarray(
+            np.concatenate([X[:, sl] @ B.T for sl, B in zip(slices, blocks, strict=True)], axis=1)
+        )
+
+    def objective(
+        flat: np.ndarray,
+        triplets: TripletSet,
+        pa: np.ndarray,
+        pb: np.ndarray,
+        pairs: np.ndarray,
+        target_pos: np.ndarray,
+        impostor_pos: np.ndarray,
+    ) -> tuple[float, np.ndarray]:
+        raw = unpack(flat)
+        blocks = [_normalise_columns(M) for M in raw]
+        Z = mapped(blocks)
+        d = _pair_chi2(Z, pa, pb)
+        loss, flat_pairs, weight, _ = triplets.weights(
+            d[target_pos], d[impostor_pos], margin, push_weight
+        )
+        w = np.bincount(np.searchsorted(pairs, flat_pairs), weights=weight, minlength=len(pairs))
+        grad_z = _pair_chi2_gradient(Z, pa, pb, w)
+        grads = []
+        for sl, M, B in zip(slices, raw, blocks, strict=True):
+            G = grad_z[:, sl].T @ X[:, sl]  # ∂loss/∂B
+            colsum = np.maximum(M.sum(axis=0, keepdims=True), 1e-12)
+            excess = colsum - 1.0
+            loss += _SCALE_PENALTY * float(np.sum(excess**2))
+            grad = (G - np.sum(B * G, axis=0, keepdims=True)) / colsum
+            grads.append((grad + 2.0 * _SCALE_PENALTY * excess).ravel())
+        return loss, np.concatenate(grads)
+
+    iterations, loss = 0, np.nan
+    flat0 = np.concatenate([A.ravel() for A in initial])
+    bounds = [(0.0, None)] * len(flat0)
+    for _ in range(max_outer):
+        blocks = [_normalise_columns(M) for M in unpack(flat0)]
+        Z = mapped(blocks)
+        d = chi2_distances(Z, Z)
+        p, imp = candidate_triplets(d, targets, margin, slack)
+        triplets = TripletSet(targets, p, imp, n)
+        # Every pair the loss can touch, once: the targets and the (i, l) of the triplets.
+        pairs = np.unique(np.concatenate([triplets.target_flat, triplets.impostor_flat]))
+        pa, pb = pairs // n, pairs % n
+        args = (
+            triplets,
+            pa,
+            pb,
+            pairs,
+            np.searchsorted(pairs, triplets.target_flat),
+            np.searchsorted(pairs, triplets.impostor_flat),
+        )
+        result = minimize(
+            objective,
+            flat0,
+            args=args,
+            jac=True,
+            method="L-BFGS-B",
+            bounds=bounds,
+            options={"maxiter": max_iter},
+        )
+        flat0 = result.x
+        iterations += int(result.nit)
+        loss = float(result.fun)
+        blocks = [_normalise_columns(M) for M in unpack(flat0)]
+        Z = mapped(blocks)
+        d = chi2_distances(Z, Z)
+        p_now, l_now = candidate_triplets(d, targets, margin, 0.0)
+        if np.all(np.isin(p_now * n + l_now, p * n + imp)):
+            break
+    return [_normalise_columns(M) for M in unpack(flat0)], iterations, loss

@@ -1,0 +1,156 @@
+"""GB-LMNN: LMNN's linear map plus gradient-boosted regression trees (Kedem et al. 2012).
+
+φ(x) = L x + η Σ_t h_t(x), d(x, y) = |φ(x) − φ(y)|.  L comes from a fitted `LMNN`; each
+h_t is a multi-output scikit-learn ``DecisionTreeRegressor`` fitted to the negative
+gradient of the LMNN loss with respect to φ(x_i) at the training points (normalised to
+unit mean row length, so η is a step length in the learned space, where target
+neighbours sit at distance ≈ 1).  Impostors are recomputed before every tree.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Self
+
+import numpy as np
+from sklearn.tree import DecisionTreeRegressor
+
+from teachbot.errors import InputError
+from teachbot.metrics.base import Metric, as_descriptors, as_similarity, blas_single_thread
+from teachbot.metrics.baselines import euclidean_distances
+from teachbot.metrics.lmnn import LMNN
+from teachbot.metrics.trees import TreeEnsemble
+from teachbot.metrics.triplets import (
+    TripletSet,
+    candidate_triplets,
+    find_targets,
+    squared_euclidean,
+)
+
+
+class GBLMNN(Metric):
+    """Non-linear LMNN by gradient boosting.
+
+    Parameters
+    ----------
+    k, margin, push_weight : as for `LMNN` (used by the linear start and the boosting).
+    n_estimators : int
+        Number of trees.
+    learning_rate : float
+        η, the step of each tree (in target-neighbour distances).
+    max_depth : int
+        Depth of each tree.
+    min_samples_leaf : int
+        Fewest training points in a leaf (keeps the steps smooth).
+    lmnn_max_iter : int
+        L-BFGS iterations per round of the linear start.
+    random_state : int
+        Seed of the trees' feature tie-breaking.
+    blocks : sequence of int, optional
+
+    Attributes
+    ----------
+    L_ : (K, K) array
+    trees_ : TreeEnsemble
+    loss_ : float
+        Training loss after the last tree.
+    block_sizes_ : tuple of int
+    """
+
+    name = "gb-lmnn"
+
+    def __init__(
+        self,
+        k: int = 3,
+        margin: float = 1.0,
+        push_weight: float = 1.0,
+        n_estimators: int = 60,
+        learning_rate: float = 0.1,
+        max_depth: int = 4,
+        min_samples_leaf: int = 5,
+        lmnn_max_iter: int = 100,
+        random_state: int = 0,
+        blocks: Any = None,
+    ) -> None:
+        self.k = k
+        self.margin = margin
+        self.push_weight = push_weight
+        self.n_estimators = n_estimators
+        self.learning_rate = learning_rate
+        self.max_depth = max_depth
+        self.min_samples_leaf = min_samples_leaf
+        self.lmnn_max_iter = lmnn_max_iter
+        self.random_state = random_state
+        self.blocks = blocks
+
+    def _check_params(self) -> None:
+        for label in ("n_estimators", "max_depth", "min_samples_leaf"):
+            value = getattr(self, label)
+            if not isinstance(value, int | np.integer) or value < (
+                0 if label == "n_estimators" else 1
+            ):
+                raise InputError(f"{label} must be a positive integer, got {value!r}")
+        if not (isinstance(self.learning_rate, int | float) and self.learning_rate > 0):
+            raise InputError(f"learning_rate must be positive, got {self.learning_rate!r}")
+
+    def fit(self, X: Any, Y: Any) -> Self:
+        """Fit LMNN, then boost trees on its loss.  Returns ``self``."""
+        self._check_params()
+        X = as_descriptors(X)
+        Y = as_similarity(Y, len(X))
+        linear = LMNN(
+            k=self.k,
+            margin=self.margin,
+            push_weight=self.push_weight,
+            max_iter=self.lmnn_max_iter,
+            blocks=self.blocks,
+        ).fit(X, Y)
+        self.block_sizes_ = linear.block_sizes_
+        self.L_ = linear.L_
+        trees = TreeEnsemble.empty(self.L_.shape[0])
+        X32 = X.astype(np.float32)
+        n = len(X)
+        with blas_single_thread():
+            phi = X @ self.L_.T
+            targets = find_targets(squared_euclidean(phi), Y, self.k)
+            self.loss_ = np.nan
+            for t in range(self.n_estimators if targets.count else 0):
+                d = squared_euclidean(phi)
+                p, imp = candidate_triplets(d, targets, self.margin, 0.0)
+                triplets = TripletSet(targets, p, imp, n)
+                loss, pairs, weight, _ = triplets.loss_and_weights(
+                    d.ravel(), self.margin, self.push_weight
+                )
+                self.loss_ = loss
+                step = -triplets.euclidean_gradient(phi, pairs, weight)
+                scale = float(np.mean(np.linalg.norm(step, axis=1)))
+                if scale <= 0:
+                    break
+                tree = DecisionTreeRegressor(
+                    max_depth=self.max_depth,
+                    min_samples_leaf=self.min_samples_leaf,
+                    random_state=self.random_state + t,
+                ).fit(X32, step / scale)
+                trees = trees.append_sklearn(tree, self.learning_rate)
+                phi += trees.predict_tree(trees.count - 1, X32)
+        self.trees_ = trees
+        return self
+
+    def transform(self, X: Any) -> np.ndarray:
+        """φ(x) = L x + η Σ_t h_t(x)."""
+        self._check_fitted()
+        X = as_descriptors(X, "X", self.n_features_)
+        return X @ self.L_.T + self.trees_.predict(X)
+
+    def _pairwise(self, A: np.ndarray, B: np.ndarray, blocks: tuple[int, ...]) -> np.ndarray:
+        return euclidean_distances(self.transform(A), self.transform(B))
+
+    def _arrays(self) -> dict[str, np.ndarray]:
+        return {"L": self.L_, **self.trees_.to_arrays()}
+
+    def _restore(self, arrays: dict[str, np.ndarray]) -> None:
+        L = arrays.get("L")
+        K = self.n_features_
+        if L is None or L.ndim != 2 or L.shape[1] != K or not 1 <= L.shape[0] <= K:
+            raise InputError(f"L must have shape (≤{K}, {K})")
+        self.L_ = L
+        self.trees_ = TreeEnsemble.from_arrays(arrays, features=K, outputs=L.shape[0])
