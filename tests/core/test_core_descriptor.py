@@ -3,6 +3,8 @@ and the compiled kernel against the plain numpy path and a brute-force oracle.""
 
 from __future__ import annotations
 
+from itertools import pairwise
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -52,7 +54,7 @@ def brute_force(reference: np.ndarray, obj: np.ndarray, preset: Preset) -> np.nd
     k = preset.nearest_count(len(distances))
     nearest = np.sort(np.array(distances, dtype=np.float64))[:k]
     edges = np.array([-np.inf, *preset.distance_edges, np.inf])
-    h_d = np.array([np.sum((nearest > lo) & (nearest <= hi)) for lo, hi in zip(edges, edges[1:])])
+    h_d = np.array([np.sum((nearest > lo) & (nearest <= hi)) for lo, hi in pairwise(edges)])
     return np.concatenate(
         [h_theta / max(h_theta.sum(), 1), h_phi / max(h_phi.sum(), 1), h_d / float(k)]
     )
