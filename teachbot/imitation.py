@@ -27,7 +27,7 @@ from scipy.spatial.transform import Rotation
 
 from teachbot.descriptor import DEFAULT_PRESET, Preset, describe_poses, get_preset
 from teachbot.errors import InputError
-from teachbot.geometry import DEFAULT_LEAF, ObjectModel, Pose, distance, in_collision
+from teachbot.geometry import DEFAULT_LEAF, ObjectModel, Pose, in_collision
 
 Progress = Callable[[int, int], None]
 
@@ -36,6 +36,11 @@ TABLE_TOLERANCE = 1e-4
 # Translations per descriptor call: small enough for prompt progress and cancel, large
 # enough that the kernel's per-rotation work is shared by many poses.
 DEFAULT_CHUNK = 1024
+# Settling a pose onto its support (require_support): the gap left above a contact (m),
+# the step of the downward march and the bisections that find the contact.
+SETTLE_CLEARANCE = 0.001
+_SETTLE_STEP = 0.005
+_SETTLE_BISECTIONS = 10
 
 
 # --------------------------------------------------------------------------- the grid
@@ -240,6 +245,74 @@ def _contains_any(
     return bool(mesh.contains(local)[0])
 
 
+def _lowest(model: ObjectModel, pose: Pose) -> float:
+    return float(pose.apply(model.mesh.vertices)[:, 2].min())
+
+
+def _free(reference_model: ObjectModel, object_model: ObjectModel, pose: Pose) -> bool:
+    """Not below the table, not intersecting the reference, neither inside the other."""
+    origin = Pose()
+    if _lowest(object_model, pose) < -TABLE_TOLERANCE:
+        return False
+    if in_collision(reference_model, origin, object_model, pose):
+        return False
+    return not (
+        _contains_any(reference_model, origin, object_model, pose)
+        or _contains_any(object_model, pose, reference_model, origin)
+    )
+
+
+def settle_pose(
+    reference_model: ObjectModel,
+    object_model: ObjectModel,
+    pose: Pose,
+    max_drop: float,
+    clearance: float = SETTLE_CLEARANCE,
+) -> Pose | None:
+    """Lower the object straight down until it rests on the reference or on the table.
+
+    The object keeps its rotation and x, y.  It stops ``clearance`` (m) above the first
+    contact with the reference (surface contact counts as collision), or with its lowest
+    point on the table z = 0.
+
+    Returns
+    -------
+    Pose or None
+        The resting pose, or None when the pose is not free to begin with or the object
+        would have to fall farther than ``max_drop`` (m): it floats.
+    """
+    if not _free(reference_model, object_model, pose):
+        return None
+    rotation = pose.rotation_matrix
+    x, y, z = pose.translation
+    to_table = max(0.0, _lowest(object_model, pose))
+    limit = min(max_drop, to_table)
+
+    def dropped(amount: float) -> Pose:
+        return Pose.from_rotation_matrix(rotation, [x, y, z - amount])
+
+    def collides(amount: float) -> bool:
+        return in_collision(reference_model, Pose(), object_model, dropped(amount))
+
+    step = max(min(_SETTLE_STEP, limit / 2), 1e-6)
+    free = 0.0
+    while free < limit:
+        nxt = min(free + step, limit)
+        if collides(nxt):
+            blocked = nxt
+            for _ in range(_SETTLE_BISECTIONS):
+                middle = 0.5 * (free + blocked)
+                if collides(middle):
+                    blocked = middle
+                else:
+                    free = middle
+            return dropped(max(free - clearance, 0.0))
+        free = nxt
+    if to_table <= max_drop:
+        return dropped(to_table)
+    return None
+
+
 def is_feasible(
     reference_model: ObjectModel,
     object_model: ObjectModel,
@@ -251,25 +324,13 @@ def is_feasible(
     """Whether the object at ``pose`` may stand there next to the reference at the origin.
 
     Infeasible: the object's lowest point below the table (z < 0), its mesh intersecting
-    the reference's (python-fcl; touching counts as collision), one object inside the other's
-    closed volume, and with ``require_support`` a floating object: its gap to both the
-    reference and the table larger than ``support_tolerance`` (m).
+    the reference's (python-fcl; touching counts as collision), one object inside the
+    other's closed volume, and with ``require_support`` a floating object: one that would
+    fall farther than ``support_tolerance`` (m) before resting on the reference or the table.
     """
-    origin = Pose()
-    lowest = float(pose.apply(object_model.mesh.vertices)[:, 2].min())
-    if lowest < -TABLE_TOLERANCE:
-        return False
-    if in_collision(reference_model, origin, object_model, pose):
-        return False
-    if _contains_any(reference_model, origin, object_model, pose) or _contains_any(
-        object_model, pose, reference_model, origin
-    ):
-        return False
-    if require_support and lowest > support_tolerance:
-        gap = distance(reference_model, origin, object_model, pose)
-        if gap > support_tolerance:
-            return False
-    return True
+    if require_support:
+        return settle_pose(reference_model, object_model, pose, support_tolerance) is not None
+    return _free(reference_model, object_model, pose)
 
 
 # --------------------------------------------------------------------------- evaluation
@@ -373,7 +434,11 @@ def _select_feasible(
     require_support: bool,
     support_tolerance: float,
 ) -> tuple[list[Candidate], int]:
-    """Walk poses in order of loss; keep the first ``top`` feasible ones."""
+    """Walk poses in order of loss; keep the first ``top`` feasible ones.
+
+    With ``require_support`` each pose is settled onto its support first (`settle_pose`);
+    the kept pose is the settled one (its loss is still the grid pose's: see `_rescore`).
+    """
     found: list[Candidate] = []
     checked = 0
     for i in order:
@@ -381,17 +446,46 @@ def _select_feasible(
             break
         checked += 1
         pose = _pose(rotations[rotation_index[i]], translations[i])
-        if is_feasible(
-            reference_model,
-            object_model,
-            pose,
-            require_support=require_support,
-            support_tolerance=support_tolerance,
-        ):
-            found.append(Candidate(pose, float(loss[i]), True))
-            if len(found) >= top:
-                break
+        if require_support:
+            pose = settle_pose(reference_model, object_model, pose, support_tolerance)
+            if pose is None or any(_same_pose(pose, c.pose) for c in found):
+                continue
+        elif not _free(reference_model, object_model, pose):
+            continue
+        found.append(Candidate(pose, float(loss[i]), True))
+        if len(found) >= top:
+            break
     return found, checked
+
+
+def _same_pose(a: Pose, b: Pose) -> bool:
+    return bool(
+        np.allclose(a.translation, b.translation, atol=1e-4)
+        and np.allclose(a.rotation_matrix, b.rotation_matrix, atol=1e-6)
+    )
+
+
+def _rescore(
+    candidates: list[Candidate],
+    demos: np.ndarray,
+    metric,
+    reference_points: np.ndarray,
+    object_points: np.ndarray,
+    preset: Preset,
+) -> list[Candidate]:
+    """The candidates with their losses recomputed at their (settled) poses, best first."""
+    if not candidates:
+        return candidates
+    rots = np.stack([c.pose.rotation_matrix for c in candidates])
+    trans = np.stack([c.pose.translation for c in candidates])
+    losses = _losses(
+        metric, describe_poses(reference_points, object_points, rots, trans, preset), demos
+    )
+    rescored = [
+        Candidate(c.pose, float(v), c.collision_free)
+        for c, v in zip(candidates, losses, strict=True)
+    ]
+    return sorted(rescored, key=lambda c: c.loss)
 
 
 # Local refinement: around each of the best grid poses, a local grid of half the step
@@ -633,6 +727,8 @@ def search_pose(
         require_support,
         tolerance,
     )
+    if require_support:
+        found = _rescore(found, demos, metric, ref_points, obj_points, preset)
     timings["feasibility"] = time.perf_counter() - began
     evaluated = ev.evaluated
     cancelled = ev.cancelled
@@ -678,7 +774,13 @@ def search_pose(
             tolerance,
         )
         checked += more
-        found = sorted(found + refined, key=lambda c: c.loss)
+        if require_support:
+            refined = _rescore(refined, demos, metric, ref_points, obj_points, preset)
+        merged: list[Candidate] = []
+        for candidate in sorted(found + refined, key=lambda c: c.loss):
+            if not any(_same_pose(candidate.pose, c.pose) for c in merged):
+                merged.append(candidate)
+        found = merged
         timings["refine"] = time.perf_counter() - began
     found = found[:top]
     if progress is not None and not cancelled:

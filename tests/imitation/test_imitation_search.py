@@ -229,3 +229,38 @@ def test_bad_inputs_raise_input_error(box, cylinder, euclidean, on_top_descripto
 def test_loading_a_missing_model_is_input_error(tmp_path):
     with pytest.raises(InputError):
         load_model(tmp_path / "nope.obj")
+
+
+def test_settle_drops_onto_the_box_or_the_table(box, cylinder):
+    from teachbot.imitation import SETTLE_CLEARANCE, settle_pose
+
+    above_box = settle_pose(box, cylinder, Pose(np.array([0.0, 0.0, 0.115])), max_drop=0.02)
+    assert above_box.translation[2] == pytest.approx(0.10 + SETTLE_CLEARANCE, abs=2e-4)
+    beside = settle_pose(box, cylinder, Pose(np.array([0.2, 0.0, 0.015])), max_drop=0.02)
+    assert beside.translation[2] == pytest.approx(0.0, abs=1e-9)
+    assert settle_pose(box, cylinder, Pose(np.array([0.2, 0.0, 0.05])), max_drop=0.02) is None
+
+
+def test_support_search_returns_resting_poses(box, cylinder, euclidean, on_top_descriptor):
+    result = search_pose(
+        on_top_descriptor,
+        euclidean,
+        box,
+        cylinder,
+        grid=COARSE,
+        rotations=4,
+        top=3,
+        require_support=True,
+    )
+    assert result.poses
+    for candidate in result.poses:
+        assert not _fcl_collide(box.mesh, Pose(), cylinder.mesh, candidate.pose)
+        lowest = candidate.pose.apply(cylinder.mesh.vertices)[:, 2].min()
+        on_table = abs(lowest) < 1e-6
+        from teachbot.geometry import distance
+
+        assert on_table or distance(box, Pose(), cylinder, candidate.pose) < 0.002
+    losses = loss_of_poses(
+        on_top_descriptor, euclidean, box, cylinder, [c.pose for c in result.poses]
+    )
+    assert np.allclose(losses, [c.loss for c in result.poses])
