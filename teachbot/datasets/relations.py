@@ -1,0 +1,187 @@
+"""The relations' names and the geometric checks that tell them apart.
+
+`classify_relation` measures a scene (in the gravity-aligned frame of its reference object)
+and names the relation it shows, or ``None``.  The synthetic generator accepts a scene only
+when these checks name the relation it meant to make; imitation results are judged with them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from teachbot.datasets import polygons
+from teachbot.datasets.analysis import ModelInfo, model_info
+from teachbot.datasets.placement import ContactSearch, tilt_of
+from teachbot.geometry import ObjectModel
+
+BASE_RELATIONS: tuple[str, ...] = (
+    "on_top",  # standing on the reference's top face, fully supported
+    "on_top_corner",  # standing on the top face over one of its corners
+    "inside",  # upright in the reference's cavity
+    "inside_inclined",  # in the cavity, tilted and leaning on the container
+    "next_to",  # upright on the table, close beside the reference
+    "inclined",  # foot on the table, leaning on the reference
+)
+HELD_OUT_RELATIONS: tuple[str, ...] = (
+    "lying_on_top",  # on its side on the top face
+    "upside_down_on_top",  # upside down on the top face
+    "next_to_far",  # upright on the table, 12–40 cm from the reference
+    "over_the_edge",  # on the top face, hanging over one of its edges
+    "lying_next_to",  # on its side on the table beside the reference
+)
+RELATIONS: tuple[str, ...] = BASE_RELATIONS + HELD_OUT_RELATIONS
+
+UPRIGHT_MAX = 15.0  # degrees of tilt still counted as upright
+INCLINED_MIN = 12.0  # degrees of tilt that count as leaning
+INCLINED_MAX = 85.0
+LYING = (60.0, 120.0)
+UPSIDE_DOWN_MIN = 150.0
+TOUCH = 0.006  # a leaning object is this close to what it leans on (m)
+REST = 0.012  # a resting object's lowest point is this close to its support (m)
+NEAR = 0.10  # "next to": gap between the meshes at most this (m)
+FAR = (0.12, 0.40)  # "next to, far": gap within this range (m)
+EDGE_OVERHANG = 0.15  # fraction of the footprint beyond the top face for "over the edge"
+CORNER_MARGIN = 0.003  # a corner is covered when it lies this far inside the footprint
+
+
+@dataclass(frozen=True)
+class PlacementFacts:
+    """What `classify_relation` measures about a placement (reference frame, metres/degrees)."""
+
+    reference: ModelInfo
+    tilt: float
+    lowest: float
+    lowest_xy: np.ndarray
+    table: float
+    centroid: np.ndarray
+    footprint: np.ndarray
+    gap: float
+
+    @property
+    def covered_corners(self) -> int:
+        corners = self.reference.corners
+        if len(corners) == 0:
+            return 0
+        return int(polygons.contains(self.footprint, corners, CORNER_MARGIN).sum())
+
+    @property
+    def overhang(self) -> float:
+        return polygons.outside_fraction(self.footprint, self.reference.top_polygon)
+
+
+def placement_facts(
+    reference: ModelInfo,
+    obj: ModelInfo,
+    rotation: np.ndarray,
+    translation: np.ndarray,
+    search: ContactSearch | None = None,
+) -> PlacementFacts:
+    """Measure an object posed by (``rotation``, ``translation``) against an upright reference
+    standing at the origin of the same frame."""
+    posed = obj.vertices @ rotation.T + translation
+    lowest_index = int(np.argmin(posed[:, 2]))
+    if search is None:
+        search = ContactSearch(reference.model, obj.model)
+    return PlacementFacts(
+        reference=reference,
+        tilt=tilt_of(rotation),
+        lowest=float(posed[lowest_index, 2]),
+        lowest_xy=posed[lowest_index, :2],
+        table=float(reference.vertices[:, 2].min()),
+        centroid=rotation @ obj.centroid + translation,
+        footprint=polygons.convex_hull(posed[:, :2]),
+        gap=search.distance(rotation, translation),
+    )
+
+
+def relation_from_facts(facts: PlacementFacts) -> str | None:
+    """Name the relation a measured placement shows, or ``None`` when it shows none of them."""
+    ref = facts.reference
+    if facts.gap <= 0.0:
+        return None  # intersecting: no physical relation
+    centre_xy = facts.centroid[:2][None]
+    cavity = ref.cavity
+    if (
+        cavity is not None
+        and facts.lowest < cavity.rim - 0.005
+        and facts.lowest > facts.table - 0.002
+    ):
+        if polygons.contains(cavity.opening, facts.lowest_xy[None], -0.003)[0]:
+            centroid_inside = bool(polygons.contains(cavity.opening, centre_xy)[0]) and (
+                facts.centroid[2] < cavity.rim
+            )
+            if facts.tilt <= UPRIGHT_MAX and centroid_inside:
+                return "inside"
+            if facts.tilt >= INCLINED_MIN and facts.gap <= TOUCH:
+                return "inside_inclined"
+            return None
+    on_top_face = ref.top - 0.004 <= facts.lowest <= ref.top + REST
+    if ref.flat_top and on_top_face and polygons.contains(ref.top_polygon, centre_xy)[0]:
+        if facts.tilt >= UPSIDE_DOWN_MIN:
+            return "upside_down_on_top"
+        if LYING[0] <= facts.tilt <= LYING[1]:
+            return "lying_on_top"
+        if facts.tilt <= UPRIGHT_MAX:
+            covered = facts.covered_corners
+            if covered == 1:
+                return "on_top_corner"
+            if covered >= 2 or facts.overhang >= EDGE_OVERHANG:
+                return "over_the_edge"
+            return "on_top"
+        return None
+    if facts.lowest <= facts.table + REST:
+        if facts.gap <= TOUCH and INCLINED_MIN <= facts.tilt <= INCLINED_MAX:
+            return "inclined"
+        if LYING[0] <= facts.tilt <= LYING[1] and facts.gap <= NEAR:
+            return "lying_next_to"
+        if facts.tilt <= UPRIGHT_MAX and not polygons.contains(ref.footprint, centre_xy)[0]:
+            if facts.gap <= NEAR:
+                return "next_to"
+            if FAR[0] <= facts.gap <= FAR[1]:
+                return "next_to_far"
+    return None
+
+
+def _upright_view(model: ObjectModel, rotation: np.ndarray) -> ModelInfo:
+    """A model's info after a tilt (for scenes whose reference is not gravity-aligned)."""
+    import trimesh
+
+    from teachbot.datasets.analysis import _analyse
+
+    mesh = trimesh.Trimesh(model.mesh.vertices @ rotation.T, model.mesh.faces, process=False)
+    tilted = ObjectModel(name=model.name, mesh=mesh, points=model.points @ rotation.T)
+    return _analyse(tilted)
+
+
+def classify_relation(scene) -> str | None:
+    """The relation a scene shows by the generator's geometric checks, or ``None``.
+
+    Parameters
+    ----------
+    scene : teachbot.scene.Scene
+
+    Returns
+    -------
+    str or None
+        One of `RELATIONS`.
+    """
+    reference_model = scene.reference_model()
+    object_model = scene.object_model()
+    relative = scene.relative_pose()
+    # The reference's own rotation in its gravity-aligned frame (a pure tilt, usually none).
+    yaw_frame = scene.reference.pose.yaw()
+    c, s = np.cos(yaw_frame), np.sin(yaw_frame)
+    frame = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    reference_tilt = frame.T @ scene.reference.pose.rotation_matrix
+    if np.degrees(np.arccos(np.clip((np.trace(reference_tilt) - 1) / 2, -1.0, 1.0))) < 0.5:
+        ref_info = model_info(reference_model)
+        search = ContactSearch(reference_model, object_model)
+    else:
+        ref_info = _upright_view(reference_model, reference_tilt)
+        search = ContactSearch(ref_info.model, object_model)
+    facts = placement_facts(
+        ref_info, model_info(object_model), relative.rotation_matrix, relative.translation, search
+    )
+    return relation_from_facts(facts)
