@@ -80,8 +80,10 @@ class TeachApp(App[None]):
         from teachbot.tui.screens.start import StartScreen
 
         self.sub_title = self.backend.database_path_text()
-        self.push_screen(StartScreen())
+        # With --demos or --resume the session's own screen comes first (no start screen
+        # underneath: it would be torn down while still mounting).
         if self.options.review:
+            self.push_screen(StartScreen())
             self.push_screen(ReviewScreen())
         elif self.options.demos:
             self.begin_session(
@@ -94,7 +96,10 @@ class TeachApp(App[None]):
             if unfinished:
                 self.resume_session(unfinished[0].id)
             else:
+                self.push_screen(StartScreen())
                 self.notify("No unfinished session to resume.", severity="warning")
+        else:
+            self.push_screen(StartScreen())
 
     def on_unmount(self) -> None:
         with self._viewer_lock:
@@ -106,7 +111,6 @@ class TeachApp(App[None]):
 
     def begin_session(self, demos: list[Scene], relation: str, teacher: str) -> None:
         """Start a new teaching session in a worker, then show its first query."""
-        self.notify(f"Finding the nearest scenes of {len(demos)} demo(s)…", timeout=3)
         self.run_blocking(
             lambda: self.backend.start_session(relation, teacher, demos, self.options.neighbours),
             self.enter_session,
@@ -173,7 +177,7 @@ class TeachApp(App[None]):
         self._switch(StartScreen())
 
     def _switch(self, screen: Any) -> None:
-        # The start screen stays at the bottom of the stack; stages replace each other.
+        # One screen above the default one at a time; stages replace each other.
         if len(self.screen_stack) > 1:
             self.switch_screen(screen)
         else:

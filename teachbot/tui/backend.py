@@ -192,7 +192,7 @@ class TeachBackend:
             prior = f"none ({exc})"
         else:
             names = dict(zip(METRIC_NAMES, DISPLAY_NAMES, strict=False))
-            prior = f"{names.get(info.kind, info.kind)} (metric {info.id}, {info.created[:10]})"
+            prior = f"{names.get(info.kind, info.kind)} (metric {info.id})"
         return [
             f"database  {self.path}  ·  {scenes} scenes of {len(relations)} relations",
             f"prior metric  {prior}",

@@ -1,0 +1,69 @@
+"""A small, deterministic set of scenes for the teaching-app tests.
+
+Three base relations (the database D) and two held-out ones (the demo sets), built from the
+household library with a little seeded jitter, so that a whole session runs in seconds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from teachbot.geometry import Pose, load_model
+from teachbot.scene import Placement, Scene
+from teachbot.tui.backend import DemoSet
+
+REFERENCES = ("tea_box", "book", "shoe_box", "cutting_board")
+OBJECTS = ("cup", "soda_can", "mug", "tuna_can", "salt_shaker")
+BASE_RELATIONS = ("on top", "next to", "behind")
+HELD_OUT = ("high above", "diagonal")
+
+
+def _offset(relation: str, reference: str, obj: str, rng: np.random.Generator) -> np.ndarray:
+    ref_bounds = load_model(f"builtin:{reference}").bounds
+    obj_bounds = load_model(f"builtin:{obj}").bounds
+    ref_half = ref_bounds[1, :2]
+    obj_half = obj_bounds[1, :2]
+    top = ref_bounds[1, 2]
+    jitter = rng.uniform(-0.015, 0.015, size=3)
+    if relation == "on top":
+        return np.array([jitter[0], jitter[1], top + 0.001])
+    if relation == "next to":
+        return np.array([ref_half[0] + obj_half[0] + 0.03 + jitter[0], jitter[1], 0.0])
+    if relation == "behind":
+        return np.array([jitter[0], ref_half[1] + obj_half[1] + 0.03 + jitter[1], 0.0])
+    if relation == "high above":
+        return np.array([jitter[0], jitter[1], top + 0.12 + jitter[2]])
+    if relation == "diagonal":
+        gap = ref_half + obj_half + 0.04 + jitter[:2]
+        return np.array([gap[0], gap[1], 0.0])
+    raise ValueError(relation)
+
+
+def make_scenes(relations: tuple[str, ...], per_relation: int, seed: int = 0) -> list[Scene]:
+    """``per_relation`` scenes of each relation, objects cycling through the library."""
+    rng = np.random.default_rng(seed)
+    scenes = []
+    for r, relation in enumerate(relations):
+        for i in range(per_relation):
+            reference = REFERENCES[(i + r) % len(REFERENCES)]
+            obj = OBJECTS[(2 * i + r) % len(OBJECTS)]
+            offset = _offset(relation, reference, obj, rng)
+            scenes.append(
+                Scene(
+                    name=f"{relation.replace(' ', '_')}_{i:02d}",
+                    reference=Placement(f"builtin:{reference}", Pose.identity()),
+                    object=Placement(f"builtin:{obj}", Pose(offset, np.array([1.0, 0, 0, 0]))),
+                    relation=relation,
+                    source="tests",
+                )
+            )
+    return scenes
+
+
+def demo_sets() -> list[DemoSet]:
+    """Three demos of each held-out relation."""
+    sets = []
+    for relation in HELD_OUT:
+        scenes = [s for s in make_scenes(HELD_OUT, 3, seed=1) if s.relation == relation]
+        sets.append(DemoSet(f"{relation}  ({len(scenes)} demos, built-in)", relation, scenes))
+    return sets
