@@ -342,9 +342,14 @@ def _standing_kinds(kind: str) -> bool:
     return kind != UTENSIL
 
 
+def _elongated(info: ModelInfo, ratio: float) -> bool:
+    return info.height >= ratio * float(max(_extents(info.footprint)))
+
+
 def _lies(kind: str, info: ModelInfo) -> bool:
-    if kind in (BOX, CYLINDER, BOTTLE, UTENSIL):
-        return True
+    """Objects whose lying on their side reads as lying: long ones, and cups."""
+    if kind in (CYLINDER, BOTTLE, UTENSIL, BOX):
+        return _elongated(info, 1.3)
     return kind == CONTAINER and info.radius < 0.06
 
 
@@ -370,7 +375,11 @@ def _pair_lying_on_top(ref, obj, ref_kind, obj_kind):
 
 
 def _pair_upside_down(ref, obj, ref_kind, obj_kind):
-    return obj_kind in (CONTAINER, CYLINDER) and _fits_top(ref, obj, UPSIDE_DOWN)
+    # Only objects with a flat rim or lid stand upside down: containers and cans.
+    stands = obj_kind == CONTAINER or (
+        obj_kind == CYLINDER and obj.flat_top and obj.top_inradius > 0.8 * obj.radius
+    )
+    return stands and _fits_top(ref, obj, UPSIDE_DOWN)
 
 
 def _pair_inside(ref, obj, ref_kind, obj_kind):
@@ -407,9 +416,11 @@ def _pair_lying_next_to(ref, obj, ref_kind, obj_kind):
 def _pair_inclined(ref, obj, ref_kind, obj_kind):
     if obj_kind not in (UTENSIL, BOTTLE, BOX, FLAT, CYLINDER) or ref.height < 0.04:
         return False
+    if min(_extents(ref.footprint)) < 0.3 * max(_extents(obj.footprint)):
+        return False  # too slim to lean on
     if obj_kind == FLAT:
         return ref.height >= 0.6 * max(_extents(obj.footprint))
-    return obj.height >= 0.08 and ref.height >= 0.45 * obj.height
+    return obj.height >= 0.08 and _elongated(obj, 1.0) and ref.height >= 0.45 * obj.height
 
 
 @dataclass(frozen=True)
@@ -422,9 +433,10 @@ class RelationGenerator:
 
     def accepts(self, ref: ModelInfo, obj: ModelInfo) -> bool:
         """Whether this relation makes sense for the pair (cheap size and kind rules)."""
-        if ref.model is obj.model:
-            return False
-        return bool(self.pair_ok(ref, obj, infer_kind(ref), infer_kind(obj)))
+        ref_kind = infer_kind(ref)
+        if ref.model is obj.model or ref_kind == UTENSIL:
+            return False  # a spoon or pen does not stand upright on its own as a reference
+        return bool(self.pair_ok(ref, obj, ref_kind, infer_kind(obj)))
 
     def __call__(
         self,

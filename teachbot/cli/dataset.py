@@ -1,0 +1,185 @@
+"""``teachbot dataset``: generate the synthetic dataset, import the Freiburg one, preview either."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import click
+
+from teachbot.cli.common import emit_json, info, json_option, seed_option
+from teachbot.errors import InputError
+
+
+def _progress_bar(description: str):
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    return Progress(
+        TextColumn(description),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=Console(stderr=True),
+        transient=True,
+    )
+
+
+def _summary(dataset, seconds: float) -> dict:
+    models = {p.model for s in dataset.scenes for p in (s.reference, s.object)}
+    return {
+        "scenes": len(dataset),
+        "base_scenes": len(dataset) - sum(dataset.held_out),
+        "relations": dataset.counts(held_out=False),
+        "held_out": dataset.counts(held_out=True),
+        "objects": len(models),
+        "splits": len(dataset.splits),
+        "seconds": round(seconds, 2),
+    }
+
+
+def _report(summary: dict, out: Path | None, as_json: bool) -> None:
+    if as_json:
+        emit_json(summary)
+        return
+    where = f" in {out}" if out is not None else ""
+    info(
+        f"{summary['scenes']} scenes ({summary['base_scenes']} base, "
+        f"{summary['scenes'] - summary['base_scenes']} held out) from {summary['objects']} object "
+        f"models, {summary['splits']} splits{where} ({summary['seconds']:.1f} s)"
+    )
+    for title, counts in (
+        ("base relations", summary["relations"]),
+        ("held out", summary["held_out"]),
+    ):
+        if counts:
+            info(f"  {title}: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
+
+
+@click.group()
+def dataset() -> None:
+    """Generate, import and preview spatial-relation datasets.
+
+    \b
+    Layout of a dataset folder (the Freiburg dataset's, in teachbot form):
+      scenes/NAME.json           teachbot scene files
+      labels.tsv                 scene<TAB>relation<TAB>held_out
+      cross_validation_splits/   split{1..15}_{train,test}.txt
+    """
+
+
+@dataset.command()
+@click.option(
+    "--out",
+    "out",
+    required=True,
+    type=click.Path(file_okay=False, path_type=Path),
+    help="Folder to write the dataset to (replaced if it holds a dataset).",
+)
+@seed_option
+@click.option(
+    "--scenes",
+    type=int,
+    default=546,
+    show_default=True,
+    help="Scenes of the six base relations (spread evenly).",
+)
+@click.option(
+    "--held-out",
+    "held_out",
+    type=int,
+    default=30,
+    show_default=True,
+    help="Scenes of each of the five held-out relations.",
+)
+@json_option
+def generate(out: Path, seed: int, scenes: int, held_out: int, as_json: bool) -> None:
+    """Generate the synthetic household spatial-relations dataset.
+
+    \b
+    Example:
+      teachbot dataset generate --out data/synthetic --seed 0 --json
+    """
+    from teachbot.datasets.layout import write_dataset
+    from teachbot.datasets.relations import BASE_RELATIONS
+    from teachbot.datasets.synthetic import generate_dataset
+
+    if scenes < len(BASE_RELATIONS):
+        raise InputError(f"--scenes must be at least {len(BASE_RELATIONS)}, got {scenes}")
+    if held_out < 0:
+        raise InputError(f"--held-out must not be negative, got {held_out}")
+    started = time.perf_counter()
+    with _progress_bar("generating scenes") as bar:
+        task = bar.add_task("generate", total=scenes + 5 * held_out)
+        result = generate_dataset(
+            seed=seed,
+            scenes=scenes,
+            held_out_per_relation=held_out,
+            progress=lambda done, total: bar.update(task, completed=done, total=total),
+        )
+    write_dataset(result, out)
+    _report(_summary(result, time.perf_counter() - started), out, as_json)
+
+
+@dataset.command("import-freiburg")
+@click.argument("directory", type=click.Path(file_okay=False, path_type=Path))
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=None,
+    help="Also write the imported dataset to this folder in teachbot's layout.",
+)
+@json_option
+def import_freiburg_command(directory: Path, out: Path | None, as_json: bool) -> None:
+    """Import the Freiburg Spatial Relations dataset from DIRECTORY.
+
+    \b
+    DIRECTORY holds:
+      objects/NAME.obj           the object models (meshes in metres)
+      scenes.txt                 header, then rows  name;translation;rotation;base rotation
+      labels.tsv                 header, then rows  scene<TAB>label
+      cross_validation_splits/   split{i}_train.txt, split{i}_test.txt (optional)
+    See `teachbot.datasets.freiburg` for the exact encoding of a row.
+    """
+    from teachbot.datasets.freiburg import import_freiburg
+    from teachbot.datasets.layout import write_dataset
+
+    started = time.perf_counter()
+    result = import_freiburg(directory)
+    if out is not None:
+        write_dataset(result, out)
+    _report(_summary(result, time.perf_counter() - started), out, as_json)
+
+
+@dataset.command()
+@click.argument("directory", type=click.Path(file_okay=False, path_type=Path))
+@click.option(
+    "--out",
+    "out",
+    required=True,
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="PNG file to write the contact sheet to.",
+)
+@click.option(
+    "--per-relation",
+    type=int,
+    default=4,
+    show_default=True,
+    help="Example scenes shown per relation.",
+)
+@seed_option
+def preview(directory: Path, out: Path, per_relation: int, seed: int) -> None:
+    """Render a contact sheet of example scenes per relation (reference blue, object red).
+
+    \b
+    Example:
+      teachbot dataset preview data/synthetic --out sheet.png
+    """
+    from teachbot.datasets.layout import load_dataset
+    from teachbot.datasets.preview import contact_sheet
+
+    if per_relation < 1:
+        raise InputError(f"--per-relation must be at least 1, got {per_relation}")
+    written = contact_sheet(load_dataset(directory), out, per_relation=per_relation, seed=seed)
+    info(f"wrote {written}")
