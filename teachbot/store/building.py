@@ -87,7 +87,11 @@ def populate(
             "dataset",
         )
         store.add_metric(
-            prior, prior=True, preset=preset, note="built-in prior (synthetic dataset)"
+            prior,
+            prior=True,
+            preset=preset,
+            note="built-in prior (synthetic dataset)",
+            training={"scenes": len(ids), "labels": int(known.sum())},
         )
     return ids
 

@@ -96,6 +96,7 @@ class MetricInfo:
     is_prior: bool
     created: str
     note: str | None
+    training: dict[str, Any] | None = None
 
 
 class Store:
@@ -467,13 +468,17 @@ class Store:
         preset: str = DEFAULT_PRESET,
         note: str | None = None,
         parameters: dict[str, Any] | None = None,
+        training: dict[str, Any] | None = None,
     ) -> int:
-        """Store a fitted metric; ``prior=True`` makes it the prior (older priors are kept)."""
+        """Store a fitted metric; ``prior=True`` makes it the prior (older priors are kept).
+
+        ``training``: what it was trained on, e.g. ``{"scenes": N, "labels": M}``.
+        """
         parameters = _metric_parameters(metric) if parameters is None else parameters
         with self.transaction() as db:
             return db.execute(
-                "INSERT INTO metrics(kind, parameters, preset, blob, is_prior, created, note)"
-                " VALUES (?, ?, ?, ?, ?, ?, ?)",
+                "INSERT INTO metrics(kind, parameters, preset, blob, is_prior, created, note,"
+                " training) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
                 (
                     metric.name,
                     json.dumps(parameters),
@@ -482,6 +487,7 @@ class Store:
                     int(prior),
                     now(),
                     note,
+                    None if training is None else json.dumps(training),
                 ),
             ).lastrowid
 
@@ -494,14 +500,17 @@ class Store:
 
     def metric_info(self, metric_id: int) -> MetricInfo:
         rows = self.query(
-            "SELECT id, kind, parameters, preset, is_prior, created, note"
+            "SELECT id, kind, parameters, preset, is_prior, created, note, training"
             " FROM metrics WHERE id = ?",
             (metric_id,),
         )
         if not rows:
             raise InputError(f"no metric with id {metric_id}")
-        i, kind, parameters, preset, is_prior, created, note = rows[0]
-        return MetricInfo(i, kind, json.loads(parameters), preset, bool(is_prior), created, note)
+        i, kind, parameters, preset, is_prior, created, note, training = rows[0]
+        training = None if training is None else json.loads(training)
+        return MetricInfo(
+            i, kind, json.loads(parameters), preset, bool(is_prior), created, note, training
+        )
 
     def prior_metric_id(self) -> int:
         rows = self.query("SELECT id FROM metrics WHERE is_prior = 1 ORDER BY id DESC LIMIT 1")

@@ -18,7 +18,7 @@ from pathlib import Path
 from teachbot.errors import InputError
 
 APPLICATION_ID = 0x54424F54  # "TBOT"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 SQLITE_MAGIC = b"SQLite format 3\x00"
 
 ANSWERS = ("yes", "no", "skipped")
@@ -170,12 +170,19 @@ def _migrate_to_v1(connection: sqlite3.Connection) -> None:
         connection.execute(statement)
 
 
+def _migrate_to_v2(connection: sqlite3.Connection) -> None:
+    # What a metric was trained on ({"scenes": N, "labels": M}), so that `teachbot retrain`
+    # can say how much the database grew since the previous prior.
+    connection.execute("ALTER TABLE metrics ADD COLUMN training TEXT")
+
+
 # version -> (description, function bringing the schema from version - 1 to version)
 MIGRATIONS: dict[int, tuple[str, Callable[[sqlite3.Connection], None]]] = {
     1: (
         "objects, scenes, descriptors, labels, sessions, queries, results, metrics",
         _migrate_to_v1,
     ),
+    2: ("metrics.training: the scenes and labels a metric was trained on", _migrate_to_v2),
 }
 
 

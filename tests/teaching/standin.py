@@ -73,14 +73,19 @@ def load_standin(blob: bytes) -> StandInMetric:
 def install(monkeypatch=None) -> None:
     """Use the stand-in metric for loading and for local metrics."""
     import teachbot.store.database as database
+    import teachbot.store.retraining as retraining
     import teachbot.teaching as teaching
 
-    if monkeypatch is None:
-        database._load_metric = load_standin
-        teaching._make_metric = lambda kind: StandInMetric()
-    else:
-        monkeypatch.setattr(database, "_load_metric", load_standin)
-        monkeypatch.setattr(teaching, "_make_metric", lambda kind: StandInMetric())
+    hooks = [
+        (database, "_load_metric", load_standin),
+        (teaching, "_make_metric", lambda kind: StandInMetric()),
+        (retraining, "_make_metric", lambda kind: StandInMetric()),
+    ]
+    for module, name, value in hooks:
+        if monkeypatch is None:
+            setattr(module, name, value)
+        else:
+            monkeypatch.setattr(module, name, value)
 
 
 def block_scene(name: str, x: float = 0.0, relation: str | None = None) -> Scene:

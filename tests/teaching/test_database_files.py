@@ -79,7 +79,7 @@ CASES = {
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
-@pytest.mark.parametrize("command", [["sessions", "list"]])
+@pytest.mark.parametrize("command", [["sessions", "list"], ["retrain", "--json"]])
 def test_bad_db_file_one_error_and_unchanged(tmp_path, good_db, case, command):
     make, message = CASES[case]
     path = tmp_path / "given.sqlite"

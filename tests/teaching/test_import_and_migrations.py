@@ -1,0 +1,146 @@
+"""``teachbot db import`` merges and recognises duplicates; old schemas are migrated."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sqlite3
+
+import numpy as np
+import pytest
+from standin import block_scene, line_descriptors, make_store
+
+from teachbot.cli import main
+from teachbot.errors import InputError
+from teachbot.store import APPLICATION_ID, SCHEMA_VERSION, Store, schema
+from teachbot.store.merging import import_database
+from teachbot.store.retraining import retrain
+from teachbot.teaching import TeachingSession
+
+
+def run(capsys, *args):
+    """The CLI in this process: (exit code, stdout, stderr)."""
+    try:
+        main(list(args))
+        code = 0
+    except SystemExit as exc:
+        code = exc.code
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def finished_session(store, relation, demo_positions, answers):
+    demos = [block_scene(f"{relation}-{i}", 1.0 + i) for i in range(len(demo_positions))]
+    session = TeachingSession.start(
+        store, relation, "bo", demos, 4, descriptors=line_descriptors(demo_positions)
+    )
+    for yes in answers:
+        session.answer(yes)
+    session.finish()
+    return session
+
+
+@pytest.fixture
+def two_databases(tmp_path):
+    here, _ = make_store(tmp_path / "here.sqlite", np.arange(12.0), ["a"] * 6 + ["b"] * 6)
+    here.close()
+    shutil.copy(tmp_path / "here.sqlite", tmp_path / "there.sqlite")
+    with Store.open(tmp_path / "there.sqlite", create=False) as there:
+        finished_session(there, "stacked", [2.2, 3.1], [True, False, True, False, True])
+    return tmp_path / "here.sqlite", tmp_path / "there.sqlite"
+
+
+def test_import_merges_and_recognises_duplicates(two_databases, capsys):
+    here, there = two_databases
+    before = there.read_bytes()
+    code, out, err = run(capsys, "db", "import", str(there), "--db", str(here), "--json")
+    assert code == 0, err
+    report = json.loads(out)
+    assert report["sessions"] == {"imported": 1, "duplicates": 0}
+    assert report["scenes"] == {"imported": 2, "duplicates": 12}
+    labels_there = 66 + 1 + 2 * 5 + (3 * 2 // 2 + 3 * 2)  # dataset, demo-demo, answers, implied
+    assert report["labels"] == {"imported": labels_there - 66, "duplicates": 66}
+    assert there.read_bytes() == before
+
+    with Store.open(here, create=False) as store, Store.open(there, create=False) as other:
+        assert len(store.scene_ids()) == 14
+        session = TeachingSession.resume(store, store.session_ids()[0])
+        original = TeachingSession.resume(other, other.session_ids()[0])
+        assert session.state == "finished" and session.relation == "stacked"
+        assert [q.answer for q in session.queries] == [q.answer for q in original.queries]
+        names = store.scene_names(store.scene_ids())
+        Y_here = store.similarity(store.scene_ids())
+        Y_there = other.similarity(other.scene_ids())
+        assert names == other.scene_names(other.scene_ids())
+        np.testing.assert_array_equal(Y_here, Y_there)
+        np.testing.assert_array_equal(session.demo_descriptors(), original.demo_descriptors())
+
+    code, out, _ = run(capsys, "db", "import", str(there), "--db", str(here), "--json")
+    again = json.loads(out)
+    assert again["sessions"] == {"imported": 0, "duplicates": 1}
+    assert again["scenes"]["imported"] == 0 and again["labels"]["imported"] == 0
+    with Store.open(here, create=False) as store:
+        assert len(store.session_ids()) == 1 and len(store.scene_ids()) == 14
+
+
+def test_import_refuses_bad_files_and_itself(two_databases, tmp_path, capsys):
+    here, _ = two_databases
+    foreign = tmp_path / "foreign.sqlite"
+    with sqlite3.connect(foreign) as connection:
+        connection.execute("CREATE TABLE t(x)")
+    connection.close()
+    before_here, before_foreign = here.read_bytes(), foreign.read_bytes()
+    code, out, err = run(capsys, "db", "import", str(foreign), "--db", str(here))
+    assert code == 2 and out == "" and "not a teachbot database" in err
+    assert len(err.strip().splitlines()) == 1
+    assert foreign.read_bytes() == before_foreign
+    with Store.open(here, create=False) as store, pytest.raises(InputError, match="itself"):
+        import_database(store, here)
+    assert here.read_bytes() == before_here
+
+
+def make_v1(path):
+    connection = sqlite3.connect(path, isolation_level=None)
+    schema._migrate_to_v1(connection)
+    connection.execute(f"PRAGMA application_id = {APPLICATION_ID}")
+    connection.execute("PRAGMA user_version = 1")
+    connection.execute("INSERT INTO migrations VALUES (1, 'v1', '2026-01-01T00:00:00+00:00')")
+    connection.close()
+
+
+def test_old_schema_is_migrated(tmp_path):
+    path = tmp_path / "v1.sqlite"
+    make_v1(path)
+    with Store.open(path, create=False) as store:
+        assert store.schema_version == SCHEMA_VERSION == 2
+        assert [r[0] for r in store.query("SELECT version FROM migrations ORDER BY version")] == [
+            1,
+            2,
+        ]
+        columns = [r[1] for r in store.query("PRAGMA table_info(metrics)")]
+        assert "training" in columns
+
+
+def test_importing_an_old_schema_leaves_it_unchanged(two_databases, tmp_path):
+    here, _ = two_databases
+    old = tmp_path / "v1.sqlite"
+    make_v1(old)
+    before = old.read_bytes()
+    with Store.open(here, create=False) as store:
+        report = import_database(store, old)
+    assert report["sessions"]["imported"] == 0
+    assert old.read_bytes() == before
+
+
+def test_retrain_stores_a_new_prior_and_keeps_the_old(two_databases):
+    _, there = two_databases
+    with Store.open(there, create=False) as store:
+        old = store.prior_metric_id()
+        report = retrain(store, "lmnn", seed=1)
+        assert store.prior_metric_id() == report["prior"]["id"] != old
+        assert [m.id for m in store.prior_history()] == [old, report["prior"]["id"]]
+        assert report["database"]["scenes"] == 14
+        assert report["grew"] == {"scenes": 2, "labels": 1 + 10 + 9}
+        assert report["split"] == {"seed": 1, "train": 10, "test": 4, "k": 5}
+        assert 0 <= report["knn_success"]["before"] <= 1
+        assert store.metric(report["prior"]["id"]).fitted_on == 14
