@@ -21,7 +21,7 @@ from teachbot.scene import Scene
 CELL_SPREAD = 1.5  # cell width / widest scene: room between neighbouring scenes
 CELL_PAD = 0.04  # m
 MIN_CELL = 0.16  # m
-CAPTION_HEIGHT = 0.11  # of the cell width
+CAPTION_HEIGHT = 0.11  # of the cell width, at most
 CAPTION_GAP = 0.03  # m between the tallest object and the captions
 TABLE_MARGIN = 0.06  # m
 TABLE_THICKNESS = 0.01  # m
@@ -84,7 +84,8 @@ def grid_layout(bounds: Sequence[np.ndarray], columns: int | None = None) -> Lay
     rows = math.ceil(count / columns)
     sizes = np.array([b[1] - b[0] for b in bounds])
     cell_width = max(sizes[:, 0].max() * CELL_SPREAD + CELL_PAD, MIN_CELL)
-    caption_height = CAPTION_HEIGHT * cell_width
+    # Captions keep one size in the picture (which frames all columns), within their cell.
+    caption_height = min(CAPTION_HEIGHT / 2 * columns, CAPTION_HEIGHT) * cell_width
     top = max(max(float(b[1][2]) for b in bounds), 0.0)
     caption_z = top + CAPTION_GAP + caption_height / 2
     # A row behind another must leave room for the captions standing in front of it.

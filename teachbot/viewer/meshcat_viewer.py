@@ -16,6 +16,7 @@ import hashlib
 import math
 import re
 import threading
+import time
 import warnings
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
@@ -36,6 +37,7 @@ from teachbot.viewer.layout import CAMERA_FOV, Cell, Layout, grid_layout, posed_
 from teachbot.viewer.server import ServerProcess
 
 CALL_TIMEOUT = 10.0  # s for one request to the server
+REPLY_POLL_MS = 50  # how often a wait for a reply checks that our server still runs
 TABLE_COLOUR = 0xD8CCB4
 BACKGROUND_TOP = [0.98, 0.98, 0.98]
 BACKGROUND_BOTTOM = [0.80, 0.82, 0.85]
@@ -50,7 +52,9 @@ def import_meshcat():
         "ignore", message="zmq.eventloop.ioloop is deprecated", category=DeprecationWarning
     )
     import meshcat
+    import meshcat.commands
     import meshcat.geometry
+    import meshcat.path
     import meshcat.visualizer
 
     return meshcat
@@ -117,22 +121,14 @@ class MeshcatViewer(Viewer):
         self._server = server
         self._notify = notify
         self._lock = threading.RLock()
-        # Built by hand: meshcat's constructor asks the server for its URL without a
-        # timeout and prints to stdout.
-        window_class = self._meshcat.visualizer.ViewerWindow
-        window = window_class.__new__(window_class)
-        window.server_proc = None
-        window.zmq_url = zmq_url
-        window.web_url = web_url
-        window.connect_zmq()
-        for option, value in (
-            (zmq.LINGER, 0),
-            (zmq.RCVTIMEO, int(timeout * 1000)),
-            (zmq.SNDTIMEO, int(timeout * 1000)),
-        ):
-            window.zmq_socket.setsockopt(option, value)
-        self._window = window
-        self._vis = self._meshcat.Visualizer(window=window)
+        # Our own client socket rather than meshcat.Visualizer: its constructor asks the
+        # server for its URL without a timeout and prints to stdout, and its requests wait
+        # forever for a reply from a server that died.
+        self._socket = zmq.Context.instance().socket(zmq.REQ)
+        self._socket.setsockopt(zmq.LINGER, 0)
+        self._socket.setsockopt(zmq.SNDTIMEO, int(timeout * 1000))
+        self._socket.connect(zmq_url)
+        self._root_path = self._meshcat.path.Path(("meshcat",))
         self._timeout = timeout
         # What the browser has, so that only changes are sent.
         self._uploaded: set[str] = set()
@@ -186,9 +182,9 @@ class MeshcatViewer(Viewer):
     def static_html(self) -> str:
         with self._lock:
             if self.available:
-                page = self._call(self._window.get_scene)
+                page = self._request([b"get_scene"])
                 if page is not None:
-                    return page
+                    return page.decode("utf-8")
             return NullViewer(self.message).static_html()
 
     def close(self) -> None:
@@ -210,36 +206,55 @@ class MeshcatViewer(Viewer):
             self._notify(message)
 
     def _close_socket(self) -> None:
-        socket = getattr(self._window, "zmq_socket", None)
-        if socket is not None and not socket.closed:
-            socket.close(linger=0)
+        if not self._socket.closed:
+            self._socket.close(linger=0)
 
-    def _call(self, function: Callable, *args: object):
-        """Run one client request; on any failure, stop using the server."""
-        if self.message is not None:
+    def _server_stopped(self) -> bool:
+        if self._server is None or self._server.alive():
+            return False
+        self._fail(f"the meshcat server stopped (exit code {self._server.process.returncode})")
+        return True
+
+    def _request(self, frames: list[bytes]) -> bytes | None:
+        """One request to the server and its reply; on any failure, stop using the server."""
+        if self.message is not None or self._server_stopped():
             return None
-        if self._server is not None and not self._server.alive():
-            self._fail(f"the meshcat server stopped (exit code {self._server.process.returncode})")
-            return None
+        zmq = self._zmq
         try:
-            return function(*args)
-        except self._zmq.Again:
-            self._fail(f"the meshcat server stopped answering (no reply in {self._timeout:g} s)")
-        except self._zmq.ZMQError as exc:
+            self._socket.send_multipart(frames)
+            deadline = time.monotonic() + self._timeout
+            while not self._socket.poll(REPLY_POLL_MS):
+                if self._server_stopped():
+                    return None
+                if time.monotonic() > deadline:
+                    self._fail(
+                        f"the meshcat server stopped answering (no reply in {self._timeout:g} s)"
+                    )
+                    return None
+            return self._socket.recv()
+        except zmq.ZMQError as exc:
             self._fail(f"lost the meshcat server ({exc})")
         return None
 
+    def _send(self, command: object) -> None:
+        data = command.lower()
+        packed = self._meshcat.visualizer.umsgpack.packb(data)
+        self._request([data["type"].encode(), data["path"].encode(), packed])
+
     def _set_object(self, path: str, geometry: object, material: object = None) -> None:
-        self._call(self._vis[path].set_object, geometry, material)
+        commands = self._meshcat.commands
+        self._send(commands.SetObject(geometry, material, self._root_path.append(path)))
 
     def _set_property(self, path: str, key: str, value: object) -> None:
-        self._call(self._vis[path].set_property, key, value)
+        commands = self._meshcat.commands
+        self._send(commands.SetProperty(key, value, self._root_path.append(path)))
 
     def _set_transform(self, path: str, matrix: np.ndarray) -> None:
         previous = self._transforms.get(path)
         if previous is not None and np.array_equal(previous, matrix):
             return
-        self._call(self._vis[path].set_transform, matrix)
+        commands = self._meshcat.commands
+        self._send(commands.SetTransform(matrix, self._root_path.append(path)))
         self._transforms[path] = matrix.copy()
 
     def _set_visible(self, path: str, visible: bool) -> None:

@@ -108,7 +108,15 @@ class ServerProcess:
         return self.process.pid
 
     def alive(self) -> bool:
-        return self.process.poll() is None
+        if self.process.poll() is not None:
+            return False
+        # A killed process shows as a zombie while its other threads are still being torn
+        # down, before waitpid can reap it: it is gone all the same.
+        try:
+            stat = Path(f"/proc/{self.pid}/stat").read_text()
+        except OSError:
+            return True  # no /proc (not Linux): poll() is all we have
+        return stat.rsplit(")", 1)[-1].split()[0] not in ("Z", "X")
 
     def stop(self, timeout: float = STOP_TIMEOUT) -> None:
         """Terminate the server (kill it if it does not exit in ``timeout`` s); idempotent."""
