@@ -12,6 +12,7 @@ from teachbot.datasets.relations import (
     BASE_RELATIONS,
     HELD_OUT_RELATIONS,
     RELATIONS,
+    classify_pose,
     classify_relation,
 )
 
@@ -22,6 +23,7 @@ __all__ = [
     "RELATIONS",
     "Dataset",
     "candidate_poses",
+    "classify_pose",
     "classify_relation",
     "default_dataset",
     "generate_dataset",

@@ -185,3 +185,17 @@ def classify_relation(scene) -> str | None:
         ref_info, model_info(object_model), relative.rotation_matrix, relative.translation, search
     )
     return relation_from_facts(facts)
+
+
+def classify_pose(reference_model: ObjectModel, object_model: ObjectModel, pose) -> str | None:
+    """The relation shown by ``object_model`` at ``pose`` (a `teachbot.geometry.Pose`) relative
+    to ``reference_model`` standing upright at the origin (as pose search returns them)."""
+    ref_info = model_info(reference_model)
+    facts = placement_facts(
+        ref_info,
+        model_info(object_model),
+        pose.rotation_matrix,
+        pose.translation,
+        ContactSearch(reference_model, object_model),
+    )
+    return relation_from_facts(facts)
