@@ -180,10 +180,17 @@ class TeachBackend:
     def database_path_text(self) -> str:
         return str(self.path)
 
+    @staticmethod
+    def metric_display_name(kind: str) -> str:
+        """A metric kind as the paper names it (``chi2-lmnn`` → ``Chi2-LMNN``)."""
+        try:
+            from teachbot.metrics import DISPLAY_NAMES, METRIC_NAMES
+        except ImportError:
+            return kind
+        return dict(zip(METRIC_NAMES, DISPLAY_NAMES, strict=False)).get(kind, kind)
+
     def database_lines(self) -> list[str]:
         """Lines describing the database and its prior metric for the start screen."""
-        from teachbot.metrics import DISPLAY_NAMES, METRIC_NAMES
-
         scenes = len(self.store.scene_ids(in_database=True))
         relations = {r for r in self.store.scene_relations(self.store.scene_ids()) if r}
         try:
@@ -191,11 +198,10 @@ class TeachBackend:
         except InputError as exc:
             prior = f"none ({exc})"
         else:
-            names = dict(zip(METRIC_NAMES, DISPLAY_NAMES, strict=False))
-            prior = f"{names.get(info.kind, info.kind)} (metric {info.id})"
+            prior = f"{self.metric_display_name(info.kind)} (metric {info.id})"
         return [
-            f"database  {self.path}  ·  {scenes} scenes of {len(relations)} relations",
-            f"prior metric  {prior}",
+            f"database  {self.path}",
+            f"{scenes} scenes of {len(relations)} relations  ·  prior metric {prior}",
         ]
 
     # ------------------------------------------------------------------ demos
@@ -319,7 +325,7 @@ class TeachBackend:
         knows = [
             f"The robot now knows {len(scene_ids)} scenes of {len(relations)} relations,"
             f" '{summary.relation}' among them.",
-            "`teachbot retrain` re-learns the prior metric from every saved session.",
+            "[b]teachbot retrain[/b] re-learns the prior metric from every saved session.",
         ]
         return saved, knows
 

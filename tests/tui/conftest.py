@@ -59,8 +59,8 @@ def make_app(db_path: Path):
     """Build a `TeachApp` on the small database (stores are closed after the test)."""
     stores: list[Store] = []
 
-    def build(**options) -> TeachApp:
-        store = Store.open(db_path, create=False)
+    def build(path: Path | None = None, **options) -> TeachApp:
+        store = Store.open(path or db_path, create=False)
         stores.append(store)
         options.setdefault("teacher", "ada")
         options.setdefault("search_options", dict(SEARCH_OPTIONS))

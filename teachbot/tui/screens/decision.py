@@ -89,7 +89,7 @@ class DecisionScreen(Screen[None]):
             status.update("[b yellow]Local metric learned[/]: ε_NN is below the threshold.")
             outcome.update(
                 "From the demos and your answers the robot learned a metric for this relation"
-                f" ({getattr(decision.metric, 'name', 'local')}).\n\n"
+                f" ({self.app.backend.metric_display_name(decision.metric.name)}).\n\n"
                 "[b]enter[/b] place two new objects"
             )
 

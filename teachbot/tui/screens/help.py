@@ -12,16 +12,16 @@ from textual.widgets import Static
 
 HELP_TEXT = """\
 [b]Teaching a relation[/b]
-You show a few demos; the robot finds the scenes it knows that look most alike and asks
-whether each shows the same relation.  From your answers it decides whether what it knows
-is good enough (ε_NN ≥ 77 %) or learns a new metric, then places two new objects.
+You show a few demos.  The robot finds the scenes it knows that look most alike and asks, \
+for each, whether it shows the same relation.  From your answers it decides whether what \
+it knows is good enough (ε_NN ≥ 77 %) or learns a new metric; then it places two new \
+objects and you score the result.  Every answer is saved as you give it.
 
-[b]Queries[/b]          y / a  yes       n / x  no      s / space  skip
-                 u / backspace  undo the last answer
-                 tab  go to the answers list: ↑ ↓ pick one, y / n change it, esc back
-                 enter  decide, once every query is answered
-[b]Placement[/b]        p  place   esc  cancel the search   1 / 5 / 0  score good / half / wrong
-[b]Anywhere[/b]         ?  this help   q  quit (a session can be resumed)   ctrl+q  quit
+[b]Queries[/b]    y / a  yes   n / x  no   s / space  skip   u / ⌫  undo
+           tab  the answers list: ↑ ↓ pick, y / n change, esc back
+           enter  decide, once every query is answered
+[b]Placement[/b]  p  place   esc  cancel   1 good   5 half right   0 wrong
+[b]Anywhere[/b]   ?  help   q  quit (resume it later)   ctrl+q  quit
 
 [dim]esc, enter or ? closes this help[/]"""
 

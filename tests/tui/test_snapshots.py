@@ -1,0 +1,82 @@
+"""Snapshots of the main screens at 80×24 (pytest-textual-snapshot).
+
+Deterministic: the database is opened by a relative path, the store's clock is fixed, the
+search is tiny and seeded, and every worker has finished before the picture is taken.
+Regenerate with ``pytest tests/tui --snapshot-update`` and look at the SVGs.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from tui_helpers import settle
+
+FIXED_TIME = "2026-01-02T03:04:05+00:00"
+
+
+@pytest.fixture
+def snapshot_app(make_app, db_path: Path, monkeypatch):
+    """``make_app`` on ``teachbot.sqlite`` in the working folder, with a fixed clock."""
+    import teachbot.store.database
+    import teachbot.store.schema
+    import teachbot.teaching
+
+    for module in (teachbot.store.schema, teachbot.store.database, teachbot.teaching):
+        if hasattr(module, "now"):
+            monkeypatch.setattr(module, "now", lambda: FIXED_TIME)
+    monkeypatch.chdir(db_path.parent)
+    return lambda **options: make_app(path=Path(db_path.name), **options)
+
+
+def driver(*keys: str):
+    """A ``run_before`` that presses ``keys``, letting workers finish after each."""
+
+    async def run_before(pilot) -> None:
+        await settle(pilot)
+        for key in keys:
+            await pilot.press(key)
+            await settle(pilot)
+
+    return run_before
+
+
+START = ("enter", "enter", "enter")  # first demo set, its relation, the teacher
+
+
+def test_start_screen(snap_compare, snapshot_app):
+    assert snap_compare(snapshot_app(), terminal_size=(80, 24), run_before=driver())
+
+
+def test_queries_screen(snap_compare, snapshot_app):
+    app = snapshot_app()
+    assert snap_compare(app, terminal_size=(80, 24), run_before=driver(*START, "y", "space", "n"))
+
+
+def test_help_screen(snap_compare, snapshot_app):
+    app = snapshot_app()
+    assert snap_compare(app, terminal_size=(80, 24), run_before=driver(*START, "question_mark"))
+
+
+def test_decision_screen_local_metric(snap_compare, snapshot_app):
+    app = snapshot_app()
+    keys = (*START, "n", "n", "n", "n", "enter")
+    assert snap_compare(app, terminal_size=(80, 24), run_before=driver(*keys))
+
+
+def test_placement_screen(snap_compare, snapshot_app):
+    app = snapshot_app()
+    keys = (*START, "y", "y", "y", "y", "enter", "enter")
+    assert snap_compare(app, terminal_size=(80, 24), run_before=driver(*keys))
+
+
+def test_summary_screen(snap_compare, snapshot_app):
+    app = snapshot_app()
+    keys = (*START, "y", "y", "y", "y", "enter", "enter", "p", "1")
+    assert snap_compare(app, terminal_size=(80, 24), run_before=driver(*keys))
+
+
+def test_review_screen(snap_compare, snapshot_app):
+    app = snapshot_app()
+    keys = (*START, "y", "n", "y", "y", "enter", "enter", "p", "5", "v")
+    assert snap_compare(app, terminal_size=(80, 24), run_before=driver(*keys))
