@@ -28,6 +28,7 @@ TABLE_THICKNESS = 0.01  # m
 CAMERA_FOV = 30.0  # degrees, vertical
 ASSUMED_ASPECT = 1.6  # browser window width / height the view is framed for
 FRAME_MARGIN = 1.12
+KEEP_RATIO = 0.6  # a previous layout is kept for scenes down to this fraction of its size
 
 
 @dataclass(frozen=True)
@@ -48,6 +49,8 @@ class Layout:
     table_size: np.ndarray
     camera_position: np.ndarray  # world frame, relative to the (lowered) content
     caption_tilt: float  # rad about x: captions face the camera
+    grid: tuple[int, int]  # columns, rows
+    frame: tuple[float, float, float]  # cell width, cell depth, height of the tallest scene
 
     @property
     def root_matrix(self) -> np.ndarray:
@@ -67,7 +70,13 @@ def posed_bounds(scene: Scene, extra_object_poses: Iterable[Pose] = ()) -> np.nd
     return np.stack([points.min(axis=0), points.max(axis=0)])
 
 
-def grid_layout(bounds: Sequence[np.ndarray], columns: int | None = None) -> Layout:
+def _keep(needed: tuple[float, ...], previous: tuple[float, ...]) -> bool:
+    return all(KEEP_RATIO * old <= new <= old for new, old in zip(needed, previous, strict=True))
+
+
+def grid_layout(
+    bounds: Sequence[np.ndarray], columns: int | None = None, previous: Layout | None = None
+) -> Layout:
     """Lay out scenes with the given bounding boxes in a grid (one row by default).
 
     Parameters
@@ -76,6 +85,10 @@ def grid_layout(bounds: Sequence[np.ndarray], columns: int | None = None) -> Lay
         Each scene's world bounding box (`posed_bounds`).
     columns : int, optional
         Scenes per row; all in one row when omitted.
+    previous : Layout, optional
+        The layout shown before.  Its cell size and height are kept when the new scenes fit
+        and are not much smaller, so that stepping through similar queries does not make
+        the view jump (nor re-aim the camera).
     """
     count = len(bounds)
     if count == 0:
@@ -84,12 +97,15 @@ def grid_layout(bounds: Sequence[np.ndarray], columns: int | None = None) -> Lay
     rows = math.ceil(count / columns)
     sizes = np.array([b[1] - b[0] for b in bounds])
     cell_width = max(sizes[:, 0].max() * CELL_SPREAD + CELL_PAD, MIN_CELL)
-    # Captions keep one size in the picture (which frames all columns), within their cell.
-    caption_height = min(CAPTION_HEIGHT / 2 * columns, CAPTION_HEIGHT) * cell_width
-    top = max(max(float(b[1][2]) for b in bounds), 0.0)
-    caption_z = top + CAPTION_GAP + caption_height / 2
     # A row behind another must leave room for the captions standing in front of it.
     cell_depth = max(sizes[:, 1].max() * 1.3 + CELL_PAD, MIN_CELL, 0.6 * cell_width)
+    top = max(max(float(b[1][2]) for b in bounds), 0.0)
+    frame = (cell_width, cell_depth, top)
+    if previous is not None and previous.grid == (columns, rows) and _keep(frame, previous.frame):
+        cell_width, cell_depth, top = frame = previous.frame
+    # Captions keep one size in the picture (which frames all columns), within their cell.
+    caption_height = min(CAPTION_HEIGHT / 2 * columns, CAPTION_HEIGHT) * cell_width
+    caption_z = top + CAPTION_GAP + caption_height / 2
 
     cells = []
     for index, box in enumerate(bounds):
@@ -125,4 +141,6 @@ def grid_layout(bounds: Sequence[np.ndarray], columns: int | None = None) -> Lay
         table_size=np.array([width + TABLE_MARGIN, depth + TABLE_MARGIN, TABLE_THICKNESS]),
         camera_position=camera,
         caption_tilt=math.pi / 2 - elevation,
+        grid=(columns, rows),
+        frame=frame,
     )

@@ -135,11 +135,12 @@ class MeshcatViewer(Viewer):
         self._visible: dict[str, bool] = {}
         self._transforms: dict[str, np.ndarray] = {}
         self._shown_model: dict[str, str] = {}
-        self._captions: dict[str, tuple] = {}
+        self._captions: dict[str, str] = {}
         self._geometry: dict[str, object] = {}
         self._slots = 0
         self._candidate_slots: dict[int, int] = {}
         self._camera: np.ndarray | None = None
+        self._layout: Layout | None = None
         self._set_up()
 
     # ------------------------------------------------------------------ public
@@ -161,7 +162,8 @@ class MeshcatViewer(Viewer):
         with self._lock:
             if not self.available or not scenes:
                 return
-            layout = grid_layout([posed_bounds(scene) for scene in scenes], columns)
+            bounds = [posed_bounds(scene) for scene in scenes]
+            layout = grid_layout(bounds, columns, previous=self._layout)
             for slot, (scene, cell) in enumerate(zip(scenes, layout.cells, strict=True)):
                 self._place_scene(slot, scene, cell, [])
                 self._place_caption(slot, captions[slot], cell, layout)
@@ -174,7 +176,7 @@ class MeshcatViewer(Viewer):
         with self._lock:
             if not self.available:
                 return
-            layout = grid_layout([posed_bounds(scene, poses)])
+            layout = grid_layout([posed_bounds(scene, poses)], previous=self._layout)
             self._place_scene(0, scene, layout.cells[0], poses)
             self._place_caption(0, caption, layout.cells[0], layout)
             self._finish(1, layout)
@@ -296,16 +298,18 @@ class MeshcatViewer(Viewer):
 
     def _place_model(self, group: str, key: str, model: ObjectModel, pose: Pose, kind: str) -> None:
         node = f"{group}/{key}"
+        # Pose first, then show the new model, then hide the old one: the browser may draw
+        # between two messages, and must never draw the object missing or misplaced.
+        self._set_transform(node, pose.matrix)
         if node not in self._uploaded:
             self._set_object(node, self._mesh_geometry(key, model), self._material(kind))
             self._uploaded.add(node)
             self._visible[node] = True
+        self._set_visible(node, True)
         shown = self._shown_model.get(group)
         if shown is not None and shown != node:
             self._set_visible(shown, False)
-        self._set_visible(node, True)
         self._shown_model[group] = node
-        self._set_transform(node, pose.matrix)
 
     def _place_scene(self, slot: int, scene: Scene, cell: Cell, candidates: list[Pose]) -> None:
         path = f"{ROOT}/slot{slot}"
@@ -341,26 +345,29 @@ class MeshcatViewer(Viewer):
         width = height * aspect
         if width > cell.caption_max_width:
             width, height = cell.caption_max_width, cell.caption_max_width / aspect
-        shape = (text, round(width, 6), round(height, 6))
-        if self._captions.get(path) != shape:
+        # Upright, facing the camera: the panel's normal (+z) turns to point at it.  The
+        # panel is a unit square scaled by the transform, so a new size costs no upload.
+        c, s = math.cos(layout.caption_tilt), math.sin(layout.caption_tilt)
+        matrix = _translation(cell.caption_position)
+        matrix[:3, :3] = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]]) @ np.diag(
+            [width, height, 1.0]
+        )
+        self._set_transform(path, matrix)
+        if self._captions.get(path) != text:
             g = self._meshcat.geometry
             texture = g.ImageTexture(image=g.PngImage(png))
             material = g.MeshBasicMaterial(map=texture)
-            self._set_object(path, g.Box([width, height, CAPTION_THICKNESS]), material)
-            self._captions[path] = shape
+            self._set_object(path, g.Box([1.0, 1.0, CAPTION_THICKNESS]), material)
+            self._captions[path] = text
             self._visible[path] = True
         self._set_visible(path, True)
-        # Upright, facing the camera: the panel's normal (+z) turns to point at it.
-        c, s = math.cos(layout.caption_tilt), math.sin(layout.caption_tilt)
-        matrix = _translation(cell.caption_position)
-        matrix[:3, :3] = [[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]]
-        self._set_transform(path, matrix)
 
     def _finish(self, slots: int, layout: Layout) -> None:
         for slot in range(slots, self._slots):
             self._set_visible(f"{ROOT}/slot{slot}", False)
             self._set_visible(f"{ROOT}/caption{slot}", False)
         self._slots = max(self._slots, slots)
+        self._layout = layout
         table = _translation(layout.table_center)
         table[:3, :3] = np.diag(layout.table_size)
         self._set_transform(f"{ROOT}/table", table)

@@ -1,0 +1,166 @@
+"""Time to switch the meshcat view from one neighbour query to the next.
+
+A teaching session shows a demo beside one retrieved neighbour after another.  This runs
+such a sequence with household objects (`teachbot.datasets.objects` when present, else the
+geometry built-ins bowl, open_cup, box, cylinder, plate) against a fresh viewer, with a
+headless Chromium page connected to it when Chromium is installed (so the server really
+forwards every message to a browser):
+
+* ``first_upload``: the first time each pair of models is shown (meshes uploaded);
+* ``cached_switch``: later queries over the same models at new poses, with a new caption
+  each time (only transforms, visibility and the caption texture are sent).
+
+Goal: a cached switch under 100 ms.  Times are wall-clock per `show_pair` call, measured at
+the caller (each request waits for the server's reply).
+
+Run:  python benchmarks/viewer_switch.py [--queries 200]
+Writes benchmarks/results/viewer_switch.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from teachbot.geometry import Pose, load_model
+from teachbot.scene import Placement, Scene
+from teachbot.viewer import open_viewer
+
+ROOT = Path(__file__).resolve().parent
+RESULTS = ROOT / "results" / "viewer_switch.json"
+GOAL_MS = 100.0
+FALLBACK_MODELS = ("bowl", "open_cup", "box", "cylinder", "plate")
+
+
+def household_models() -> list[str]:
+    try:
+        from teachbot.datasets.objects import HOUSEHOLD_OBJECTS
+    except ImportError:
+        return [f"builtin:{name}" for name in FALLBACK_MODELS]
+    return [f"builtin:{name}" for name in HOUSEHOLD_OBJECTS]
+
+
+def neighbour(models: list[str], index: int, rng: np.random.Generator) -> Scene:
+    reference = models[index % len(models)]
+    moving = models[(3 * index + 1) % len(models)]
+    width = float(load_model(reference).extents[0])
+    offset = [rng.uniform(0.5, 0.8) * width, rng.uniform(-0.05, 0.05), 0.0]
+    yaw = rng.uniform(-np.pi, np.pi)
+    rotation = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
+    return Scene(f"n{index}", Placement(reference), Placement(moving, Pose(offset, rotation)))
+
+
+def connect_browser(url: str) -> subprocess.Popen | None:
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    if chromium is None:
+        return None
+    profile = tempfile.mkdtemp(prefix="teachbot-bench-chromium-")
+    browser = subprocess.Popen(
+        [
+            chromium,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--enable-unsafe-swiftshader",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            f"--user-data-dir={profile}",
+            "--window-size=1200,700",
+            "--remote-debugging-port=0",
+            url,
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    time.sleep(3.0)  # the page loads and opens its websocket
+    return browser
+
+
+def summary(times_ms: list[float]) -> dict[str, float]:
+    values = np.asarray(times_ms)
+    return {
+        "count": len(values),
+        "median_ms": float(np.median(values)),
+        "p95_ms": float(np.percentile(values, 95)),
+        "max_ms": float(values.max()),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--queries", type=int, default=200)
+    parser.add_argument("--no-browser", action="store_true")
+    args = parser.parse_args()
+
+    models = household_models()
+    for spec in models:  # build meshes before timing: that is the dataset's cost, not the view's
+        load_model(spec)
+    demo = Scene(
+        "demo", Placement("builtin:box"), Placement("builtin:cylinder", Pose([0.02, -0.01, 0.1005]))
+    )
+    rng = np.random.default_rng(0)
+    viewer = open_viewer()
+    if not viewer.available:
+        raise SystemExit(f"no viewer: {viewer.message}")
+    browser = None if args.no_browser else connect_browser(viewer.url)
+    first, cached = [], []
+    try:
+        seen: set[tuple[str, str]] = set()
+        for index in range(args.queries):
+            scene = neighbour(models, index, rng)
+            key = (scene.reference.model, scene.object.model)
+            started = time.perf_counter()
+            viewer.show_pair(demo, scene, "demo 1 / 1", f"neighbour {index + 1} of {args.queries}")
+            elapsed = (time.perf_counter() - started) * 1000
+            (cached if key in seen else first).append(elapsed)
+            seen.add(key)
+        assert viewer.available, viewer.message
+    finally:
+        viewer.close()
+        if browser is not None:
+            browser.terminate()
+            browser.wait(10)
+
+    result = {
+        "benchmark": "viewer_switch",
+        "models": len(models),
+        "household_library": "teachbot.datasets.objects"
+        if len(models) > len(FALLBACK_MODELS)
+        else "geometry built-ins",
+        "browser_connected": browser is not None,
+        "first_upload": summary(first),
+        "cached_switch": summary(cached),
+        "goal_cached_ms": GOAL_MS,
+        "meets_goal": summary(cached)["p95_ms"] < GOAL_MS,
+        "machine": {"cpus": os.cpu_count(), "python": platform.python_version()},
+    }
+    result["first_over_cached_median"] = (
+        result["first_upload"]["median_ms"] / result["cached_switch"]["median_ms"]
+    )
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text(json.dumps(result, indent=2) + "\n")
+    print(
+        f"viewer switch ({len(models)} household models, browser connected: "
+        f"{result['browser_connected']}):\n"
+        f"  first upload  median {result['first_upload']['median_ms']:.1f} ms, "
+        f"p95 {result['first_upload']['p95_ms']:.1f} ms  (n={len(first)})\n"
+        f"  cached switch median {result['cached_switch']['median_ms']:.1f} ms, "
+        f"p95 {result['cached_switch']['p95_ms']:.1f} ms, max "
+        f"{result['cached_switch']['max_ms']:.1f} ms  (n={len(cached)}; goal < {GOAL_MS:g} ms)"
+    )
+    print(f"wrote {RESULTS}")
+
+
+if __name__ == "__main__":
+    main()
