@@ -21,8 +21,9 @@ edges in 4 % of the poses at 3 cm leaf (up to 2.3e-4 per bin) and in 85 % at 1 c
 was not faster; float64 meets the speed goal (see benchmarks/descriptor.py).
 
 Poses are not grouped by rotation: moving the M object points costs 9·M operations per
-pose against roughly 150·N·M for the pairs, and forming d = R q + t − p_k per pair keeps
-|d|² free of the cancellation of |q|² − 2 p·q + |p|².
+pose against about a hundred per pair for N·M pairs (most of it the edge counting, which
+no shared product saves), and forming d = R q + t − p_k per pair keeps |d|² free of the
+cancellation in |q|² − 2 p·q + |p|².
 """
 
 from __future__ import annotations

@@ -178,6 +178,26 @@ def test_batched_path_equals_single_scene_path(coarse):
     np.testing.assert_allclose(small, batched, rtol=0, atol=1e-12)
 
 
+def test_concurrent_callers_get_the_serial_results(coarse):
+    """The pose search may call describe_poses from worker threads."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    rotations = Rotation.random(4, random_state=11).as_matrix()
+    jobs = [np.random.default_rng(i).uniform(-0.15, 0.15, (50, 3)) for i in range(4)]
+    serial = [
+        describe_poses(coarse.box, coarse.cylinder, rotations[[i] * 50], jobs[i]) for i in range(4)
+    ]
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        parallel = list(
+            pool.map(
+                lambda i: describe_poses(coarse.box, coarse.cylinder, rotations[[i] * 50], jobs[i]),
+                range(4),
+            )
+        )
+    for a, b in zip(serial, parallel, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
 def test_no_poses_give_an_empty_array(coarse):
     out = describe_poses(coarse.box, coarse.cylinder, np.zeros((0, 3, 3)), np.zeros((0, 3)))
     assert out.shape == (0, 39)
