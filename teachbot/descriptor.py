@@ -340,6 +340,8 @@ def _describe_poses_numpy(
 # --------------------------------------------------------------------------- fast path
 
 _KERNEL_LOCK = threading.Lock()
+# Poses per kernel call: bounds the intermediate counts (~330 bytes a pose).
+_KERNEL_BATCH_POSES = 1 << 16
 
 
 def _squared_distance_threshold(edge: float) -> float:
@@ -416,7 +418,8 @@ def describe_poses(
     translations : (P, 3) array
     preset : str or Preset
     max_pairs_per_batch : int
-        Kept for compatibility; the kernel holds no per-pair arrays.
+        Accepted for compatibility with the numpy path; the kernel holds no per-pair
+        arrays and works through the poses in batches of 65,536.
 
     Returns
     -------
@@ -438,22 +441,27 @@ def describe_poses(
     n1_squared = r_squared - r[:, 2] ** 2
     n1_squared = np.where(n1_squared > _PARALLEL_EPS * r_squared, n1_squared, 0.0)
     angle_edges, distance_edges = _kernel_edges(preset)
-    # The workqueue threading layer must not be entered from two threads at once; the
-    # kernel already uses every core, so callers in threads simply take turns.
-    with _KERNEL_LOCK:
-        theta, phi, below = kernel.pose_counts(
-            np.ascontiguousarray(ref.T),
-            np.ascontiguousarray(r.T),
-            r_squared,
-            n1_squared,
-            np.ascontiguousarray(obj),
-            np.ascontiguousarray(rot),
-            np.ascontiguousarray(trans),
-            angle_edges,
-            distance_edges,
-            1.0 if preset.n2_is_d_cross_r else -1.0,
-            _PARALLEL_EPS,
-            float(np.finfo(float).tiny),
-            numba.get_num_threads(),
-        )
-    return _histograms_from_counts(theta, phi, below, len(ref) * len(obj), preset)
+    ref_rows, r_rows, obj = (np.ascontiguousarray(a) for a in (ref.T, r.T, obj))
+    out = np.empty((len(trans), preset.size))
+    for start in range(0, len(trans), _KERNEL_BATCH_POSES):
+        stop = min(start + _KERNEL_BATCH_POSES, len(trans))
+        # The workqueue threading layer must not be entered from two threads at once; the
+        # kernel already uses every core, so callers in threads take turns per batch.
+        with _KERNEL_LOCK:
+            theta, phi, below = kernel.pose_counts(
+                ref_rows,
+                r_rows,
+                r_squared,
+                n1_squared,
+                obj,
+                np.ascontiguousarray(rot[start:stop]),
+                np.ascontiguousarray(trans[start:stop]),
+                angle_edges,
+                distance_edges,
+                1.0 if preset.n2_is_d_cross_r else -1.0,
+                _PARALLEL_EPS,
+                float(np.finfo(float).tiny),
+                numba.get_num_threads(),
+            )
+        out[start:stop] = _histograms_from_counts(theta, phi, below, len(ref) * len(obj), preset)
+    return out

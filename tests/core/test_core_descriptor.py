@@ -198,6 +198,17 @@ def test_concurrent_callers_get_the_serial_results(coarse):
         np.testing.assert_array_equal(a, b)
 
 
+def test_kernel_batches_join_seamlessly(coarse, monkeypatch):
+    import teachbot.descriptor as descriptor
+
+    rotations = Rotation.random(23, random_state=12).as_matrix()
+    translations = np.random.default_rng(12).uniform(-0.15, 0.15, (23, 3))
+    whole = describe_poses(coarse.box, coarse.cylinder, rotations, translations)
+    monkeypatch.setattr(descriptor, "_KERNEL_BATCH_POSES", 5)
+    pieces = describe_poses(coarse.box, coarse.cylinder, rotations, translations)
+    np.testing.assert_array_equal(pieces, whole)
+
+
 def test_no_poses_give_an_empty_array(coarse):
     out = describe_poses(coarse.box, coarse.cylinder, np.zeros((0, 3, 3)), np.zeros((0, 3)))
     assert out.shape == (0, 39)
