@@ -1,0 +1,86 @@
+"""The household object library."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from teachbot.datasets import HOUSEHOLD_OBJECTS, object_kind
+from teachbot.datasets.analysis import model_info
+from teachbot.datasets.objects import KINDS
+from teachbot.geometry import builtin_names, load_model
+
+CONTAINERS = ["cup", "glass", "mug", "bowl_small", "bowl_large", "pot", "small_open_box", "drawer"]
+
+
+def test_library_has_at_least_25_registered_models():
+    assert len(HOUSEHOLD_OBJECTS) >= 25
+    assert set(HOUSEHOLD_OBJECTS) <= set(builtin_names())
+    for name in [
+        "cereal_box",
+        "tea_box",
+        "sweetener_box",
+        "milk_carton",
+        "small_open_box",
+        "small_box_lid",
+        "drawer",
+        "cup",
+        "mug",
+        "bowl_small",
+        "bowl_large",
+        "plate",
+        "soda_can",
+        "pot",
+        "cleaner_bottle",
+        "shampoo_bottle",
+        "oil_bottle",
+        "salt_shaker",
+    ]:
+        assert name in HOUSEHOLD_OBJECTS
+
+
+@pytest.mark.parametrize("name", HOUSEHOLD_OBJECTS)
+def test_model_frame_size_and_mesh_budget(name):
+    model = load_model(f"builtin:{name}")
+    lo, hi = model.bounds
+    assert lo[2] == pytest.approx(0.0, abs=1e-9)  # bottom on the table plane
+    assert (lo[:2] + hi[:2]) / 2 == pytest.approx([0.0, 0.0], abs=1e-9)  # centred in x / y
+    assert 0.01 <= max(model.extents) <= 0.40  # household sizes
+    assert len(model.mesh.faces) <= 2000
+    assert object_kind(name) in KINDS
+    assert object_kind(f"builtin:{name}") == object_kind(name)
+
+
+def test_unknown_model_has_no_kind():
+    assert object_kind("not_a_model") is None
+
+
+@pytest.mark.parametrize("name", CONTAINERS)
+def test_containers_are_open_and_hollow(name):
+    cavity = model_info(load_model(f"builtin:{name}")).cavity
+    assert cavity is not None
+    assert cavity.depth > 0.03
+    assert cavity.floor < 0.01  # the cavity reaches down to the bottom
+    assert cavity.inner_radius > 0.02  # room for a spoon-sized object
+
+
+@pytest.mark.parametrize("name", ["cereal_box", "soda_can", "book", "small_box_lid", "plate"])
+def test_closed_objects_have_no_cavity(name):
+    assert model_info(load_model(f"builtin:{name}")).cavity is None
+
+
+def test_boxes_have_flat_tops_with_four_corners():
+    for name in ["cereal_box", "shoe_box", "cracker_box", "small_box_lid", "book"]:
+        info = model_info(load_model(f"builtin:{name}"))
+        assert info.flat_top
+        assert len(info.corners) == 4
+    assert not model_info(load_model("builtin:milk_carton")).flat_top  # gable top
+    assert not model_info(load_model("builtin:bowl_large")).flat_top
+
+
+def test_cup_holds_a_spoon_collision_free():
+    from teachbot.geometry import Pose, in_collision
+
+    cup, spoon = load_model("builtin:cup"), load_model("builtin:spoon")
+    standing = Pose(np.array([0.0, 0.0, 0.006]))
+    assert not in_collision(cup, Pose(), spoon, standing)
