@@ -111,3 +111,17 @@ def make_store(path: Path, positions, relations) -> tuple[Store, list[int]]:
     X = line_descriptors(positions)
     ids = populate(store, scenes, X, StandInMetric().fit(X, np.eye(len(X))), preset="iros2017")
     return store, ids
+
+
+def run_main(capsys, *args) -> tuple[int, str, str]:
+    """``teachbot ARGS`` in this process: (exit code, stdout, stderr)."""
+    from teachbot.cli import main
+
+    capsys.readouterr()
+    try:
+        main(list(args))
+        code = 0
+    except SystemExit as exc:
+        code = exc.code
+    out, err = capsys.readouterr()
+    return code, out, err

@@ -9,7 +9,7 @@ import sys
 
 import numpy as np
 import pytest
-from standin import make_store
+from standin import make_store, run_main
 
 from teachbot.errors import InputError
 from teachbot.store import APPLICATION_ID, SCHEMA_VERSION, Store
@@ -78,21 +78,44 @@ CASES = {
 }
 
 
-@pytest.mark.parametrize("case", sorted(CASES))
-@pytest.mark.parametrize("command", [["sessions", "list"], ["retrain", "--json"]])
-def test_bad_db_file_one_error_and_unchanged(tmp_path, good_db, case, command):
+def check_refused(tmp_path, path, before, code, out, err, message):
+    lines = err.strip().splitlines()
+    assert code == 2, err
+    assert len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0], lines
+    assert "nothing was changed" in lines[0]
+    assert out == ""
+    assert path.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["given.sqlite"]
+
+
+@pytest.mark.parametrize("case", ["corrupt", "foreign", "newer"])
+def test_bad_db_file_one_error_and_unchanged(tmp_path, good_db, case):
+    """Through the installed entry point, in a process of its own."""
     make, message = CASES[case]
     path = tmp_path / "given.sqlite"
     make(path, good_db)
     before = path.read_bytes()
-    result = run_cli(*command, "--db", str(path))
-    assert result.returncode == 2, result.stderr
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0], lines
-    assert "nothing was changed" in lines[0]
-    assert result.stdout == ""
-    assert path.read_bytes() == before
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["given.sqlite"]
+    result = run_cli("sessions", "list", "--db", str(path))
+    check_refused(tmp_path, path, before, result.returncode, result.stdout, result.stderr, message)
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["sessions", "list", "--json"],
+        ["sessions", "show", "1"],
+        ["retrain", "--json"],
+        ["db", "import", "/nonexistent.sqlite"],
+    ],
+)
+def test_every_command_refuses_bad_db_files(tmp_path, good_db, case, command, capsys):
+    make, message = CASES[case]
+    path = tmp_path / "given.sqlite"
+    make(path, good_db)
+    before = path.read_bytes()
+    code, out, err = run_main(capsys, *command, "--db", str(path))
+    check_refused(tmp_path, path, before, code, out, err, message)
 
 
 def test_bad_file_through_the_api(tmp_path, good_db):

@@ -9,24 +9,13 @@ import sqlite3
 import numpy as np
 import pytest
 from standin import block_scene, line_descriptors, make_store
+from standin import run_main as run
 
-from teachbot.cli import main
 from teachbot.errors import InputError
 from teachbot.store import APPLICATION_ID, SCHEMA_VERSION, Store, schema
 from teachbot.store.merging import import_database
 from teachbot.store.retraining import retrain
 from teachbot.teaching import TeachingSession
-
-
-def run(capsys, *args):
-    """The CLI in this process: (exit code, stdout, stderr)."""
-    try:
-        main(list(args))
-        code = 0
-    except SystemExit as exc:
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def finished_session(store, relation, demo_positions, answers):

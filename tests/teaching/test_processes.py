@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from standin import block_scene, line_descriptors, make_store
+from standin import block_scene, line_descriptors, make_store, run_main
 
 from teachbot.store import Store
 from teachbot.teaching import TeachingSession
@@ -83,37 +83,32 @@ def test_killed_while_holding_then_resumed(session_db):
         assert session.current.index == 4
 
 
-def test_reader_and_writer_at_once(session_db):
+def test_reader_and_writer_at_once(session_db, capsys):
+    """A worker process answers while this process lists sessions through the CLI."""
     path, session_id = session_db
-    process = worker(path, session_id, count=12, pause=0.05)
+    process = worker(path, session_id, count=12, pause=0.1)
+    assert process.stdout.readline().startswith("answered 0")  # the worker is mid-session
     listings = []
-    for _ in range(4):
-        result = subprocess.run(
-            [sys.executable, "-m", "teachbot", "sessions", "list", "--json", "--db", str(path)],
-            capture_output=True,
-            text=True,
-            timeout=60,
-        )
-        assert result.returncode == 0, result.stderr
-        listings.append(json.loads(result.stdout))
+    while process.poll() is None:
+        code, out, err = run_main(capsys, "sessions", "list", "--json", "--db", str(path))
+        assert code == 0, err
+        listings.append(json.loads(out))
     out, err = process.communicate(timeout=60)
     assert process.returncode == 0, err
-    assert out.splitlines()[-1] == "done" and len(out.splitlines()) == 13
+    assert out.splitlines()[-1] == "done" and len(out.splitlines()) == 12  # 11 more + done
+    keys = {"id", "relation", "teacher", "status", "started", "queries", "answered", "eps_nn"}
     for listing in listings:
         assert [row["id"] for row in listing] == [session_id]
-        assert set(listing[0]) == {
-            "id",
-            "relation",
-            "teacher",
-            "status",
-            "started",
-            "queries",
-            "answered",
-            "eps_nn",
-            "decision",
-        }
-        assert 0 <= listing[0]["answered"] <= 12
+        assert set(listing[0]) == keys | {"decision"}
     answered = [listing[0]["answered"] for listing in listings]
-    assert answered == sorted(answered)
+    assert answered == sorted(answered) and any(0 < n < 12 for n in answered)
+    # and a listing from a process of its own, through the installed entry point
+    result = subprocess.run(
+        [sys.executable, "-m", "teachbot", "sessions", "list", "--json", "--db", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert result.returncode == 0 and json.loads(result.stdout)[0]["answered"] == 12
     with Store.open(path, create=False) as store:
         assert TeachingSession.resume(store, session_id).finished_asking

@@ -1,0 +1,106 @@
+"""The default database, a scripted session on a held-out relation, review and retraining.
+
+The one test that builds the default database (synthetic dataset + LMNN prior) and uses the
+real metrics, pose search and CLI.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+
+import pytest
+from standin import run_main
+
+from teachbot.datasets import HELD_OUT_RELATIONS, default_dataset
+from teachbot.imitation import Grid
+from teachbot.store import Store
+from teachbot.teaching import TeachingSession
+
+RELATION = HELD_OUT_RELATIONS[0]
+
+
+def cli(capsys, *args):
+    code, out, err = run_main(capsys, *args)
+    assert code == 0, err
+    return json.loads(out)
+
+
+@pytest.mark.real_metrics
+def test_default_database_session_review_and_retrain(tmp_path, capsys):
+    path = tmp_path / "sessions" / "teachbot.sqlite"
+    began = time.perf_counter()
+    with Store.open(path) as store:
+        build_seconds = time.perf_counter() - began
+        assert build_seconds < 90
+        prior_id = store.prior_metric_id()
+        assert store.metric_info(prior_id).kind == "lmnn"
+        assert len(store.scene_ids()) == 546
+        assert {r for r in store.scene_relations(store.scene_ids())}.isdisjoint(HELD_OUT_RELATIONS)
+        assert store.count("labels") == 546 * 545 // 2
+    assert sorted(p.name for p in path.parent.iterdir()) == ["teachbot.sqlite"]  # no leftovers
+
+    dataset = default_dataset(0)
+    X = dataset.descriptors("iros2017")
+    held = [
+        i
+        for i, scene in enumerate(dataset.scenes)
+        if dataset.held_out[i] and scene.relation == RELATION
+    ]
+    demos = held[:3]
+    with Store.open(path, create=False) as store:
+        session = TeachingSession.start(
+            store, RELATION, "oracle", [dataset.scenes[i] for i in demos], descriptors=X[demos]
+        )
+        assert 8 <= len(session.queries) <= 24
+        while (query := session.current) is not None:
+            session.answer(query.scene.relation == RELATION)  # the oracle
+        decision = session.decide()
+        # the base scenes show other relations: ε_NN = 0, a local metric is learned
+        assert decision.eps_nn == 0.0 and not decision.use_prior
+        assert decision.metric_id != prior_id and decision.metric.name == "lmnn"
+        reference = dataset.scenes[held[3]].reference_model()
+        obj = dataset.scenes[held[3]].object_model()
+        result = session.imitate(reference, obj, grid=Grid(step=0.05), rotations=3)
+        assert result.poses and session.state == "placed"
+        session.score(0.5)
+        summary = session.finish()
+        queries = len(session.queries)
+        assert summary.labels == {"teacher": 3 + 3 * queries}  # all no: nothing implied
+
+    report = cli(capsys, "sessions", "show", str(session.id), "--json", "--db", str(path))
+    assert report["relation"] == RELATION and report["status"] == "finished"
+    assert report["eps_nn"] == 0.0 and report["decision"] == "local"
+    assert report["metric"]["id"] == decision.metric_id and not report["metric"]["is_prior"]
+    assert len(report["demos"]) == 3 and len(report["queries"]) == queries
+    assert all(q["answer"] == "no" for q in report["queries"])
+    assert report["results"][0]["score"] == 0.5 and report["score"] == 0.5
+    listing = cli(capsys, "sessions", "list", "--json", "--db", str(path))
+    assert listing == [
+        {
+            "id": session.id,
+            "relation": RELATION,
+            "teacher": "oracle",
+            "status": "finished",
+            "started": report["started"],
+            "queries": queries,
+            "answered": queries,
+            "eps_nn": 0.0,
+            "decision": "local",
+        }
+    ]
+
+    retrained = cli(capsys, "retrain", "--json", "--db", str(path))
+    assert retrained["previous_prior"]["id"] == prior_id
+    assert retrained["prior"]["id"] != prior_id and retrained["prior_changed"]
+    assert retrained["grew"] == {"scenes": 3, "labels": 3 + 3 * queries}
+    assert retrained["database"]["scenes"] == 549
+    assert 0 <= retrained["knn_success"]["before"] <= 1
+    assert 0 <= retrained["knn_success"]["after"] <= 1
+    with Store.open(path, create=False) as store:
+        assert store.prior_metric_id() == retrained["prior"]["id"]
+        assert len(store.prior_history()) == 2
+    print(
+        f"default database built in {build_seconds:.1f} s; ε_NN {decision.eps_nn}; "
+        f"5-NN success {retrained['knn_success']}"
+    )
