@@ -155,6 +155,7 @@ def ensure_default_database(
             builder(temporary, progress)
             os.replace(temporary, path)
         except BaseException:
+            # The lock file stays: a process waiting on it will build instead.
             temporary.unlink(missing_ok=True)
             raise
         # Safe to remove while still holding it: a waiter re-checks that the file exists.

@@ -1,0 +1,31 @@
+"""Ensure a database exists with a slow stand-in builder that logs each build.
+
+usage: python build_worker.py DB LOG
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+from standin import line_descriptors, make_store
+
+from teachbot.store.building import ensure_default_database
+
+
+def slow_builder(path: Path, progress) -> None:
+    with open(sys.argv[2], "a") as log:
+        log.write(f"{os.getpid()}\n")
+    time.sleep(1.0)
+    store, _ = make_store(path, [0.0, 1.0, 2.0], ["a", "a", "b"])
+    store.close()
+
+
+if __name__ == "__main__":
+    assert line_descriptors  # imported for the builtin model registration side effect
+    ensure_default_database(Path(sys.argv[1]), builder=slow_builder)
+    print("ok", flush=True)
