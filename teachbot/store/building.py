@@ -156,7 +156,8 @@ def ensure_default_database(
             os.replace(temporary, path)
         except BaseException:
             # The lock file stays: a process waiting on it will build instead.
-            temporary.unlink(missing_ok=True)
+            for leftover in (temporary, *(Path(f"{temporary}{s}") for s in ("-wal", "-shm"))):
+                leftover.unlink(missing_ok=True)
             raise
         # Safe to remove while still holding it: a waiter re-checks that the file exists.
         lock_path.unlink(missing_ok=True)
