@@ -183,11 +183,9 @@ class TeachBackend:
     @staticmethod
     def metric_display_name(kind: str) -> str:
         """A metric kind as the paper names it (``chi2-lmnn`` → ``Chi2-LMNN``)."""
-        try:
-            from teachbot.metrics import DISPLAY_NAMES, METRIC_NAMES
-        except ImportError:
-            return kind
-        return dict(zip(METRIC_NAMES, DISPLAY_NAMES, strict=False)).get(kind, kind)
+        from teachbot.metrics import DISPLAY_NAMES
+
+        return DISPLAY_NAMES.get(kind, kind)
 
     def database_lines(self) -> list[str]:
         """Lines describing the database and its prior metric for the start screen."""

@@ -7,15 +7,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import tui_metric_standin
 from tui_scenes import BASE_RELATIONS, demo_sets, make_scenes
 
 from teachbot.imitation import Grid
 from teachbot.store import Store
 from teachbot.tui import TeachApp, TeachBackend, TeachOptions
 from teachbot.viewer import NullViewer
-
-tui_metric_standin.install()
 
 # A tiny pose search: 5 × 5 × 3 translations × 2 rotations = 150 poses.
 SEARCH_OPTIONS = {

@@ -136,7 +136,7 @@ class QueriesScreen(Screen[None]):
         elif table.row_count:
             table.can_focus = True
             table.focus()
-            self.notify("↑ ↓ pick an answer, y / n change it, esc back.", timeout=3)
+            self.notify("↑ ↓ pick, y / n change, esc back", timeout=3)
 
     def action_back_to_query(self) -> None:
         # The answers list takes the keys only while the teacher is changing an answer.

@@ -1,0 +1,105 @@
+"""`teachbot teach` on the command line: options reach the app, bad input exits 2."""
+
+from __future__ import annotations
+
+import pytest
+
+from teachbot.cli import main
+from teachbot.scene import save_scene
+from teachbot.tui import TeachApp
+
+
+@pytest.fixture
+def captured(monkeypatch):
+    """Replace `TeachApp.run` by a recorder of the app it would have run."""
+    apps: list[TeachApp] = []
+    monkeypatch.setattr(TeachApp, "run", lambda self, *a, **k: apps.append(self))
+    return apps
+
+
+def test_options_reach_the_app(captured, db_path, tmp_path):
+    from tui_scenes import demo_sets
+
+    paths = []
+    for scene in demo_sets()[0].scenes[:2]:
+        paths.append(tmp_path / f"{scene.name}.json")
+        save_scene(scene, paths[-1])
+    main(
+        [
+            "teach",
+            "--db",
+            str(db_path),
+            "--no-viewer",
+            "--demos",
+            str(paths[0]),
+            str(paths[1]),
+            "--relation",
+            "high above",
+            "--teacher",
+            "bo",
+        ]
+    )
+    (app,) = captured
+    assert [s.name for s in app.options.demos] == ["high_above_00", "high_above_01"]
+    assert app.options.relation == "high above" and app.options.teacher == "bo"
+    assert app.viewer.url is None  # --no-viewer: the null viewer
+    assert app.backend.path == db_path
+
+
+def test_review_and_resume_flags(captured, db_path):
+    main(["teach", "--db", str(db_path), "--no-viewer", "--review"])
+    main(["teach", "--db", str(db_path), "--no-viewer", "--resume"])
+    assert captured[0].options.review and not captured[0].options.resume
+    assert captured[1].options.resume
+
+
+@pytest.mark.parametrize(
+    "arguments, message",
+    [
+        (["--demos", "missing.json"], "no such file or folder"),
+        (["--resume", "--demos", "{scene}"], "--resume"),
+        (["{scene}"], "after --demos"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_code_2(
+    arguments, message, captured, db_path, tmp_path, capsys
+):
+    from tui_scenes import demo_sets
+
+    scene_path = tmp_path / "demo.json"
+    save_scene(demo_sets()[0].scenes[0], scene_path)
+    arguments = [a.replace("{scene}", str(scene_path)) for a in arguments]
+    with pytest.raises(SystemExit) as exit_info:
+        main(["teach", "--db", str(db_path), "--no-viewer", *arguments])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error:") and message in err and "\n" not in err
+    assert not captured
+
+
+def test_a_foreign_database_file_is_refused(captured, tmp_path, capsys):
+    path = tmp_path / "notes.sqlite"
+    path.write_text("not a database")
+    with pytest.raises(SystemExit) as exit_info:
+        main(["teach", "--db", str(path), "--no-viewer"])
+    assert exit_info.value.code == 2
+    assert path.read_text() == "not a database"
+
+
+def test_help_lists_the_options(capsys):
+    try:
+        main(["teach", "--help"])
+    except SystemExit as exc:
+        assert exc.code == 0
+    out = capsys.readouterr().out
+    for option in (
+        "--db",
+        "--demos",
+        "--relation",
+        "--teacher",
+        "--no-viewer",
+        "--resume",
+        "--review",
+        "--meshcat",
+    ):
+        assert option in out
