@@ -63,7 +63,7 @@ def list_sessions(db_path, as_json: bool) -> None:
             row["relation"],
             row["teacher"],
             row["status"],
-            row["started"],
+            row["started"][:16].replace("T", " "),
             f"{row['answered']}/{row['queries']}",
             _percent(row["eps_nn"]),
             row["decision"] or "—",
