@@ -10,9 +10,11 @@ that started it is gone (so even a killed teachbot leaves no server behind).
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import socket
 import sys
+import types
 import warnings
 
 warnings.filterwarnings(
@@ -29,9 +31,30 @@ def _free_port(host: str) -> int:
         return probe.getsockname()[1]
 
 
+def _import_bridge_class():
+    """meshcat's ZMQWebSocketBridge, without running meshcat's package ``__init__``.
+
+    That ``__init__`` imports meshcat's client side (IPython, PIL, numpy: about a second);
+    the server needs only ``meshcat.servers``.  This process is the server alone, so a bare
+    package object standing in for ``meshcat`` harms nothing.
+    """
+    spec = importlib.util.find_spec("meshcat")
+    if spec is None or not spec.submodule_search_locations:
+        raise ImportError("No module named 'meshcat'")
+    if "meshcat" not in sys.modules:
+        package = types.ModuleType("meshcat")
+        package.__path__ = list(spec.submodule_search_locations)
+        package.__spec__ = spec
+        sys.modules["meshcat"] = package
+    from meshcat.servers.zmqserver import ZMQWebSocketBridge
+
+    return ZMQWebSocketBridge
+
+
 def _make_bridge(host: str):
     import zmq
-    from meshcat.servers.zmqserver import ZMQWebSocketBridge
+
+    ZMQWebSocketBridge = _import_bridge_class()
 
     last_error: Exception | None = None
     for _ in range(PORT_ATTEMPTS):

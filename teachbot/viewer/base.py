@@ -5,9 +5,11 @@ from __future__ import annotations
 import html
 from abc import ABC, abstractmethod
 from collections.abc import Iterable, Sequence
+from typing import TYPE_CHECKING
 
-from teachbot.geometry import Pose
-from teachbot.scene import Scene
+if TYPE_CHECKING:  # annotations only: `import teachbot.viewer` stays light
+    from teachbot.geometry import Pose
+    from teachbot.scene import Scene
 
 # Reference objects blue, moving objects red, everywhere (0xRRGGBB).
 REFERENCE_COLOUR = 0x1F5FD6

@@ -42,7 +42,7 @@ def screenshot(chromium: str, tmp_path: Path) -> Callable[..., np.ndarray]:
     """``screenshot(url, budget_ms=...)`` -> (H, W, 3) uint8 array of the rendered page."""
     counter = iter(range(1_000))
 
-    def take(url: str, budget_ms: int = 4000, name: str | None = None) -> np.ndarray:
+    def take(url: str, budget_ms: int = 2500, name: str | None = None) -> np.ndarray:
         index = next(counter)
         out = tmp_path / (name or f"shot{index}.png")
         command = [
@@ -109,11 +109,22 @@ def neighbour_scene() -> Scene:
     )
 
 
-@pytest.fixture
-def viewer() -> Iterator:
+def _opened() -> Iterator:
     opened = open_viewer()
     assert opened.available, opened.message
     try:
         yield opened
     finally:
         opened.close()
+
+
+@pytest.fixture
+def viewer() -> Iterator:
+    """A fresh viewer with its own server."""
+    yield from _opened()
+
+
+@pytest.fixture(scope="module")
+def shared_viewer() -> Iterator:
+    """One viewer for a module's tests, as a teaching session uses one for every query."""
+    yield from _opened()

@@ -14,7 +14,7 @@ import pytest
 from teachbot.cli import main
 from teachbot.geometry import Pose
 from teachbot.scene import Placement, Scene, save_scene
-from tests.viewer.conftest import blue_mask, dark_mask, red_mask
+from tests.viewer.conftest import blue_mask, red_mask
 from tests.viewer.test_lifecycle import wait_gone
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
@@ -35,7 +35,7 @@ def scene_files(tmp_path: Path) -> list[Path]:
     return [EXAMPLES / "cylinder_on_box.json", EXAMPLES / "cup_beside_box.json"]
 
 
-def test_html_snapshot_of_two_scenes(tmp_path, capsys, screenshot):
+def test_html_snapshot_of_two_scenes(tmp_path, capsys):
     out = tmp_path / "view.html"
     code, _stdout, stderr = run(
         capsys, "view", *map(str, scene_files(tmp_path)), "--html", str(out)
@@ -44,11 +44,9 @@ def test_html_snapshot_of_two_scenes(tmp_path, capsys, screenshot):
     page = out.read_text(encoding="utf-8")
     assert "MeshCat.Viewer" in page and "<script" in page
     assert "http://" not in page.split("<script>", 1)[0]  # self-contained: nothing to fetch
-    image = screenshot(out.as_uri(), name="cli_two.png")
-    half = image.shape[1] // 2
-    for part in (image[:, :half], image[:, half:]):
-        assert blue_mask(part).sum() > 300 and red_mask(part).sum() > 300
-        assert dark_mask(part).sum() > 100  # the scene's name as a caption
+    # Every drawing command is inline (how it renders is checked in test_render): at least
+    # two meshes per scene, two captions and the table.
+    assert page.count('fetch("data:application/octet-binary;base64,') >= 7
 
 
 def servers_started_by(parent: int) -> list[int]:

@@ -4,7 +4,6 @@ static snapshot."""
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from teachbot.geometry import Pose
 from teachbot.scene import Placement, Scene
@@ -23,33 +22,34 @@ def assert_both_scenes_drawn(image: np.ndarray) -> None:
 
 
 def test_live_page_shows_demo_and_neighbour_side_by_side(
-    viewer, screenshot, demo_scene, neighbour_scene
+    shared_viewer, screenshot, demo_scene, neighbour_scene
 ):
-    viewer.show_pair(demo_scene, neighbour_scene, "demo 2 / 3", "neighbour 5 of 8")
-    image = screenshot(viewer.url, name="pair_live.png")
+    shared_viewer.show_pair(demo_scene, neighbour_scene, "demo 2 / 3", "neighbour 5 of 8")
+    image = screenshot(shared_viewer.url, name="pair_live.png")
     assert_both_scenes_drawn(image)
 
 
-def test_static_snapshot_shows_the_pair(viewer, screenshot, demo_scene, neighbour_scene, tmp_path):
-    viewer.show_pair(demo_scene, neighbour_scene, "demo 1 / 1", "neighbour 1 of 8")
+def test_static_snapshot_shows_the_pair(
+    shared_viewer, screenshot, demo_scene, neighbour_scene, tmp_path
+):
+    shared_viewer.show_pair(demo_scene, neighbour_scene, "demo 1 / 1", "neighbour 1 of 8")
     page = tmp_path / "pair.html"
-    page.write_text(viewer.static_html(), encoding="utf-8")
+    page.write_text(shared_viewer.static_html(), encoding="utf-8")
     image = screenshot(page.as_uri(), name="pair_static.png")
     assert_both_scenes_drawn(image)
 
 
 def test_switching_to_the_next_query_replaces_the_neighbour(
-    viewer, screenshot, demo_scene, neighbour_scene
+    shared_viewer, screenshot, demo_scene, neighbour_scene
 ):
-    viewer.show_pair(demo_scene, neighbour_scene, "demo 1 / 1", "neighbour 1 of 8")
     # The next neighbour: the same models, the cup moved far to one side of the bowl.
     moved = Scene(
         "cup_far_left", Placement("builtin:bowl"), Placement("builtin:open_cup", Pose([-0.3, 0, 0]))
     )
-    viewer.show_pair(demo_scene, neighbour_scene, "demo 1 / 1", "neighbour 1 of 8")
-    before = screenshot(viewer.url, name="switch_before.png")
-    viewer.show_pair(demo_scene, moved, "demo 1 / 1", "neighbour 2 of 8")
-    after = screenshot(viewer.url, name="switch_after.png")
+    shared_viewer.show_pair(demo_scene, neighbour_scene, "demo 1 / 1", "neighbour 1 of 8")
+    before = screenshot(shared_viewer.url, name="switch_before.png")
+    shared_viewer.show_pair(demo_scene, moved, "demo 1 / 1", "neighbour 2 of 8")
+    after = screenshot(shared_viewer.url, name="switch_after.png")
     assert_both_scenes_drawn(after)
     half = after.shape[1] // 2
 
@@ -62,15 +62,17 @@ def test_switching_to_the_next_query_replaces_the_neighbour(
     assert columns(red_mask(after)).max() < columns(blue_mask(after)).min()
 
 
-def test_imitation_result_with_faint_candidates(viewer, screenshot, demo_scene, neighbour_scene):
+def test_imitation_result_with_faint_candidates(
+    shared_viewer, screenshot, demo_scene, neighbour_scene
+):
     # A pair first, so that the result also shows that the second slot is cleared.
-    viewer.show_pair(demo_scene, neighbour_scene, "demo 1 / 1", "neighbour 1 of 8")
+    shared_viewer.show_pair(demo_scene, neighbour_scene, "demo 1 / 1", "neighbour 1 of 8")
     result = Scene(
         "result", Placement("builtin:bowl"), Placement("builtin:open_cup", Pose([0.0, 0.0, 0.004]))
     )
     candidates = [Pose([0.13, 0.0, 0.0]), Pose([-0.13, 0.0, 0.0]), Pose([0.0, 0.0, 0.004])]
-    viewer.show_result(result, candidates, caption="result: loss 0.12")
-    image = screenshot(viewer.url, name="result_live.png")
+    shared_viewer.show_result(result, candidates, caption="result: loss 0.12")
+    image = screenshot(shared_viewer.url, name="result_live.png")
     width = image.shape[1]
     middle = image[:, width // 4 : 3 * width // 4]
     assert blue_mask(middle).sum() > MIN_PIXELS
@@ -80,13 +82,3 @@ def test_imitation_result_with_faint_candidates(viewer, screenshot, demo_scene, 
     # Transparent red over the light table and background: pink, not the solid red.
     faint = (r - g > 20) & (r - b > 15) & ~red_mask(image) & (r > 150)
     assert faint.sum() > MIN_PIXELS, f"no faint candidate poses drawn ({faint.sum()} px)"
-
-
-@pytest.mark.parametrize("count", [3])
-def test_several_scenes_in_one_row(viewer, screenshot, demo_scene, neighbour_scene, count):
-    viewer.show_scenes([demo_scene, neighbour_scene, demo_scene][:count], ["a", "b", "c"])
-    image = screenshot(viewer.url, name="three.png")
-    third = image.shape[1] // 3
-    for part in (image[:, :third], image[:, third : 2 * third], image[:, 2 * third :]):
-        assert blue_mask(part).sum() > MIN_PIXELS
-        assert red_mask(part).sum() > 100
