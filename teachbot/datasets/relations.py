@@ -7,14 +7,15 @@ when these checks name the relation it meant to make; imitation results are judg
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
 from teachbot.datasets import polygons
 from teachbot.datasets.analysis import ModelInfo, model_info
 from teachbot.datasets.placement import ContactSearch, tilt_of
-from teachbot.geometry import ObjectModel
+from teachbot.geometry import ObjectModel, yaw_rotation
 
 BASE_RELATIONS: tuple[str, ...] = (
     "on_top",  # standing on the reference's top face, fully supported
@@ -39,14 +40,18 @@ INCLINED_MAX = 85.0
 LYING = (60.0, 120.0)
 UPSIDE_DOWN_MIN = 150.0
 TOUCH = 0.006  # a leaning object is this close to what it leans on (m)
+LEAN = 0.010  # ... measured on surface samples away from its foot (sampling adds a few mm)
+LEAN_SAMPLES = 2500  # object surface samples used for that
+FOOT = 0.02  # the part of an object within this of its lowest point is its foot (m)
 REST = 0.012  # a resting object's lowest point is this close to its support (m)
 NEAR = 0.10  # "next to": gap between the meshes at most this (m)
 FAR = (0.12, 0.40)  # "next to, far": gap within this range (m)
 EDGE_OVERHANG = 0.15  # fraction of the footprint beyond the top face for "over the edge"
 CORNER_MARGIN = 0.003  # a corner is covered when it lies this far inside the footprint
+SMALL_REFERENCE_TILT = 20.0  # degrees; a reference tilted less is judged in its own frame
 
 
-@dataclass(frozen=True)
+@dataclass
 class PlacementFacts:
     """What `classify_relation` measures about a placement (reference frame, metres/degrees)."""
 
@@ -58,6 +63,12 @@ class PlacementFacts:
     centroid: np.ndarray
     footprint: np.ndarray
     gap: float
+    _lean: tuple = field(repr=False, compare=False)
+
+    @cached_property
+    def lean_gap(self) -> float:
+        """How close the object comes to the reference away from its foot (see `_lean_gap`)."""
+        return _lean_gap(self.reference, *self._lean)
 
     @property
     def covered_corners(self) -> int:
@@ -93,7 +104,43 @@ def placement_facts(
         centroid=rotation @ obj.centroid + translation,
         footprint=polygons.convex_hull(posed[:, :2]),
         gap=search.distance(rotation, translation),
+        _lean=(obj, rotation, translation, posed[lowest_index]),
     )
+
+
+def _lean_gap(
+    reference: ModelInfo,
+    obj: ModelInfo,
+    rotation: np.ndarray,
+    translation: np.ndarray,
+    foot: np.ndarray,
+) -> float:
+    """How close the object comes to the reference away from its foot (m).
+
+    A tilted object stands only when something holds it up besides its lowest point: this
+    is the distance from the object's surface samples more than `FOOT` from that point to
+    the reference's surface samples (their spacing is a few millimetres).
+    """
+    points = obj.model.points[:LEAN_SAMPLES] @ rotation.T + translation  # a random subset
+    upper = points[np.linalg.norm(points - foot, axis=1) > FOOT]
+    if len(upper) == 0:
+        return float("inf")
+    distances, _ = _surface_tree(reference).query(upper, k=1, distance_upper_bound=2 * LEAN)
+    return float(np.min(distances))
+
+
+_TREES: dict[int, tuple[object, object]] = {}
+
+
+def _surface_tree(info: ModelInfo):
+    from scipy.spatial import cKDTree
+
+    key = id(info.model)
+    cached = _TREES.get(key)
+    if cached is None or cached[0] is not info.model:
+        cached = (info.model, cKDTree(info.model.points))
+        _TREES[key] = cached
+    return cached[1]
 
 
 def relation_from_facts(facts: PlacementFacts) -> str | None:
@@ -114,7 +161,7 @@ def relation_from_facts(facts: PlacementFacts) -> str | None:
             )
             if facts.tilt <= UPRIGHT_MAX and centroid_inside:
                 return "inside"
-            if facts.tilt >= INCLINED_MIN and facts.gap <= TOUCH:
+            if facts.tilt >= INCLINED_MIN and facts.gap <= TOUCH and facts.lean_gap <= LEAN:
                 return "inside_inclined"
             return None
     on_top_face = ref.top - 0.004 <= facts.lowest <= ref.top + REST
@@ -132,7 +179,8 @@ def relation_from_facts(facts: PlacementFacts) -> str | None:
             return "on_top"
         return None
     if facts.lowest <= facts.table + REST:
-        if facts.gap <= TOUCH and INCLINED_MIN <= facts.tilt <= INCLINED_MAX:
+        leaning = facts.gap <= TOUCH and facts.lean_gap <= LEAN
+        if leaning and INCLINED_MIN <= facts.tilt <= INCLINED_MAX:
             return "inclined"
         if LYING[0] <= facts.tilt <= LYING[1] and facts.gap <= NEAR:
             return "lying_next_to"
@@ -169,16 +217,18 @@ def classify_relation(scene) -> str | None:
     """
     reference_model = scene.reference_model()
     object_model = scene.object_model()
-    relative = scene.relative_pose()
-    # The reference's own rotation in its gravity-aligned frame (a pure tilt, usually none).
-    yaw_frame = scene.reference.pose.yaw()
-    c, s = np.cos(yaw_frame), np.sin(yaw_frame)
-    frame = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    # The reference's own rotation in its gravity-aligned frame: a pure tilt, usually none.
+    frame = yaw_rotation(scene.reference.pose.yaw())
     reference_tilt = frame.T @ scene.reference.pose.rotation_matrix
-    if np.degrees(np.arccos(np.clip((np.trace(reference_tilt) - 1) / 2, -1.0, 1.0))) < 0.5:
+    tilt = np.degrees(np.arccos(np.clip((np.trace(reference_tilt) - 1) / 2, -1.0, 1.0)))
+    if tilt <= SMALL_REFERENCE_TILT:
+        # A few degrees (perception noise in recorded data): judge in the reference's own
+        # frame, where its top and cavity are where the model has them.
+        relative = scene.reference.pose.inverse().compose(scene.object.pose)
         ref_info = model_info(reference_model)
         search = ContactSearch(reference_model, object_model)
     else:
+        relative = scene.relative_pose()
         ref_info = _upright_view(reference_model, reference_tilt)
         search = ContactSearch(ref_info.model, object_model)
     facts = placement_facts(
