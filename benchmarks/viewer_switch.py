@@ -114,16 +114,19 @@ def main() -> None:
     if not viewer.available:
         raise SystemExit(f"no viewer: {viewer.message}")
     browser = None if args.no_browser else connect_browser(viewer.url)
-    first, cached = [], []
+    first, cached, cached_commands = [], [], []
     try:
         seen: set[tuple[str, str]] = set()
         for index in range(args.queries):
             scene = neighbour(models, index, rng)
             key = (scene.reference.model, scene.object.model)
+            sent = viewer.commands_sent
             started = time.perf_counter()
             viewer.show_pair(demo, scene, "demo 1 / 1", f"neighbour {index + 1} of {args.queries}")
             elapsed = (time.perf_counter() - started) * 1000
             (cached if key in seen else first).append(elapsed)
+            if key in seen:
+                cached_commands.append(viewer.commands_sent - sent)
             seen.add(key)
         assert viewer.available, viewer.message
     finally:
@@ -141,6 +144,7 @@ def main() -> None:
         "browser_connected": browser is not None,
         "first_upload": summary(first),
         "cached_switch": summary(cached),
+        "commands_per_cached_switch": float(np.mean(cached_commands)),
         "goal_cached_ms": GOAL_MS,
         "meets_goal": summary(cached)["p95_ms"] < GOAL_MS,
         "machine": {"cpus": os.cpu_count(), "python": platform.python_version()},
@@ -157,7 +161,8 @@ def main() -> None:
         f"p95 {result['first_upload']['p95_ms']:.1f} ms  (n={len(first)})\n"
         f"  cached switch median {result['cached_switch']['median_ms']:.1f} ms, "
         f"p95 {result['cached_switch']['p95_ms']:.1f} ms, max "
-        f"{result['cached_switch']['max_ms']:.1f} ms  (n={len(cached)}; goal < {GOAL_MS:g} ms)"
+        f"{result['cached_switch']['max_ms']:.1f} ms  (n={len(cached)}; goal < {GOAL_MS:g} ms), "
+        f"{result['commands_per_cached_switch']:.1f} commands each"
     )
     print(f"wrote {RESULTS}")
 

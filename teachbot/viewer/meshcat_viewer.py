@@ -130,9 +130,10 @@ class MeshcatViewer(Viewer):
         self._socket.connect(zmq_url)
         self._root_path = self._meshcat.path.Path(("meshcat",))
         self._timeout = timeout
+        self.commands_sent = 0  # drawing commands the server took (each reaches every open page)
         # What the browser has, so that only changes are sent.
         self._uploaded: set[str] = set()
-        self._visible: dict[str, bool] = {}
+        self._visible: dict[str, bool | None] = {}  # None: unknown
         self._transforms: dict[str, np.ndarray] = {}
         self._shown_model: dict[str, str] = {}
         self._captions: dict[str, str] = {}
@@ -241,7 +242,8 @@ class MeshcatViewer(Viewer):
     def _send(self, command: object) -> None:
         data = command.lower()
         packed = self._meshcat.visualizer.umsgpack.packb(data)
-        self._request([data["type"].encode(), data["path"].encode(), packed])
+        if self._request([data["type"].encode(), data["path"].encode(), packed]) is not None:
+            self.commands_sent += 1
 
     def _set_object(self, path: str, geometry: object, material: object = None) -> None:
         commands = self._meshcat.commands
@@ -359,7 +361,9 @@ class MeshcatViewer(Viewer):
             material = g.MeshBasicMaterial(map=texture)
             self._set_object(path, g.Box([1.0, 1.0, CAPTION_THICKNESS]), material)
             self._captions[path] = text
-            self._visible[path] = True
+            # A new object does not clear a hidden node in the open page (it does in the
+            # server's copy, which a reloaded page gets): say "visible" again either way.
+            self._visible[path] = None
         self._set_visible(path, True)
 
     def _finish(self, slots: int, layout: Layout) -> None:
