@@ -11,6 +11,8 @@ Measured in the same run, so that the ratios hold on a noisy shared machine:
 * ``numpy_batched``: the plain numpy path `_describe_poses_numpy`, batched over poses;
 * ``plain_per_pose``: `describe` called once per pose on the moved cloud (one pose at a
   time, the way a straightforward implementation evaluates a grid).
+* per CPU-second on one thread (``time.process_time``, numba set to one thread): the same
+  kernel and plain rates, a figure that other processes' load hardly changes.
 The authors' C++ (OpenMP, 2 threads, this machine kind) is listed for context: 2,750
 poses/s at 3 cm and 38 poses/s at 1 cm (``../shared/reference/README.md``).
 Goals: ≥ 25,000 poses/s at 3 cm and ≥ 400 poses/s at 1 cm on 2 cores.
@@ -62,13 +64,25 @@ def pose_grid(seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     )
 
 
-def best_rate(run, poses: int, repeat: int) -> float:
+def best_rate(run, poses: int, repeat: int, clock=time.perf_counter) -> float:
     best = np.inf
     for _ in range(repeat):
-        start = time.perf_counter()
+        start = clock()
         run()
-        best = min(best, time.perf_counter() - start)
+        best = min(best, clock() - start)
     return poses / best
+
+
+def single_thread_cpu_rate(run, poses: int, repeat: int) -> float:
+    """Poses per CPU-second on one thread: barely affected by other processes' load."""
+    import numba
+
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        return best_rate(run, poses, repeat, clock=time.process_time)
+    finally:
+        numba.set_num_threads(threads)
 
 
 def bench_leaf(leaf: str, poses: int | None, plain_poses: int, batched_poses: int, repeat: int):
@@ -88,6 +102,9 @@ def bench_leaf(leaf: str, poses: int | None, plain_poses: int, batched_poses: in
         count,
         repeat,
     )
+    cpu_rate = single_thread_cpu_rate(
+        lambda: describe_poses(box, cylinder, rotations, translations), count, repeat
+    )
     # The baselines on an evenly spread subset of the same poses.
     sub = np.linspace(0, count - 1, plain_poses).astype(int)
     plain_out = []
@@ -98,6 +115,7 @@ def bench_leaf(leaf: str, poses: int | None, plain_poses: int, batched_poses: in
             plain_out.append(describe(box, cylinder @ rotations[i].T + translations[i]))
 
     plain_rate = best_rate(plain, len(sub), 1)
+    plain_cpu_rate = best_rate(plain, len(sub), 1, clock=time.process_time)
     batch = np.linspace(0, count - 1, batched_poses).astype(int)
     batched_rate = best_rate(
         lambda: _describe_poses_numpy(box, cylinder, rotations[batch], translations[batch]),
@@ -110,6 +128,9 @@ def bench_leaf(leaf: str, poses: int | None, plain_poses: int, batched_poses: in
         "poses": count,
         "kernel_poses_per_s": round(kernel_rate, 1),
         "kernel_seconds": round(count / kernel_rate, 3),
+        "kernel_one_thread_poses_per_cpu_s": round(cpu_rate, 1),
+        "plain_per_pose_poses_per_cpu_s": round(plain_cpu_rate, 1),
+        "kernel_vs_plain_per_cpu_s": round(cpu_rate / plain_cpu_rate, 1),
         "numpy_batched_poses_per_s": round(batched_rate, 1),
         "numpy_batched_poses_measured": len(batch),
         "plain_per_pose_poses_per_s": round(plain_rate, 1),
@@ -159,11 +180,14 @@ def main() -> None:
             f"×{case['kernel_vs_plain_per_pose']} vs plain, "
             f"×{case['kernel_vs_authors_cpp']} vs the authors' C++ "
             f"({case['authors_cpp_poses_per_s']:,.0f}); "
-            f"max |kernel − plain| {case['max_abs_difference_kernel_vs_plain']:.1e}"
+            f"max |kernel − plain| {case['max_abs_difference_kernel_vs_plain']:.1e}\n"
+            f"    per CPU-second on one thread: kernel "
+            f"{case['kernel_one_thread_poses_per_cpu_s']:,.0f}, plain per pose "
+            f"{case['plain_per_pose_poses_per_cpu_s']:,.0f} (×{case['kernel_vs_plain_per_cpu_s']})"
         )
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(report, indent=2) + "\n")
-    print(f"wrote {RESULTS}")
+    print(f"wrote {RESULTS} (1-min load average {report['machine']['load_average_1min']})")
 
 
 if __name__ == "__main__":
