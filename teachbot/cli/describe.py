@@ -71,7 +71,7 @@ def describe(scenes: tuple[Path, ...], preset: str, leaf: float, as_json: bool) 
 
     \b
     Example:
-      teachbot describe examples/cup_on_box.json
+      teachbot describe examples/cylinder_on_box.json
       teachbot describe examples/*.json --json
     """
     if not leaf > 0:
