@@ -209,6 +209,21 @@ def test_kernel_batches_join_seamlessly(coarse, monkeypatch):
     np.testing.assert_array_equal(pieces, whole)
 
 
+@pytest.mark.parametrize("edge", [0.06, 0.20, 0.42, 1.2])
+def test_squared_distance_thresholds_bin_as_float32_distances(edge):
+    """The kernel compares |d|² with T; the authors' code compares float32(|d|) with the edge."""
+    from teachbot.descriptor import _squared_distance_threshold
+
+    threshold = _squared_distance_threshold(edge)
+
+    def as_float32_distance(squared: float) -> float:
+        return float(np.float32(np.sqrt(squared)))
+
+    assert as_float32_distance(threshold) <= edge
+    assert as_float32_distance(np.nextafter(threshold, np.inf)) > edge
+    assert threshold == pytest.approx(edge**2, rel=1e-6)
+
+
 def test_no_poses_give_an_empty_array(coarse):
     out = describe_poses(coarse.box, coarse.cylinder, np.zeros((0, 3, 3)), np.zeros((0, 3)))
     assert out.shape == (0, 39)
