@@ -134,7 +134,8 @@ class ServerProcess:
 
 _RUNNING: set[ServerProcess] = set()
 _REGISTRY_LOCK = threading.Lock()
-_HOOKS_INSTALLED = False
+_ATEXIT_INSTALLED = False
+_SIGNALS_INSTALLED = False
 
 
 def _end_process(process: subprocess.Popen, timeout: float) -> None:
@@ -165,15 +166,16 @@ def _on_signal(signum: int, frame: object) -> None:
 
 
 def _install_exit_hooks() -> None:
-    global _HOOKS_INSTALLED
+    global _ATEXIT_INSTALLED, _SIGNALS_INSTALLED
     with _REGISTRY_LOCK:
-        if _HOOKS_INSTALLED:
+        if not _ATEXIT_INSTALLED:
+            atexit.register(stop_all)
+            _ATEXIT_INSTALLED = True
+        # Signal handlers can only be set from the main thread (a server started from a
+        # worker thread still has its own watchdog); so try again on every start.
+        if _SIGNALS_INSTALLED or threading.current_thread() is not threading.main_thread():
             return
-        _HOOKS_INSTALLED = True
-    atexit.register(stop_all)
-    if threading.current_thread() is not threading.main_thread():
-        # Signal handlers can only be set from the main thread; the server's watchdog remains.
-        return
+        _SIGNALS_INSTALLED = True
     for signum in (signal.SIGTERM, signal.SIGHUP):
         # Leave handlers that someone else installed alone.
         if signal.getsignal(signum) is signal.SIG_DFL:
