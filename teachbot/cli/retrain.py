@@ -34,7 +34,9 @@ def retrain(method: str, db_path, seed: int, as_json: bool) -> None:
     """Re-learn the prior from the base dataset and every saved session.
 
     The new prior is stored (older ones are kept); 5-NN success on a held-out 25 % split
-    (seeded by --seed) is reported for the old prior and for the new method.
+    (seeded by --seed; a success is at least 3 of the 5 nearest training scenes similar) is
+    reported for the old prior and for the new method fitted on the other 75 %.  The old
+    prior may have been trained on the held-out scenes, so its number can be optimistic.
 
     \b
     Example:
