@@ -69,9 +69,23 @@ async def test_whole_session_keeping_the_prior(make_app, db_path):
         )[0][0]
         assert teacher == 3 * queries + 3  # demo–neighbour answers and demo–demo pairs
 
+    # The review screen (teachbot teach --review) lists it.
+    app = make_app(review=True)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await settle(pilot)
+        assert app.screen.query_one("#session-table").row_count == 1
+        details = text_of(app.screen, "#session-details")
+        assert "'high above' taught by ada" in details and "score 1" in details
+        await press(pilot, "escape")
+        assert isinstance(app.screen, StartScreen)
+
 
 @run_async
-async def test_whole_session_learning_a_local_metric(make_app, db_path):
+async def test_whole_session_learning_a_local_metric(make_app, db_path, tmp_path, monkeypatch):
+    import trimesh
+
+    trimesh.creation.box(extents=(0.05, 0.05, 0.05)).export(tmp_path / "cube.stl")
+    monkeypatch.chdir(tmp_path)
     app = make_app()
     async with app.run_test(size=(80, 24)) as pilot:
         await start_first_demo_set(pilot)
@@ -81,9 +95,15 @@ async def test_whole_session_learning_a_local_metric(make_app, db_path):
         assert isinstance(app.screen, DecisionScreen)
         assert not app.screen.decision.use_prior
         assert "Local metric learned" in text_of(app.screen, "#decision-status")
-        await press(pilot, "enter", "p")
-        assert app.screen.result.scene is not None
-        await press(pilot, "5")
+        await press(pilot, "enter")
+        assert isinstance(app.screen, PlacementScreen)
+        # The object from a mesh file: tab past the reference list and file, the object
+        # list, into the object's file field; enter places.
+        await press(pilot, "tab", "tab", "tab", "tab")
+        await pilot.press(*"cube.stl")
+        await press(pilot, "enter")
+        assert app.screen.result.scene.object.model == "cube.stl"
+        await press(pilot, "escape", "5")
         assert isinstance(app.screen, SummaryScreen)
         session_id = app.session.id
 
@@ -92,8 +112,9 @@ async def test_whole_session_learning_a_local_metric(make_app, db_path):
         assert row["status"] == "finished"
         assert row["decision"] == "local" and row["eps_nn"] == 0.0
         assert row["local_metric_id"] is not None
-        results = store.results(session_id)
-        assert results[0]["score"] == 0.5 and results[0]["metric_id"] == row["local_metric_id"]
+        (result,) = store.results(session_id)
+        assert result["score"] == 0.5 and result["metric_id"] == row["local_metric_id"]
+        assert result["object_model"].endswith("cube.stl")
 
 
 @run_async
@@ -220,21 +241,3 @@ async def test_cancelling_a_placement(make_app):
         assert result.search.evaluated < 2 * 41 * 41 * 21
         status = text_of(app.screen, "#placement-status")
         assert "cancelled" in status.lower()
-
-
-@run_async
-async def test_review_lists_past_sessions(make_app):
-    app = make_app()
-    async with app.run_test(size=(80, 24)) as pilot:
-        await start_first_demo_set(pilot)
-        await press(pilot, *["y"] * len(app.session.queries), "enter", "enter", "p", "1")
-    app = make_app(review=True)
-    async with app.run_test(size=(80, 24)) as pilot:
-        await settle(pilot)
-        table = app.screen.query_one("#session-table")
-        assert table.row_count == 1
-        details = text_of(app.screen, "#session-details")
-        assert "'high above' taught by ada" in details
-        assert "score 1" in details
-        await press(pilot, "escape")
-        assert isinstance(app.screen, StartScreen)

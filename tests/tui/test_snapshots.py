@@ -76,7 +76,24 @@ def test_summary_screen(snap_compare, snapshot_app):
     assert snap_compare(app, terminal_size=(80, 24), run_before=driver(*keys))
 
 
-def test_review_screen(snap_compare, snapshot_app):
-    app = snapshot_app()
-    keys = (*START, "y", "n", "y", "y", "enter", "enter", "p", "5", "v")
-    assert snap_compare(app, terminal_size=(80, 24), run_before=driver(*keys))
+def test_review_screen(snap_compare, snapshot_app, db_path):
+    from conftest import SEARCH_OPTIONS
+    from tui_scenes import demo_sets
+
+    from teachbot.geometry import load_model
+    from teachbot.store import Store
+    from teachbot.teaching import TeachingSession
+
+    # One finished session and one left midway, made without the app.
+    with Store.open(db_path, create=False) as store:
+        sets = demo_sets()
+        done = TeachingSession.start(store, "high above", "ada", sets[0].scenes, 3)
+        for answer in (True, False, True, True):
+            done.answer(answer)
+        done.decide()
+        done.imitate(load_model("builtin:tea_box"), load_model("builtin:cup"), **SEARCH_OPTIONS)
+        done.score(0.5)
+        done.finish()
+        TeachingSession.start(store, "diagonal", "bo", sets[1].scenes, 3).answer(True)
+    app = snapshot_app(review=True)
+    assert snap_compare(app, terminal_size=(80, 24), run_before=driver("down"))

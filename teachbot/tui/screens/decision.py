@@ -16,7 +16,7 @@ from teachbot.tui.backend import EPS_THRESHOLD
 class DecisionScreen(Screen[None]):
     """Runs ``TeachingSession.decide`` in a worker and shows its outcome."""
 
-    AUTO_FOCUS = None
+    AUTO_FOCUS = ""  # keys go to the screen's bindings until the teacher tabs
     BINDINGS: ClassVar[list[BindingType]] = [
         Binding("enter", "continue", "place objects"),
         Binding("b", "back", "back", show=False),

@@ -19,7 +19,7 @@ SCORES = {"1": (1.0, "good"), "5": (0.5, "half right"), "0": (0.0, "wrong")}
 class PlacementScreen(Screen[None]):
     """Runs the pose search in a worker (cancellable) and takes the teacher's score."""
 
-    AUTO_FOCUS = None
+    AUTO_FOCUS = ""  # keys go to the screen's bindings until the teacher tabs
     BINDINGS: ClassVar[list[BindingType]] = [
         Binding("p", "place", "place"),
         Binding("escape", "cancel", "cancel"),
@@ -84,7 +84,8 @@ class PlacementScreen(Screen[None]):
         )
         self.query_one("#search-bar", ProgressBar).display = False
         self.query_one("#result-card", SceneCard).display = False
-        self._status("Choose the objects, then press [b]p[/b] to place.")
+        self.set_focus(None)  # keys go to the screen: p places, tab reaches the choices
+        self._status("Choose the objects (or type mesh files, then enter), then [b]p[/b] places.")
 
     def _status(self, text: str) -> None:
         self.query_one("#placement-status", Static).update(text)
@@ -134,6 +135,10 @@ class PlacementScreen(Screen[None]):
     def _show_progress(self, done: int, total: int) -> None:
         self.query_one("#search-bar", ProgressBar).update(total=total, progress=done)
         self.query_one("#search-count", Label).update(f"{done:,} of {total:,} poses")
+
+    def on_input_submitted(self, event: Input.Submitted) -> None:
+        # Enter in a file field places: "p" would be typed into the field.
+        self.action_place()
 
     def _search_failed(self, exc: BaseException) -> None:
         self._cancel = None

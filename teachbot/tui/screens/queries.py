@@ -24,7 +24,7 @@ def eps_text(session: Any) -> str:
 class QueriesScreen(Screen[None]):
     """Demo and neighbour side by side; y / n / s / u, and the answers so far."""
 
-    AUTO_FOCUS = None
+    AUTO_FOCUS = ""  # keys go to the screen's bindings until the teacher tabs
     BINDINGS: ClassVar[list[BindingType]] = [
         Binding("y,a", "answer(True)", "yes"),
         Binding("n,x", "answer(False)", "no"),

@@ -14,7 +14,7 @@ from textual.widgets import Footer, Header, Static
 class SummaryScreen(Screen[None]):
     """Shown once a session is finished and saved."""
 
-    AUTO_FOCUS = None
+    AUTO_FOCUS = ""  # keys go to the screen's bindings until the teacher tabs
     BINDINGS: ClassVar[list[BindingType]] = [
         Binding("enter", "again", "teach another"),
         Binding("v", "review", "past sessions"),
