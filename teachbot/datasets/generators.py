@@ -20,8 +20,8 @@ from teachbot.datasets.objects import BOTTLE, BOX, CONTAINER, CYLINDER, FLAT, UT
 from teachbot.datasets.placement import ContactSearch, small_rotation, tilt_matrix, yaw_matrix
 from teachbot.datasets.relations import placement_facts, relation_from_facts
 
-NOISE_DEG = 1.5  # perception-like rotation noise (standard deviation, degrees)
-JITTER = 0.002  # perception-like position noise (standard deviation, metres)
+NOISE_DEG = 2.0  # perception-like rotation noise (standard deviation, degrees)
+JITTER = 0.003  # perception-like position noise (standard deviation, metres)
 ATTEMPTS = 12  # tries per call before giving up on a pair
 
 LIE_X = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])  # 90° about x
@@ -153,7 +153,7 @@ def _at_the_rim(
             inward /= np.linalg.norm(inward)
             side = np.array([-inward[1], inward[0]])
             target = (
-                anchor + inward * rng.uniform(0.15, 0.6) * size + side * rng.normal(0.0, 0.1) * size
+                anchor + inward * rng.uniform(0.1, 0.7) * size + side * rng.normal(0.0, 0.1) * size
             )
         else:
             i = rng.integers(len(corners))
@@ -273,7 +273,7 @@ def _beside(
     outward = np.array([np.cos(azimuth), np.sin(azimuth), 0.0])
     side = np.array([-outward[1], outward[0], 0.0])
     reach = ref.radius + float(np.linalg.norm(obj.vertices @ rotation[:2].T, axis=1).max()) + 0.03
-    start = outward * reach + side * rng.uniform(-0.5, 0.5) * ref.radius
+    start = outward * reach + side * rng.uniform(-0.8, 0.8) * ref.radius
     start[2] = rng.uniform(0.0005, 0.003) - search.lowest(rotation)
     slid = search.move_to_contact(rotation, start, -outward, reach + ref.radius, 0.0)
     if slid is None or not slid[1]:
@@ -286,7 +286,7 @@ def _beside(
 
 def next_to(rng, ref, obj, search):
     rotation = small_rotation(rng, NOISE_DEG) @ yaw_matrix(rng.uniform(0.0, 2 * np.pi))
-    return _beside(rng, ref, obj, search, rotation, rng.uniform(0.005, 0.08))
+    return _beside(rng, ref, obj, search, rotation, rng.uniform(0.005, 0.095))
 
 
 def next_to_far(rng, ref, obj, search):
@@ -307,7 +307,7 @@ def inclined(rng, ref, obj, search):
         azimuth = rng.uniform(0.0, 2 * np.pi)
         outward = np.array([np.cos(azimuth), np.sin(azimuth), 0.0])
         side = np.array([-outward[1], outward[0], 0.0])
-        angle = rng.uniform(55.0, 78.0) if flat else rng.uniform(15.0, 40.0)
+        angle = rng.uniform(55.0, 78.0) if flat else rng.uniform(15.0, 50.0)
         rotation = (
             small_rotation(rng, NOISE_DEG)
             @ tilt_matrix(np.radians(angle), azimuth + np.pi)
