@@ -106,6 +106,8 @@ def grid_layout(
     # Captions keep one size in the picture (which frames all columns), within their cell.
     caption_height = min(CAPTION_HEIGHT / 2 * columns, CAPTION_HEIGHT) * cell_width
     caption_z = top + CAPTION_GAP + caption_height / 2
+    # Captions stand at the back edge of the deepest scene: behind every object, all in line.
+    caption_back = float(sizes[:, 1].max()) / 2
 
     cells = []
     for index, box in enumerate(bounds):
@@ -118,7 +120,7 @@ def grid_layout(
         cells.append(
             Cell(
                 offset=offset,
-                caption_position=np.array([center[0], center[1], caption_z]),
+                caption_position=np.array([center[0], center[1] + caption_back, caption_z]),
                 caption_max_width=0.92 * cell_width,
                 caption_height=caption_height,
             )
