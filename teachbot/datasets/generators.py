@@ -22,6 +22,7 @@ from teachbot.datasets.relations import placement_facts, relation_from_facts
 
 NOISE_DEG = 2.0  # perception-like rotation noise (standard deviation, degrees)
 JITTER = 0.003  # perception-like position noise (standard deviation, metres)
+FULLY_SUPPORTED = ("on_top", "lying_on_top", "upside_down_on_top")  # no jitter over the edge
 ATTEMPTS = 12  # tries per call before giving up on a pair
 
 LIE_X = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])  # 90° about x
@@ -450,6 +451,8 @@ class RelationGenerator:
         pose = self.place(rng, ref, obj, search)
         if pose is None or not _verify(self.name, ref, obj, *pose, search):
             return None
+        if self.name in FULLY_SUPPORTED:
+            return pose  # its position on the face is uniformly random already
         return _jittered(rng, self.name, ref, obj, *pose, search)
 
 
