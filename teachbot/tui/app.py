@@ -107,6 +107,14 @@ class TeachApp(App[None]):
             if close is not None:
                 close()
 
+    def viewer_line(self) -> str:
+        """Where the 3-D view is, or why there is none."""
+        url = getattr(self.viewer, "url", None)
+        if url:
+            return f"3-D view  {url}  (open it in a browser)"
+        message = getattr(self.viewer, "message", None) or "off"
+        return f"3-D view  {message}; scenes are summarised as text"
+
     # ------------------------------------------------------------------ sessions
 
     def begin_session(self, demos: list[Scene], relation: str, teacher: str) -> None:
@@ -204,12 +212,21 @@ class TeachApp(App[None]):
             try:
                 result = work()
             except Exception as exc:  # shown to the user; the app keeps running
-                self.call_from_thread(self._report_failure, exc, failed)
+                self._call_back(self._report_failure, exc, failed)
                 return
             if done is not None:
-                self.call_from_thread(done, result)
+                self._call_back(done, result)
 
         return self.run_worker(runner, name=name, group=group, thread=True, exit_on_error=False)
+
+    def _call_back(self, callback: Callable[..., Any], *args: Any) -> None:
+        # The teacher may have quit while the work ran: then there is no loop to call back.
+        if not self.is_running:
+            return
+        try:
+            self.call_from_thread(callback, *args)
+        except RuntimeError:
+            pass
 
     def _report_failure(
         self, exc: BaseException, failed: Callable[[BaseException], None] | None

@@ -145,6 +145,10 @@ class PlacementScreen(Screen[None]):
         self.query_one("#search-bar", ProgressBar).display = False
         self._status("[red]The search failed.[/] Choose other objects and press [b]p[/b].")
 
+    def on_unmount(self) -> None:
+        if self._cancel is not None:  # quitting mid-search: let the worker thread stop
+            self._cancel.set()
+
     def action_cancel(self) -> None:
         if self._cancel is None:
             self.set_focus(None)

@@ -37,6 +37,7 @@ class StartScreen(Screen[None]):
         with Vertical(id="start"):
             for line in app.backend.database_lines():
                 yield Label(line, classes="info-line")
+            yield Label(app.viewer_line(), classes="info-line", id="viewer-line")
             yield Static("", id="resume-offer")
             yield Label("[b]Demonstrations[/b] — pick a built-in set (enter) or load files below")
             yield OptionList(id="demo-sets", compact=True)
