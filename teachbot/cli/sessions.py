@@ -8,7 +8,7 @@ from rich.table import Table
 
 from teachbot.cli.common import db_option, default_db_path, emit_json, info, json_option
 from teachbot.store import Store
-from teachbot.teaching import session_report, session_summary
+from teachbot.store.review import session_report, session_summary
 
 
 def _percent(value: float | None) -> str:

@@ -146,6 +146,7 @@ def ensure_default_database(
     lock_path = path.with_name(path.name + ".lock")
     with _exclusive(lock_path):
         if path.exists():  # built by another process while this one waited for the lock
+            lock_path.unlink(missing_ok=True)  # (this process may have re-created it)
             return
         for stale in path.parent.glob(f".{path.name}.building-*"):
             stale.unlink(missing_ok=True)
