@@ -98,10 +98,17 @@ def _scene(
     )
 
 
-def generate_scenes(relation: str, count: int, seed: int = 0, start: int = 1) -> list[Scene]:
+def generate_scenes(
+    relation: str,
+    count: int,
+    seed: int = 0,
+    start: int = 1,
+    on_scene: Callable[[], None] | None = None,
+) -> list[Scene]:
     """``count`` scenes of one relation, named ``RELATION_0001`` onwards.
 
     Scene ``i`` depends only on (seed, relation, i), so a longer run extends a shorter one.
+    ``on_scene()`` is called after each scene.
     """
     if relation not in GENERATORS:
         raise ValueError(f"unknown relation {relation!r} (known: {', '.join(RELATIONS)})")
@@ -117,6 +124,8 @@ def generate_scenes(relation: str, count: int, seed: int = 0, start: int = 1) ->
             pose = generator(rng, infos[ref], infos[obj], search)
             if pose is not None:
                 scenes.append(_scene(f"{relation}_{index:04d}", relation, ref, obj, *pose, rng))
+                if on_scene is not None:
+                    on_scene()
                 break
         else:
             raise RuntimeError(f"could not generate {relation} scene {index} in {MAX_TRIES} tries")
@@ -145,7 +154,7 @@ def generate_dataset(
     held_out_per_relation : int
         Scenes of each of the `HELD_OUT_RELATIONS`.
     progress : callable, optional
-        Called as ``progress(done, total)`` after each relation's scenes.
+        Called as ``progress(done, total)`` after each scene.
 
     Returns
     -------
@@ -161,11 +170,17 @@ def generate_dataset(
     total = sum(count for _, count in plan)
     all_scenes: list[Scene] = []
     held_out: list[bool] = []
+    done = 0
+
+    def tick() -> None:
+        nonlocal done
+        done += 1
+        if progress is not None:
+            progress(done, total)
+
     for relation, count in plan:
-        made = generate_scenes(relation, count, seed)
+        made = generate_scenes(relation, count, seed, on_scene=tick)
         all_scenes += made
         held_out += [relation in HELD_OUT_RELATIONS] * len(made)
-        if progress is not None:
-            progress(len(all_scenes), total)
     base_names = [s.name for s, h in zip(all_scenes, held_out, strict=True) if not h]
     return Dataset(all_scenes, held_out, make_splits(base_names, seed), None)
