@@ -50,7 +50,8 @@ class Layout:
     camera_position: np.ndarray  # world frame, relative to the (lowered) content
     caption_tilt: float  # rad about x: captions face the camera
     grid: tuple[int, int]  # columns, rows
-    frame: tuple[float, float, float]  # cell width, cell depth, height of the tallest scene
+    # cell width, cell depth, height of the tallest scene, half the depth of the deepest
+    frame: tuple[float, float, float, float]
 
     @property
     def root_matrix(self) -> np.ndarray:
@@ -100,14 +101,14 @@ def grid_layout(
     # A row behind another must leave room for the captions standing in front of it.
     cell_depth = max(sizes[:, 1].max() * 1.3 + CELL_PAD, MIN_CELL, 0.6 * cell_width)
     top = max(max(float(b[1][2]) for b in bounds), 0.0)
-    frame = (cell_width, cell_depth, top)
+    # Captions stand at the back edge of the deepest scene: behind every object, all in line.
+    caption_back = float(sizes[:, 1].max()) / 2
+    frame = (cell_width, cell_depth, top, caption_back)
     if previous is not None and previous.grid == (columns, rows) and _keep(frame, previous.frame):
-        cell_width, cell_depth, top = frame = previous.frame
+        cell_width, cell_depth, top, caption_back = frame = previous.frame
     # Captions keep one size in the picture (which frames all columns), within their cell.
     caption_height = min(CAPTION_HEIGHT / 2 * columns, CAPTION_HEIGHT) * cell_width
     caption_z = top + CAPTION_GAP + caption_height / 2
-    # Captions stand at the back edge of the deepest scene: behind every object, all in line.
-    caption_back = float(sizes[:, 1].max()) / 2
 
     cells = []
     for index, box in enumerate(bounds):
