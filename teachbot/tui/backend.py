@@ -223,11 +223,12 @@ class TeachBackend:
     def load_scene_files(self, text: str) -> list[Scene]:
         return load_scene_files(text)
 
-    def summary(self, scene: Scene, key: Any = None) -> SceneSummary:
-        """The cached text summary of a scene (``key`` identifies it; default its name)."""
-        key = scene.name if key is None else key
+    def stored_summary(self, scene: Scene, scene_id: int, preset: str) -> SceneSummary:
+        """The summary of a stored scene, with the descriptor the metric sees (cached)."""
+        key = ("scene", scene_id, preset)
         if key not in self._summaries:
-            self._summaries[key] = summarize_scene(scene)
+            descriptor = self.store.descriptors([scene_id], preset)[0]
+            self._summaries[key] = summarize_scene(scene, descriptor, preset)
         return self._summaries[key]
 
     # ------------------------------------------------------------------ sessions
@@ -336,12 +337,31 @@ class TeachBackend:
         return list(HOUSEHOLD_OBJECTS)
 
     def default_new_objects(self, session: TeachingSession) -> tuple[str, str]:
-        """Two library objects to offer first: ones that none of the demos used, if any."""
-        names = self.object_names()
-        used = {s.reference.model for s in session.demos} | {s.object.model for s in session.demos}
-        fresh = [f"builtin:{n}" for n in names if f"builtin:{n}" not in used]
-        pool = fresh if len(fresh) >= 2 else [f"builtin:{n}" for n in names]
-        return pool[0], pool[1]
+        """Two library objects to offer first: new ones, of the kinds the first demo used.
+
+        A demo of a can in a cup suggests another can and another cup; objects that a demo
+        already shows are passed over while others of their kind are left.
+        """
+        from teachbot.datasets.objects import object_kind
+
+        specs = [f"builtin:{name}" for name in self.object_names()]
+        demos = session.demos
+        used = {s.reference.model for s in demos} | {s.object.model for s in demos}
+
+        def pick(model: str, taken: set[str]) -> str:
+            kind = object_kind(model)
+            for candidates in (
+                [s for s in specs if object_kind(s) == kind and s not in used | taken],
+                [s for s in specs if s not in used | taken],
+                [s for s in specs if s not in taken],
+            ):
+                if candidates:
+                    return candidates[0]
+            return specs[0]
+
+        reference = pick(demos[0].reference.model if demos else "", set())
+        obj = pick(demos[0].object.model if demos else "", {reference})
+        return reference, obj
 
     @staticmethod
     def display_name(spec: str) -> str:

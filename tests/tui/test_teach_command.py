@@ -103,3 +103,21 @@ def test_help_lists_the_options(capsys):
         "--meshcat",
     ):
         assert option in out
+
+
+def test_first_use_builds_the_database_with_progress(captured, tmp_path, monkeypatch, capsys):
+    import conftest
+
+    import teachbot.store.building as building
+
+    monkeypatch.setattr(
+        building,
+        "build_default_database",
+        lambda path, progress=None: conftest._build_database(path),
+    )
+    path = tmp_path / "fresh" / "teachbot.sqlite"
+    main(["teach", "--db", str(path), "--no-viewer"])
+    assert path.exists()
+    assert "built-in database ready" in capsys.readouterr().err
+    (app,) = captured
+    assert app.backend.path == path

@@ -6,9 +6,9 @@ from typing import Any, ClassVar
 
 from textual.app import ComposeResult
 from textual.binding import Binding, BindingType
-from textual.containers import Vertical
+from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
-from textual.widgets import Footer, Header, ProgressBar, Static
+from textual.widgets import Footer, Header, Label, ProgressBar, Static
 
 from teachbot.tui.backend import EPS_THRESHOLD
 
@@ -33,6 +33,12 @@ class DecisionScreen(Screen[None]):
         yield Header()
         with Vertical(id="decision"):
             yield Static("", id="eps-line")
+            with Horizontal(classes="gauge-row"):
+                yield Label("ε_NN", classes="gauge-label")
+                yield ProgressBar(total=100, show_eta=False, id="eps-gauge")
+            with Horizontal(classes="gauge-row"):
+                yield Label("ε*", classes="gauge-label")
+                yield ProgressBar(total=100, show_eta=False, id="threshold-gauge")
             yield Static("", id="eps-threshold")
             yield Static("Deciding…", id="decision-status")
             yield ProgressBar(total=None, show_eta=False, id="training-bar")
@@ -49,6 +55,10 @@ class DecisionScreen(Screen[None]):
             f"[b]ε_NN = {eps}[/b]   {counts['yes']} of {answered} neighbours show"
             f" '{session.relation}'{skipped}"
         )
+        self.query_one("#eps-gauge", ProgressBar).update(
+            progress=round(100 * (session.eps_nn or 0))
+        )
+        self.query_one("#threshold-gauge", ProgressBar).update(progress=round(100 * EPS_THRESHOLD))
         self.query_one("#eps-threshold", Static).update(
             f"threshold ε* = {EPS_THRESHOLD:.0%}: at or above it the robot's prior metric is kept,"
             " below it a local metric is learned from your answers"
@@ -75,8 +85,7 @@ class DecisionScreen(Screen[None]):
     def show_decision(self, decision: Any) -> None:
         """Show whether the prior metric is kept or which local metric was learned."""
         self.decision = decision
-        bar = self.query_one("#training-bar", ProgressBar)
-        bar.update(total=1, progress=1)
+        self.query_one("#training-bar", ProgressBar).display = False
         status = self.query_one("#decision-status", Static)
         outcome = self.query_one("#decision-outcome", Static)
         if decision.use_prior:

@@ -75,9 +75,11 @@ class QueriesScreen(Screen[None]):
             demo_title = f"demo {current.demo_index + 1} of {len(session.demos)}"
             neighbour_title = f"neighbour {current.rank + 1} of demo {current.demo_index + 1}"
             backend = self.app.backend
-            demo_card.show(backend.summary(demo, ("demo", current.demo_index)), demo_title)
+            demo_id = session.demo_ids[current.demo_index]
+            demo_card.show(backend.stored_summary(demo, demo_id, session.preset), demo_title)
             neighbour_card.show(
-                backend.summary(current.scene, ("scene", current.scene_id)), neighbour_title
+                backend.stored_summary(current.scene, current.scene_id, session.preset),
+                neighbour_title,
             )
             question.update(f"Does the [b]neighbour[/b] show [b]'{relation}'[/b] like the demo?")
             self.app.show_in_viewer(
@@ -96,7 +98,7 @@ class QueriesScreen(Screen[None]):
         self.query_one(AnswerTable).show(rows, keep_cursor=keep_cursor)
 
     def _objects(self, query: Any) -> str:
-        summary = self.app.backend.summary(query.scene, ("scene", query.scene_id))
+        summary = self.app.backend.stored_summary(query.scene, query.scene_id, self.session.preset)
         return f"{summary.reference} ← {summary.object}"
 
     # ------------------------------------------------------------------ actions
