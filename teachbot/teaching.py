@@ -17,6 +17,8 @@ States: ``asking`` → ``decided`` → ``placed`` → ``scored`` → ``finished`
 * ``imitate`` runs the pose search with the chosen metric; ``score`` records 0 / 0.5 / 1.
 * ``finish``: the demos join D and Y grows by demo–demo 1, the teacher's answers and the
   valid implications of `implied_labels` (yes/yes → 1, yes/no → 0, never no/no → 1).
+  The answers' labels are stored as the answers are given, but they only count in Y from
+  the finish on: Y is read over D (`Store.scene_ids`), which the demos join at the finish.
 
 Nothing is kept only in memory: a session object is a view of its rows in the store, so a
 session interrupted at any point resumes (`TeachingSession.resume`) exactly where it stopped.
