@@ -344,7 +344,8 @@ def read_splits(directory: Path, known: set[str]) -> list[Split]:
 
 
 def load_dataset(directory: str | Path) -> Dataset:
-    """Read a dataset folder (see the module docstring).
+    """Read a dataset folder (see the module docstring), or a Freiburg dataset folder as
+    distributed (``scenes.txt`` and ``objects/``, read by `teachbot.datasets.import_freiburg`).
 
     Raises
     ------
@@ -354,6 +355,10 @@ def load_dataset(directory: str | Path) -> Dataset:
     root = Path(directory)
     if not root.is_dir():
         raise InputError(f"{root}: dataset folder not found")
+    if not (root / SCENES_DIR).is_dir() and (root / "scenes.txt").is_file():
+        from teachbot.datasets.freiburg import import_freiburg
+
+        return import_freiburg(root)  # the Freiburg dataset as distributed
     rows = read_labels(root / LABELS_FILE)
     scenes = []
     for name, relation, _ in rows:

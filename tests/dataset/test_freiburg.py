@@ -61,6 +61,11 @@ def test_import_reads_scenes_labels_and_splits(tmp_path):
     assert dataset.descriptors().shape == (4, 39)
 
 
+def test_load_dataset_reads_a_freiburg_folder_too(tmp_path):
+    root = write_fixture(tmp_path / "freiburg")
+    assert load_dataset(root).names == import_freiburg(root).names
+
+
 def test_import_and_write_teachbot_layout(tmp_path):
     dataset = import_freiburg(write_fixture(tmp_path / "freiburg"))
     from teachbot.datasets import write_dataset
