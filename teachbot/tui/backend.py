@@ -245,23 +245,25 @@ class TeachBackend:
         return session.finish()
 
     def _rows(self) -> list[SessionRow]:
+        # The same reports as `teachbot sessions list`.
+        from teachbot.store.review import session_summary
+
         rows = []
         for session_id in reversed(self.store.session_ids()):
-            row = self.store.session_row(session_id)
-            queries = self.store.queries(session_id)
+            summary = session_summary(self.store, session_id)
             results = self.store.results(session_id)
             rows.append(
                 SessionRow(
-                    id=session_id,
-                    relation=row["relation"],
-                    teacher=row["teacher"],
-                    status=row["status"],
-                    answered=sum(1 for q in queries if q["answer"] is not None),
-                    queries=len(queries),
-                    eps_nn=row["eps_nn"],
-                    decision=row["decision"],
+                    id=summary["id"],
+                    relation=summary["relation"],
+                    teacher=summary["teacher"],
+                    status=summary["status"],
+                    answered=summary["answered"],
+                    queries=summary["queries"],
+                    eps_nn=summary["eps_nn"],
+                    decision=summary["decision"],
                     score=results[-1]["score"] if results else None,
-                    started=row["started"],
+                    started=summary["started"],
                 )
             )
         return rows
@@ -275,24 +277,25 @@ class TeachBackend:
         return self._rows()
 
     def session_lines(self, session_id: int) -> list[str]:
-        """A few lines about one session for the review screen."""
-        row = self.store.session_row(session_id)
-        queries = self.store.queries(session_id)
-        results = self.store.results(session_id)
-        answers = [q["answer"] for q in queries]
+        """A few lines about one session (from the report of `teachbot sessions show`)."""
+        from teachbot.store.review import session_report
+
+        report = session_report(self.store, session_id)
+        counts = report["counts"]
         lines = [
-            f"session {session_id}: '{row['relation']}' taught by {row['teacher']},"
-            f" started {row['started'][:19].replace('T', ' ')}, {row['status']}",
-            f"{len(row['demos'])} demos · {len(queries)} queries: {answers.count('yes')} yes,"
-            f" {answers.count('no')} no, {answers.count('skipped')} skipped,"
-            f" {answers.count(None)} open",
+            f"session {session_id}: '{report['relation']}' taught by {report['teacher']},"
+            f" started {report['started'][:19].replace('T', ' ')}, {report['status']}",
+            f"{len(report['demos'])} demos · {len(report['queries'])} queries:"
+            f" {counts['yes']} yes, {counts['no']} no, {counts['skipped']} skipped,"
+            f" {counts['unanswered']} open",
         ]
-        if row["decision"]:
-            metric = (
-                row["prior_metric_id"] if row["decision"] == "prior" else row["local_metric_id"]
+        if report["decision"] and report["metric"]:
+            metric = report["metric"]
+            lines.append(
+                f"ε_NN {report['eps_nn']:.0%} → {report['decision']} metric"
+                f" ({self.metric_display_name(metric['kind'])}, metric {metric['id']})"
             )
-            lines.append(f"ε_NN {row['eps_nn']:.0%} → {row['decision']} metric (metric {metric})")
-        for result in results[-1:]:
+        for result in report["results"][-1:]:
             score = "not scored" if result["score"] is None else f"score {result['score']:g}"
             lines.append(
                 f"placed {model_name(result['object_model'])} by"
