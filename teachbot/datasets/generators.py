@@ -29,7 +29,7 @@ LIE_X = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])  # 90° a
 LIE_Y = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])  # 90° about y
 UPSIDE_DOWN = np.diag([1.0, -1.0, -1.0])  # 180° about x
 
-Pose = tuple[np.ndarray, np.ndarray]
+PlacedPose = tuple[np.ndarray, np.ndarray]  # (rotation matrix, translation)
 
 
 def infer_kind(info: ModelInfo) -> str:
@@ -92,7 +92,7 @@ def _jittered(
     rotation: np.ndarray,
     translation: np.ndarray,
     search: ContactSearch,
-) -> Pose:
+) -> PlacedPose:
     """Add a few millimetres of horizontal position noise when that keeps the relation."""
     moved = translation + np.array([*rng.normal(0.0, JITTER, 2), 0.0])
     if _verify(relation, ref, obj, rotation, moved, search):
@@ -110,7 +110,7 @@ def _on_top_face(
     search: ContactSearch,
     base: np.ndarray,
     margin: float = 0.004,
-) -> Pose | None:
+) -> PlacedPose | None:
     """Rest the object (in orientation ``base``) fully on the reference's top face."""
     top = ref.top_polygon
     aligned = _principal_yaw(top)
@@ -136,7 +136,7 @@ def _on_top_face(
 
 def _at_the_rim(
     rng: np.random.Generator, ref: ModelInfo, obj: ModelInfo, search: ContactSearch, corner: bool
-) -> Pose | None:
+) -> PlacedPose | None:
     """Rest the object on the top face over a corner, or over the middle of an edge."""
     top = ref.top_polygon
     corners = ref.corners
@@ -268,7 +268,7 @@ def _beside(
     search: ContactSearch,
     rotation: np.ndarray,
     gap: float,
-) -> Pose | None:
+) -> PlacedPose | None:
     """Stand the object on the table, slide it up to the reference, then back off by ``gap``."""
     azimuth = rng.uniform(0.0, 2 * np.pi)
     outward = np.array([np.cos(azimuth), np.sin(azimuth), 0.0])
@@ -429,7 +429,7 @@ class RelationGenerator:
     """How to make one relation: which pairs take part and how to place the object."""
 
     name: str
-    place: Callable[[np.random.Generator, ModelInfo, ModelInfo, ContactSearch], Pose | None]
+    place: Callable[[np.random.Generator, ModelInfo, ModelInfo, ContactSearch], PlacedPose | None]
     pair_ok: Callable[[ModelInfo, ModelInfo, str, str], bool]
 
     def accepts(self, ref: ModelInfo, obj: ModelInfo) -> bool:
@@ -445,7 +445,7 @@ class RelationGenerator:
         ref: ModelInfo,
         obj: ModelInfo,
         search: ContactSearch | None = None,
-    ) -> Pose | None:
+    ) -> PlacedPose | None:
         """A verified pose of ``obj`` realising the relation, or ``None``."""
         search = search or ContactSearch(ref.model, obj.model)
         pose = self.place(rng, ref, obj, search)

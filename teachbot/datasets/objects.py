@@ -70,10 +70,6 @@ def _revolved(profile: list[tuple[float, float]]) -> trimesh.Trimesh:
     return revolved_mesh(profile, sections=SECTIONS)
 
 
-def _revolved_open(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
-    return _standing(mesh)
-
-
 # --------------------------------------------------------------------------- shapes
 
 
@@ -101,9 +97,9 @@ def _drawer() -> trimesh.Trimesh:
 def _cup(radius: float, height: float, wall: float = 0.004, taper: float = 0.0) -> trimesh.Trimesh:
     """A hollow cup, optionally narrower at the foot by ``taper`` metres."""
     if taper == 0.0:
-        return _revolved_open(open_cup_mesh(radius, height, wall))
+        return _standing(open_cup_mesh(radius, height, wall))
     foot = radius - taper
-    return _revolved_open(
+    return _standing(
         _revolved(
             [
                 (0.0, 0.0),
