@@ -125,15 +125,37 @@ def knn_experiment(
             raise InputError(f"split {number} has too few scenes for k = {k}")
         Y = similarity[np.ix_(train, train)]
         similar = similarity[np.ix_(test, train)]
+        fitted: dict[str, tuple[Any, float]] = {}
         for result in results:
+            metric = make_metric(result.kind, **settings[result.kind])
+            # GB-LMNN starts from LMNN: reuse this split's LMNN when it is the same one, and
+            # count its fit time in GB-LMNN's.
+            extra = 0.0
+            if result.kind == "gb-lmnn" and "lmnn" in fitted:
+                linear, seconds = fitted["lmnn"]
+                if _same_linear_start(linear, metric):
+                    metric.set_params(linear=linear)
+                    extra = seconds
             start = time.perf_counter()
-            metric = make_metric(result.kind, **settings[result.kind]).fit(X[train], Y)
-            result.fit_seconds.append(time.perf_counter() - start)
+            metric.fit(X[train], Y)
+            seconds = time.perf_counter() - start
+            fitted[result.kind] = (metric, seconds)
+            result.fit_seconds.append(seconds + extra)
             result.scores.append(success_rate(metric.pairwise(X[test], X[train]), similar, k))
             done += 1
             if progress is not None:
                 progress(done, total, f"split {number + 1}/{len(splits)}: {result.name}")
     return KnnResult(k=k, splits=len(splits), methods=results)
+
+
+def _same_linear_start(lmnn: Any, gb: Any) -> bool:
+    """Whether GB-LMNN would fit exactly this LMNN as its starting map."""
+    a, b = lmnn.get_params(), gb.get_params()
+    return (
+        all(a[key] == b[key] for key in ("k", "margin", "push_weight", "blocks"))
+        and a["max_iter"] == b["lmnn_max_iter"]
+        and all(a[key] == type(lmnn)().get_params()[key] for key in ("max_outer", "slack"))
+    )
 
 
 def dataset_splits(dataset: Any, count: int | None = None) -> list[tuple[np.ndarray, np.ndarray]]:

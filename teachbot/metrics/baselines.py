@@ -16,6 +16,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any, Self
 
+import numba
 import numpy as np
 
 from teachbot.errors import InputError
@@ -53,15 +54,26 @@ def euclidean_distances(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     return d
 
 
-def _chi2_kernel(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    s = a + b
-    t = a - b
-    return 0.5 * np.sum(np.where(s > 0, t * t / np.where(s > 0, s, 1.0), 0.0), axis=-1)
+@numba.njit(cache=True)
+def _chi2_all_pairs(A: np.ndarray, B: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    out = np.empty((A.shape[0], B.shape[0]))
+    for i in range(A.shape[0]):
+        for j in range(B.shape[0]):
+            total = 0.0
+            for f in range(A.shape[1]):
+                s = A[i, f] + B[j, f]
+                if s > 0.0:
+                    t = A[i, f] - B[j, f]
+                    total += t * t / s
+            out[i, j] = 0.5 * total
+    return out
 
 
 def chi2_distances(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     """χ²(a, b) = ½ Σ (a − b)² / (a + b), bins with a + b = 0 contribute 0."""
-    return _chunked(A, B, _chi2_kernel)
+    return _chi2_all_pairs(
+        np.ascontiguousarray(A, dtype=np.float64), np.ascontiguousarray(B, dtype=np.float64)
+    )
 
 
 def smooth_blocks(A: np.ndarray, blocks: tuple[int, ...]) -> np.ndarray:

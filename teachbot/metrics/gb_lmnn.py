@@ -4,7 +4,8 @@
 h_t is a multi-output scikit-learn ``DecisionTreeRegressor`` fitted to the negative
 gradient of the LMNN loss with respect to φ(x_i) at the training points (normalised to
 unit mean row length, so η is a step length in the learned space, where target
-neighbours sit at distance ≈ 1).  Impostors are recomputed before every tree.
+neighbours sit at distance ≈ 1).  Candidate impostors (within twice the margin) are
+recomputed every ``refresh`` trees; in between, each tree only evaluates those triplets.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 from typing import Any, Self
 
 import numpy as np
+import scipy.sparse as sp
 from sklearn.tree import DecisionTreeRegressor
 
 from teachbot.errors import InputError
@@ -43,9 +45,14 @@ class GBLMNN(Metric):
         Fewest training points in a leaf (keeps the steps smooth).
     lmnn_max_iter : int
         L-BFGS iterations per round of the linear start.
+    refresh : int
+        Trees between recomputations of the candidate impostors.
     random_state : int
         Seed of the trees' feature tie-breaking.
     blocks : sequence of int, optional
+    linear : LMNN, optional
+        An `LMNN` already fitted on the same X and Y (with the same k, margin and
+        push_weight) to start from instead of fitting one; only used by ``fit``.
 
     Attributes
     ----------
@@ -68,8 +75,10 @@ class GBLMNN(Metric):
         max_depth: int = 4,
         min_samples_leaf: int = 5,
         lmnn_max_iter: int = 100,
+        refresh: int = 5,
         random_state: int = 0,
         blocks: Any = None,
+        linear: LMNN | None = None,
     ) -> None:
         self.k = k
         self.margin = margin
@@ -79,11 +88,13 @@ class GBLMNN(Metric):
         self.max_depth = max_depth
         self.min_samples_leaf = min_samples_leaf
         self.lmnn_max_iter = lmnn_max_iter
+        self.refresh = refresh
         self.random_state = random_state
         self.blocks = blocks
+        self.linear = linear
 
     def _check_params(self) -> None:
-        for label in ("n_estimators", "max_depth", "min_samples_leaf"):
+        for label in ("n_estimators", "max_depth", "min_samples_leaf", "refresh"):
             value = getattr(self, label)
             if not isinstance(value, int | np.integer) or value < (
                 0 if label == "n_estimators" else 1
@@ -97,31 +108,31 @@ class GBLMNN(Metric):
         self._check_params()
         X = as_descriptors(X)
         Y = as_similarity(Y, len(X))
-        linear = LMNN(
-            k=self.k,
-            margin=self.margin,
-            push_weight=self.push_weight,
-            max_iter=self.lmnn_max_iter,
-            blocks=self.blocks,
-        ).fit(X, Y)
+        linear = self.linear
+        if linear is None:
+            linear = LMNN(
+                k=self.k,
+                margin=self.margin,
+                push_weight=self.push_weight,
+                max_iter=self.lmnn_max_iter,
+                blocks=self.blocks,
+            ).fit(X, Y)
+        elif getattr(linear, "L_", None) is None or linear.L_.shape[1] != X.shape[1]:
+            raise InputError("linear must be an LMNN fitted on descriptors of this size")
         self.block_sizes_ = linear.block_sizes_
         self.L_ = linear.L_
         trees = TreeEnsemble.empty(self.L_.shape[0])
         X32 = X.astype(np.float32)
         n = len(X)
+        self.loss_ = np.nan
         with blas_single_thread():
             phi = X @ self.L_.T
             targets = find_targets(squared_euclidean(phi), Y, self.k)
-            self.loss_ = np.nan
             for t in range(self.n_estimators if targets.count else 0):
-                d = squared_euclidean(phi)
-                p, imp = candidate_triplets(d, targets, self.margin, 0.0)
-                triplets = TripletSet(targets, p, imp, n)
-                loss, pairs, weight, _ = triplets.loss_and_weights(
-                    d.ravel(), self.margin, self.push_weight
-                )
+                if t % self.refresh == 0:
+                    candidates = _Candidates(phi, targets, self.margin, n)
+                loss, step = candidates.loss_and_step(phi, self.margin, self.push_weight)
                 self.loss_ = loss
-                step = -triplets.euclidean_gradient(phi, pairs, weight)
                 scale = float(np.mean(np.linalg.norm(step, axis=1)))
                 if scale <= 0:
                     break
@@ -144,6 +155,11 @@ class GBLMNN(Metric):
     def _pairwise(self, A: np.ndarray, B: np.ndarray, blocks: tuple[int, ...]) -> np.ndarray:
         return euclidean_distances(self.transform(A), self.transform(B))
 
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        params = super().get_params(deep=False)
+        params["linear"] = None  # a fit-time starting point, not part of the metric
+        return params
+
     def _arrays(self) -> dict[str, np.ndarray]:
         return {"L": self.L_, **self.trees_.to_arrays()}
 
@@ -154,3 +170,37 @@ class GBLMNN(Metric):
             raise InputError(f"L must have shape (≤{K}, {K})")
         self.L_ = L
         self.trees_ = TreeEnsemble.from_arrays(arrays, features=K, outputs=L.shape[0])
+
+
+class _Candidates:
+    """Candidate triplets of one refresh, with the scatter matrix of their pairs."""
+
+    def __init__(self, phi: np.ndarray, targets, margin: float, n: int) -> None:
+        d = squared_euclidean(phi)
+        p, imp = candidate_triplets(d, targets, margin, slack=margin)
+        self.triplets = TripletSet(targets, p, imp, n)
+        pairs = np.unique(np.concatenate([self.triplets.target_flat, self.triplets.impostor_flat]))
+        self.pairs = pairs
+        self.a, self.b = pairs // n, pairs % n
+        self.target_pos = np.searchsorted(pairs, self.triplets.target_flat)
+        self.impostor_pos = np.searchsorted(pairs, self.triplets.impostor_flat)
+        columns = np.arange(len(pairs))
+        self.scatter = sp.csr_matrix(
+            (
+                np.concatenate([np.ones(len(pairs)), -np.ones(len(pairs))]),
+                (np.concatenate([self.a, self.b]), np.concatenate([columns, columns])),
+            ),
+            shape=(n, len(pairs)),
+        )
+
+    def loss_and_step(
+        self, phi: np.ndarray, margin: float, push_weight: float
+    ) -> tuple[float, np.ndarray]:
+        """The loss and its negative gradient with respect to φ(x_i) (N×K)."""
+        diff = phi[self.a] - phi[self.b]
+        d = np.einsum("ij,ij->i", diff, diff)
+        loss, flat, weight, _ = self.triplets.weights(
+            d[self.target_pos], d[self.impostor_pos], margin, push_weight
+        )
+        w = np.bincount(np.searchsorted(self.pairs, flat), weights=weight, minlength=len(d))
+        return loss, -2.0 * (self.scatter @ (w[:, None] * diff))

@@ -130,3 +130,11 @@ def test_gb_lmnn_trees_lower_the_training_loss(split):
     assert more.trees_.count == 15
     assert more.loss_ < none.loss_
     np.testing.assert_array_equal(more.L_, none.L_)  # same linear start
+
+
+def test_gb_lmnn_from_a_fitted_lmnn_is_the_same_metric(small):
+    X, Y = small
+    fresh = GBLMNN(n_estimators=5).fit(X, Y)
+    started = GBLMNN(n_estimators=5, linear=LMNN().fit(X, Y)).fit(X, Y)
+    np.testing.assert_array_equal(fresh.pairwise(X), started.pairwise(X))
+    assert started.get_params()["linear"] is None  # never saved with the metric
