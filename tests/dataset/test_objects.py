@@ -84,3 +84,14 @@ def test_cup_holds_a_spoon_collision_free():
     cup, spoon = load_model("builtin:cup"), load_model("builtin:spoon")
     standing = Pose(np.array([0.0, 0.0, 0.006]))
     assert not in_collision(cup, Pose(), spoon, standing)
+
+
+def test_builtin_names_resolve_without_importing_the_library_first():
+    import subprocess
+    import sys
+
+    code = (
+        "from teachbot.geometry import load_model; print(len(load_model('builtin:mug').mesh.faces))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert int(out.stdout) > 0
