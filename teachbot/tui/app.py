@@ -160,6 +160,12 @@ class TeachApp(App[None]):
 
         self._switch(DecisionScreen())
 
+    def show_queries(self) -> None:
+        """Back to the queries (answers can be changed until the placement is scored)."""
+        from teachbot.tui.screens.queries import QueriesScreen
+
+        self._switch(QueriesScreen())
+
     def show_placement(self) -> None:
         """Go from the decision to the placement screen."""
         from teachbot.tui.screens.placement import PlacementScreen

@@ -366,6 +366,19 @@ class TeachBackend:
         obj = pick(demos[0].object.model if demos else "", {reference})
         return reference, obj
 
+    def unscored_result_line(self, session: TeachingSession) -> str | None:
+        """The session's latest placement if it is still to be scored (after a resume)."""
+        if session.state != "placed":
+            return None
+        results = self.store.results(session.id)
+        if not results or results[-1]["score"] is not None:
+            return None
+        result = results[-1]
+        return (
+            f"{model_name(result['object_model'])} placed by"
+            f" {model_name(result['reference_model'])}, loss {result['loss']:.3f}"
+        )
+
     @staticmethod
     def display_name(spec: str) -> str:
         return model_name(spec)

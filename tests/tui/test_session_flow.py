@@ -241,3 +241,45 @@ async def test_cancelling_a_placement(make_app):
         assert result.search.evaluated < 2 * 41 * 41 * 21
         status = text_of(app.screen, "#placement-status")
         assert "cancelled" in status.lower()
+
+
+@run_async
+async def test_back_from_the_decision_to_change_an_answer(make_app, db_path):
+    app = make_app()
+    async with app.run_test(size=(80, 24)) as pilot:
+        await start_first_demo_set(pilot)
+        queries = len(app.session.queries)
+        await press(pilot, *["y"] * queries, "enter")
+        assert app.screen.decision.use_prior
+        # Back, change the last answer to "no" twice over: ε_NN drops below the threshold.
+        await press(pilot, "b")
+        assert isinstance(app.screen, QueriesScreen)
+        await press(pilot, "tab", "n", "up", "n", "escape", "enter")
+        assert isinstance(app.screen, DecisionScreen)
+        assert not app.screen.decision.use_prior
+        session_id = app.session.id
+
+    with Store.open(db_path, create=False) as store:
+        row = store.session_row(session_id)
+        assert row["decision"] == "local" and row["eps_nn"] == (queries - 2) / queries
+
+
+@run_async
+async def test_quitting_before_the_score_then_scoring_after_resuming(make_app, db_path):
+    app = make_app()
+    async with app.run_test(size=(80, 24)) as pilot:
+        await start_first_demo_set(pilot)
+        await press(pilot, *["y"] * len(app.session.queries), "enter", "enter", "p", "q")
+        session_id = app.session.id
+    app = make_app(resume=True)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await settle(pilot)
+        assert isinstance(app.screen, PlacementScreen)
+        assert "Before you left" in text_of(app.screen, "#placement-status")
+        await press(pilot, "1")
+        assert isinstance(app.screen, SummaryScreen)
+
+    with Store.open(db_path, create=False) as store:
+        assert store.session_row(session_id)["status"] == "finished"
+        (result,) = store.results(session_id)
+        assert result["score"] == 1.0

@@ -19,7 +19,7 @@ class DecisionScreen(Screen[None]):
     AUTO_FOCUS = ""  # keys go to the screen's bindings until the teacher tabs
     BINDINGS: ClassVar[list[BindingType]] = [
         Binding("enter", "continue", "place objects"),
-        Binding("b", "back", "back", show=False),
+        Binding("b", "back", "back to the answers"),
         Binding("question_mark", "help", "help"),
         Binding("q", "app.quit", "quit"),
     ]
@@ -109,12 +109,11 @@ class DecisionScreen(Screen[None]):
         self.app.show_placement()
 
     def action_back(self) -> None:
-        if not self._failed:
-            self.notify("The decision is made here; continue with enter.")
+        if self.decision is None and not self._failed:
+            self.notify("Still deciding…")
             return
-        from teachbot.tui.screens.queries import QueriesScreen
-
-        self.app._switch(QueriesScreen())
+        # Changing an answer there reopens the decision (TeachingSession does that).
+        self.app.show_queries()
 
     def action_help(self) -> None:
         from teachbot.tui.screens.help import HelpScreen

@@ -35,6 +35,7 @@ class PlacementScreen(Screen[None]):
         self._cancel: threading.Event | None = None
         self.result: Any = None
         self._scored = False
+        self._stored: str | None = None  # an unscored placement from before a resume
 
     def compose(self) -> ComposeResult:
         backend = self.app.backend
@@ -86,6 +87,14 @@ class PlacementScreen(Screen[None]):
         self.query_one("#result-card", SceneCard).display = False
         self.set_focus(None)  # keys go to the screen: p places, tab reaches the choices
         self._status("Choose the objects (or type mesh files, then enter), then [b]p[/b] places.")
+        self._stored = self.app.backend.unscored_result_line(session)
+        if self._stored is not None:
+            self._status(
+                f"Before you left: {self._stored}.  Score it, or [b]p[/b] to search again."
+            )
+            self.query_one("#score-prompt", Static).update(
+                "Does it show the relation?  [b]1[/b] good  [b]5[/b] half right  [b]0[/b] wrong"
+            )
 
     def _status(self, text: str) -> None:
         self.query_one("#placement-status", Static).update(text)
@@ -186,7 +195,8 @@ class PlacementScreen(Screen[None]):
         )
 
     def action_score(self, key: str) -> None:
-        if self.result is None or self.result.summary is None or self._scored:
+        placed = self.result is not None and self.result.summary is not None
+        if self._scored or not (placed or (self.result is None and self._stored)):
             self.notify("Place the objects first (p).")
             return
         value, words = SCORES[key]

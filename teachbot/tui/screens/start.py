@@ -22,6 +22,7 @@ class StartScreen(Screen[None]):
         Binding("r", "resume", "resume"),
         Binding("v", "review", "past sessions"),
         Binding("question_mark", "help", "help"),
+        Binding("ctrl+q", "app.quit", "quit"),
         Binding("escape", "focus_demos", "demos", show=False),
     ]
 
