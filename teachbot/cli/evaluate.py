@@ -172,7 +172,7 @@ def _print_table(result: Any) -> None:
 )
 @click.option(
     "--train-relations",
-    default="on top,inside,next to",
+    default="on_top,inside,next_to",
     show_default=True,
     help="Comma-separated relations LMNN is trained on.",
 )
@@ -187,7 +187,7 @@ def tsne(
     Example:
       teachbot eval tsne --out tsne.png
     """
-    from teachbot.evaluation.tsne import plot_tsne, tsne_embedding
+    from teachbot.evaluation.tsne import plot_tsne, resolve_relations, tsne_embedding
 
     chosen = [name.strip() for name in train_relations.split(",") if name.strip()]
     if not chosen:
@@ -195,7 +195,8 @@ def tsne(
     if out.parent and not out.parent.exists():
         raise InputError(f"--out {out}: folder {out.parent} does not exist")
     base, X = _load_base(dataset_dir, seed)
-    relations = list(base.relations)
+    relations = [str(r) for r in base.relations]
+    chosen = resolve_relations(chosen, relations)
     with _console().status("fitting LMNN and embedding with t-SNE…"):
         embedding = tsne_embedding(X, relations, chosen, seed=seed)
         plot_tsne(embedding, relations, chosen, out)

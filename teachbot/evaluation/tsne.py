@@ -10,7 +10,22 @@ import numpy as np
 
 from teachbot.errors import InputError
 
-TRAIN_RELATIONS = ("on top", "inside", "next to")
+TRAIN_RELATIONS = ("on_top", "inside", "next_to")
+
+
+def _key(name: str) -> str:
+    return "_".join(str(name).lower().replace("-", " ").replace("_", " ").split())
+
+
+def resolve_relations(requested: Sequence[str], available: Sequence[str]) -> list[str]:
+    """The dataset's names for ``requested`` ("on top" finds ``on_top``); InputError if absent."""
+    by_key = {_key(name): name for name in available}
+    missing = [name for name in requested if _key(name) not in by_key]
+    if missing:
+        raise InputError(
+            f"no scenes of {missing} (relations here: {', '.join(sorted(set(available)))})"
+        )
+    return [by_key[_key(name)] for name in requested]
 
 
 def tsne_embedding(
@@ -38,11 +53,7 @@ def tsne_embedding(
     from teachbot.metrics import LMNN
 
     relations = np.asarray(relations, dtype=object)
-    missing = [r for r in train_relations if r not in set(relations)]
-    if missing:
-        raise InputError(
-            f"no scenes of {missing} (relations here: {', '.join(sorted(set(relations)))})"
-        )
+    train_relations = resolve_relations(train_relations, list(relations))
     train = np.isin(relations, list(train_relations))
     Y = (relations[train][:, None] == relations[train][None, :]).astype(float)
     metric = LMNN(**(metric_params or {})).fit(X[train], Y)

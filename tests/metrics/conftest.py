@@ -53,7 +53,7 @@ class FakeDataset:
 
 @pytest.fixture
 def fake_dataset() -> FakeDataset:
-    names = ["on top", "inside", "next to", "inclined"]
+    names = ["on_top", "inside", "next_to", "inclined"]
     X, labels = make_histograms(n=120, classes=4, seed=11)
     relations = [names[c] for c in labels]
     rng = np.random.default_rng(0)

@@ -85,7 +85,16 @@ def test_eval_tsne_writes_png(patched, tmp_path):
     assert result.exit_code == 0, result.output
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     payload = json.loads(result.stdout)
-    assert payload["train_relations"] == ["on top", "inside", "next to"]
+    assert payload["train_relations"] == ["on_top", "inside", "next_to"]
+
+
+def test_eval_tsne_accepts_spaced_names(patched, tmp_path):
+    out = tmp_path / "t.svg"
+    args = ["eval", "tsne", "--out", str(out), "--train-relations", "on top,Next to", "--json"]
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.stdout)["train_relations"] == ["on_top", "next_to"]
+    assert out.read_text().lstrip().startswith("<?xml")
 
 
 def test_eval_tsne_unknown_relation_exits_2(patched, tmp_path, capsys):
