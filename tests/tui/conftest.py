@@ -5,41 +5,19 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-import numpy as np
 import pytest
-from tui_scenes import BASE_RELATIONS, demo_sets, make_scenes
+from tui_scenes import NEIGHBOURS, SEARCH_OPTIONS, build_small_database, demo_sets
 
-from teachbot.imitation import Grid
 from teachbot.store import Store
 from teachbot.tui import TeachApp, TeachBackend, TeachOptions
 from teachbot.viewer import NullViewer
-
-# A tiny pose search: 5 × 5 × 3 translations × 2 rotations = 150 poses.
-SEARCH_OPTIONS = {
-    "grid": Grid(x=(-0.10, 0.10), y=(-0.10, 0.10), z=(0.0, 0.10), step=0.05),
-    "rotations": 2,
-    "top": 2,
-    "workers": 1,
-}
-NEIGHBOURS = 3  # Q per demo: three demos ask at most nine queries
-
-
-def _build_database(path: Path) -> None:
-    from teachbot.metrics import baseline
-    from teachbot.store.building import populate
-
-    scenes = make_scenes(BASE_RELATIONS, per_relation=10)
-    X = np.array([scene.descriptor() for scene in scenes])
-    prior = baseline("chi2").fit(X)
-    with Store.create_empty(path) as store:
-        populate(store, scenes, X, prior)
 
 
 @pytest.fixture(scope="session")
 def template_db(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A database of 30 scenes of three relations with a χ² prior, built once."""
     path = tmp_path_factory.mktemp("template") / "small.sqlite"
-    _build_database(path)
+    build_small_database(path)
     return path
 
 

@@ -77,8 +77,7 @@ def test_summary_screen(snap_compare, snapshot_app):
 
 
 def test_review_screen(snap_compare, snapshot_app, db_path):
-    from conftest import SEARCH_OPTIONS
-    from tui_scenes import demo_sets
+    from tui_scenes import SEARCH_OPTIONS, demo_sets
 
     from teachbot.geometry import load_model
     from teachbot.store import Store

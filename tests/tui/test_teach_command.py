@@ -106,14 +106,14 @@ def test_help_lists_the_options(capsys):
 
 
 def test_first_use_builds_the_database_with_progress(captured, tmp_path, monkeypatch, capsys):
-    import conftest
+    from tui_scenes import build_small_database
 
     import teachbot.store.building as building
 
     monkeypatch.setattr(
         building,
         "build_default_database",
-        lambda path, progress=None: conftest._build_database(path),
+        lambda path, progress=None: build_small_database(path),
     )
     path = tmp_path / "fresh" / "teachbot.sqlite"
     main(["teach", "--db", str(path), "--no-viewer"])

@@ -6,10 +6,14 @@ household library with a little seeded jitter, so that a whole session runs in s
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from teachbot.geometry import Pose, load_model
+from teachbot.imitation import Grid
 from teachbot.scene import Placement, Scene
+from teachbot.store import Store
 from teachbot.tui.backend import DemoSet
 
 REFERENCES = ("tea_box", "book", "shoe_box", "cutting_board")
@@ -67,3 +71,25 @@ def demo_sets() -> list[DemoSet]:
         scenes = [s for s in make_scenes(HELD_OUT, 3, seed=1) if s.relation == relation]
         sets.append(DemoSet(f"{relation}  ({len(scenes)} demos, built-in)", relation, scenes))
     return sets
+
+
+# A tiny pose search: 5 × 5 × 3 translations × 2 rotations = 150 poses.
+SEARCH_OPTIONS = {
+    "grid": Grid(x=(-0.10, 0.10), y=(-0.10, 0.10), z=(0.0, 0.10), step=0.05),
+    "rotations": 2,
+    "top": 2,
+    "workers": 1,
+}
+NEIGHBOURS = 3  # Q per demo: three demos ask at most nine queries
+
+
+def build_small_database(path: Path) -> None:
+    """30 scenes of the three base relations, their descriptors and a χ² prior."""
+    from teachbot.metrics import baseline
+    from teachbot.store.building import populate
+
+    scenes = make_scenes(BASE_RELATIONS, per_relation=10)
+    X = np.array([scene.descriptor() for scene in scenes])
+    prior = baseline("chi2").fit(X)
+    with Store.create_empty(path) as store:
+        populate(store, scenes, X, prior)

@@ -22,7 +22,6 @@ class StartScreen(Screen[None]):
         Binding("r", "resume", "resume"),
         Binding("v", "review", "past sessions"),
         Binding("question_mark", "help", "help"),
-        Binding("ctrl+q", "app.quit", "quit"),
         Binding("escape", "focus_demos", "demos", show=False),
     ]
 
@@ -67,7 +66,10 @@ class StartScreen(Screen[None]):
         self.query_one("#teacher", Input).value = teacher
         self.refresh_resume_offer()
         demo_list.focus()
-        self._set_status("Choose demonstrations, name the relation, then enter on the teacher.")
+        self._set_status(
+            "Choose demonstrations, name the relation, then enter on the teacher."
+            "  [dim]ctrl+q quits[/]"
+        )
         app.run_blocking(
             app.backend.demo_sets,
             self.show_demo_sets,
