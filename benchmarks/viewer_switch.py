@@ -8,10 +8,13 @@ forwards every message to a browser):
 
 * ``first_upload``: the first time each pair of models is shown (meshes uploaded);
 * ``cached_switch``: later queries over the same models at new poses, with a new caption
-  each time (only transforms, visibility and the caption texture are sent).
+  each time (only transforms, visibility and the caption texture are sent);
+* ``cached_switch_until_drawn``: from the same call until the open page has received every
+  command and drawn two frames after them (headless Chromium renders in software, and the
+  page is polled over DevTools, so this is an upper bound of what a teacher waits).
 
-Goal: a cached switch under 100 ms.  Times are wall-clock per `show_pair` call, measured at
-the caller (each request waits for the server's reply).
+Goal: a cached switch under 100 ms.  Times are wall-clock, measured at the caller (each
+request waits for the server's reply).
 
 Run:  python benchmarks/viewer_switch.py [--queries 200]
 Writes benchmarks/results/viewer_switch.json.
@@ -24,7 +27,7 @@ import json
 import os
 import platform
 import shutil
-import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -59,32 +62,20 @@ def neighbour(models: list[str], index: int, rng: np.random.Generator) -> Scene:
     return Scene(f"n{index}", Placement(reference), Placement(moving, Pose(offset, rotation)))
 
 
-def connect_browser(url: str) -> subprocess.Popen | None:
+def open_page(url: str):
+    """A headless Chromium tab on the view, or None without Chromium."""
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
     if chromium is None:
         return None
-    profile = tempfile.mkdtemp(prefix="teachbot-bench-chromium-")
-    browser = subprocess.Popen(
-        [
-            chromium,
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--enable-unsafe-swiftshader",
-            "--no-first-run",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            f"--user-data-dir={profile}",
-            "--window-size=1200,700",
-            "--remote-debugging-port=0",
-            url,
-        ],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
+    sys.path.insert(0, str(ROOT.parent))
+    from tests.viewer.browser import HeadlessPage
+
+    page = HeadlessPage(
+        chromium, url, Path(tempfile.mkdtemp(prefix="teachbot-bench-")), (1200, 700)
     )
-    time.sleep(3.0)  # the page loads and opens its websocket
-    return browser
+    page.wait_for("window.viewer && viewer.connection && viewer.connection.readyState == 1")
+    time.sleep(1.0)  # the server's replay of the current scene arrives
+    return page
 
 
 def summary(times_ms: list[float]) -> dict[str, float]:
@@ -113,27 +104,31 @@ def main() -> None:
     viewer = open_viewer()
     if not viewer.available:
         raise SystemExit(f"no viewer: {viewer.message}")
-    browser = None if args.no_browser else connect_browser(viewer.url)
-    first, cached, cached_commands = [], [], []
+    page = None if args.no_browser else open_page(viewer.url)
+    first, cached, cached_commands, drawn = [], [], [], []
     try:
         seen: set[tuple[str, str]] = set()
         for index in range(args.queries):
             scene = neighbour(models, index, rng)
             key = (scene.reference.model, scene.object.model)
             sent = viewer.commands_sent
+            received = page.messages_received() if page is not None else 0
             started = time.perf_counter()
             viewer.show_pair(demo, scene, "demo 1 / 1", f"neighbour {index + 1} of {args.queries}")
             elapsed = (time.perf_counter() - started) * 1000
             (cached if key in seen else first).append(elapsed)
+            if page is not None:
+                page.wait_until_drawn(received + viewer.commands_sent - sent)
+                if key in seen:
+                    drawn.append((time.perf_counter() - started) * 1000)
             if key in seen:
                 cached_commands.append(viewer.commands_sent - sent)
             seen.add(key)
         assert viewer.available, viewer.message
     finally:
         viewer.close()
-        if browser is not None:
-            browser.terminate()
-            browser.wait(10)
+        if page is not None:
+            page.close()
 
     result = {
         "benchmark": "viewer_switch",
@@ -141,10 +136,13 @@ def main() -> None:
         "household_library": "teachbot.datasets.objects"
         if len(models) > len(FALLBACK_MODELS)
         else "geometry built-ins",
-        "browser_connected": browser is not None,
+        "browser_connected": page is not None,
         "first_upload": summary(first),
         "cached_switch": summary(cached),
         "commands_per_cached_switch": float(np.mean(cached_commands)),
+        # Until the open page has received every command and drawn two frames (software
+        # rendering in headless Chromium; polled over DevTools, so an upper bound).
+        "cached_switch_until_drawn": summary(drawn) if drawn else None,
         "goal_cached_ms": GOAL_MS,
         "meets_goal": summary(cached)["p95_ms"] < GOAL_MS,
         "machine": {"cpus": os.cpu_count(), "python": platform.python_version()},
@@ -164,6 +162,12 @@ def main() -> None:
         f"{result['cached_switch']['max_ms']:.1f} ms  (n={len(cached)}; goal < {GOAL_MS:g} ms), "
         f"{result['commands_per_cached_switch']:.1f} commands each"
     )
+    if drawn:
+        until = result["cached_switch_until_drawn"]
+        print(
+            f"  until drawn in the open page: median {until['median_ms']:.1f} ms, "
+            f"p95 {until['p95_ms']:.1f} ms"
+        )
     print(f"wrote {RESULTS}")
 
 

@@ -4,7 +4,8 @@ Run as a script (``python -u _bridge.py --parent PID``) by `teachbot.viewer.serv
 not import teachbot.  It differs from ``meshcat-server`` in three ways: both ports are free
 ones picked by the operating system (never the shared defaults 6000 / 7000), the URLs are
 printed as ``zmq_url=...`` / ``web_url=...`` lines, and it exits on its own when the process
-that started it is gone (so even a killed teachbot leaves no server behind).
+that started it is gone (so even a killed teachbot leaves no server behind).  Its websockets
+also send without delay (TCP_NODELAY), which makes a switch reach the page ~40 ms sooner.
 """
 
 from __future__ import annotations
@@ -46,9 +47,21 @@ def _import_bridge_class():
         package.__path__ = list(spec.submodule_search_locations)
         package.__spec__ = spec
         sys.modules["meshcat"] = package
-    from meshcat.servers.zmqserver import ZMQWebSocketBridge
+    from meshcat.servers import zmqserver
 
-    return ZMQWebSocketBridge
+    # Small websocket messages (a switch is about ten) otherwise wait for Nagle's algorithm
+    # and the browser's delayed ACK: about 40 ms each time.
+    handler = zmqserver.WebSocketHandler
+    if not getattr(handler, "_teachbot_nodelay", False):
+        opened = handler.open
+
+        def open_without_delay(self, *args, **kwargs):
+            self.set_nodelay(True)
+            return opened(self, *args, **kwargs)
+
+        handler.open = open_without_delay
+        handler._teachbot_nodelay = True
+    return zmqserver.ZMQWebSocketBridge
 
 
 def _make_bridge(host: str):

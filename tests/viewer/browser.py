@@ -125,11 +125,19 @@ class HeadlessPage:
         return int(self.evaluate("window.viewer ? viewer.num_messages_received : -1"))
 
     def wait_until_drawn(self, messages: int, timeout: float = 20.0) -> None:
-        """Until the page has received ``messages`` commands and drawn a frame after them."""
-        self.wait_for(f"window.viewer && viewer.num_messages_received >= {messages}", timeout)
+        """Until the page has received ``messages`` commands and drawn a frame after them.
+
+        The count is polled over DevTools (a wait chained on animation frames inside the
+        page measured several frames slower in headless Chromium), then one frame is
+        awaited: meshcat's own frame callback, which renders, runs before ours.
+        """
+        deadline = time.monotonic() + timeout
+        while self.messages_received() < messages:
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"the page received fewer than {messages} commands")
+            time.sleep(0.002)
         self.evaluate(
-            "new Promise(done => requestAnimationFrame(() => requestAnimationFrame(done)))",
-            await_promise=True,
+            "new Promise(done => requestAnimationFrame(() => done(true)))", await_promise=True
         )
 
     def screenshot(self, keep: Path | None = None) -> np.ndarray:
