@@ -142,8 +142,8 @@ def _print_table(result: Any) -> None:
 
     best = result.best()
     table = Table(
-        title=f"{result.k}-NN success over {result.splits} splits "
-        f"(≥ {result.k // 2 + 1} of {result.k} similar)"
+        title=f"{result.k}-NN retrieval, {result.splits} splits",
+        caption=f"success: ≥ {result.k // 2 + 1} of {result.k} similar",
     )
     table.add_column("Method")
     table.add_column("Accuracy (%)", justify="right")
