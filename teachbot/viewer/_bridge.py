@@ -5,7 +5,7 @@ not import teachbot.  It differs from ``meshcat-server`` in three ways: both por
 ones picked by the operating system (never the shared defaults 6000 / 7000), the URLs are
 printed as ``zmq_url=...`` / ``web_url=...`` lines, and it exits on its own when the process
 that started it is gone (so even a killed teachbot leaves no server behind).  Its websockets
-also send without delay (TCP_NODELAY), which makes a switch reach the page ~40 ms sooner.
+also send without delay (TCP_NODELAY): a switch is about ten small messages.
 """
 
 from __future__ import annotations
@@ -49,8 +49,8 @@ def _import_bridge_class():
         sys.modules["meshcat"] = package
     from meshcat.servers import zmqserver
 
-    # Small websocket messages (a switch is about ten) otherwise wait for Nagle's algorithm
-    # and the browser's delayed ACK: about 40 ms each time.
+    # Small websocket messages (a switch is about ten) can otherwise be held back by Nagle's
+    # algorithm until the browser's delayed ACK arrives.
     handler = zmqserver.WebSocketHandler
     if not getattr(handler, "_teachbot_nodelay", False):
         opened = handler.open
