@@ -9,6 +9,11 @@ and of the whole search including the collision stage.  Goals: the whole search 
 
 Run:  python benchmarks/pose_search.py [--leaf 0.03 --leaf 0.01] [--repeat 3]
 Writes benchmarks/results/pose_search.json.
+
+``--relations`` instead runs the six-relation check of the tests (five demos of each base
+relation, a new object pair, the default grid, an LMNN prior) with the plain search, with
+refinement, with the support check and with both, and writes
+benchmarks/results/pose_search_relations.json: which variant realises more relations.
 """
 
 from __future__ import annotations
@@ -128,13 +133,99 @@ def _run_case(
     return row
 
 
+def six_relation_pairs(dataset, demos_per_relation: int = 5):
+    """Per base relation: its first demos and a library pair that none of them uses."""
+    from teachbot.datasets import BASE_RELATIONS
+    from teachbot.datasets.synthetic import relation_pairs
+
+    cases = []
+    for relation in BASE_RELATIONS:
+        scenes = [
+            s
+            for s, held in zip(dataset.scenes, dataset.held_out, strict=True)
+            if not held and s.relation == relation
+        ][:demos_per_relation]
+        used = {s.reference.model for s in scenes} | {s.object.model for s in scenes}
+        pair = next(
+            (r, o)
+            for r, o in relation_pairs(relation)
+            if f"builtin:{r}" not in used and f"builtin:{o}" not in used
+        )
+        cases.append((relation, scenes, f"builtin:{pair[0]}", f"builtin:{pair[1]}"))
+    return cases
+
+
+def run_relations(out: Path) -> None:
+    from teachbot.datasets import classify_relation, default_dataset
+    from teachbot.metrics import make_metric
+    from teachbot.scene import Placement, Scene
+    from teachbot.store.building import relation_similarity
+
+    dataset = default_dataset()
+    base = [i for i, held in enumerate(dataset.held_out) if not held]
+    X = dataset.descriptors()
+    lmnn = make_metric("lmnn").fit(
+        X[base], relation_similarity([dataset.scenes[i].relation for i in base])
+    )
+    variants = {
+        "plain": {},
+        "refine": {"refine": True},
+        "support": {"require_support": True},
+        "refine+support": {"refine": True, "require_support": True},
+    }
+    rows = []
+    for relation, scenes, ref_spec, obj_spec in six_relation_pairs(dataset):
+        demos = np.stack([s.descriptor() for s in scenes])
+        reference, obj = load_model(ref_spec), load_model(obj_spec)
+        for name, options in variants.items():
+            result = search_pose(demos, lmnn, reference, obj, top=1, **options)
+            best = result.best
+            got = None
+            if best is not None:
+                got = classify_relation(
+                    Scene("result", Placement(ref_spec, Pose()), Placement(obj_spec, best.pose))
+                )
+            rows.append(
+                {
+                    "relation": relation,
+                    "reference": ref_spec,
+                    "object": obj_spec,
+                    "variant": name,
+                    "classified": got,
+                    "success": got == relation,
+                    "loss": None if best is None else best.loss,
+                    "seconds": result.seconds,
+                    "evaluated": result.evaluated,
+                }
+            )
+            print(
+                f"{relation:16s} {ref_spec:22s} {obj_spec:22s} {name:15s} → {got!s:18s} "
+                f"loss {rows[-1]['loss'] or float('nan'):.4f}  {result.seconds:5.2f} s",
+                flush=True,
+            )
+    summary = {name: sum(r["success"] for r in rows if r["variant"] == name) for name in variants}
+    print("relations realised (of 6):", summary)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(
+        json.dumps(
+            {"benchmark": "pose_search_relations", "summary": summary, "rows": rows}, indent=2
+        )
+        + "\n"
+    )
+    print(f"wrote {out}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--relations", action="store_true", help="the six-relation check instead")
     parser.add_argument("--leaf", type=float, action="append", help="leaf sizes (m) [0.03, 0.01]")
     parser.add_argument("--repeat", type=int, default=3, help="runs per case; the fastest counts")
     parser.add_argument("--repeat-fine", type=int, default=1, help="runs per case at leaf < 2 cm")
     parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args()
+    if args.relations:
+        run_relations(ROOT / "results" / "pose_search_relations.json")
+        return
     leaves = args.leaf or [0.03, 0.01]
     rows = []
     household = _household_pair()

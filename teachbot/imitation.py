@@ -36,6 +36,8 @@ TABLE_TOLERANCE = 1e-4
 # Translations per descriptor call: small enough for prompt progress and cancel, large
 # enough that the kernel's per-rotation work is shared by many poses.
 DEFAULT_CHUNK = 1024
+# `grid_for` may grow the default grid's translation count by at most this factor.
+MAX_GRID_GROWTH = 3
 # Settling a pose onto its support (require_support): the gap left above a contact (m),
 # the step of the downward march and the bisections that find the contact.
 SETTLE_CLEARANCE = 0.001
@@ -101,18 +103,24 @@ DEFAULT_GRID = Grid()
 def grid_for(
     reference_model: ObjectModel, object_model: ObjectModel, base: Grid = DEFAULT_GRID
 ) -> Grid:
-    """The search grid for two objects: ``base``, stretched when the objects are larger.
+    """The search grid for two objects: ``base``, grown when the objects need more room.
 
-    The default box is 0.40 m wide; when the reference's and the object's largest extents
-    add up to more than that, bounds and step are scaled by their ratio (so the number of
-    poses stays the same).  The grid is centred on the reference's footprint.
+    The object may sit anywhere within its own largest extent of the reference's bounding
+    box (beside it, on top of it): each bound of ``base`` is pushed out to cover that.  The
+    step stays ``base.step`` unless the grown grid holds more than `MAX_GRID_GROWTH` times
+    ``base``'s translations; then it grows just enough to stay within that.
     """
-    span = float(np.max(reference_model.extents) + np.max(object_model.extents))
-    width = max(base.x[1] - base.x[0], base.y[1] - base.y[0])
-    factor = max(1.0, span / width) if width > 0 else 1.0
     bounds = reference_model.bounds
-    centre = 0.5 * (bounds[0, :2] + bounds[1, :2])
-    return base.scaled(factor, centre)
+    reach = float(np.max(object_model.extents))
+    x = (min(base.x[0], bounds[0, 0] - reach), max(base.x[1], bounds[1, 0] + reach))
+    y = (min(base.y[0], bounds[0, 1] - reach), max(base.y[1], bounds[1, 1] + reach))
+    z = (base.z[0], max(base.z[1], bounds[1, 2] + reach))
+    grown = Grid(x=x, y=y, z=z, step=base.step)
+    limit = MAX_GRID_GROWTH * int(np.prod(base.shape))
+    count = int(np.prod(grown.shape))
+    if count > limit:
+        grown = Grid(x=x, y=y, z=z, step=base.step * (count / limit) ** (1 / 3))
+    return grown
 
 
 def search_rotations(count: int = 10, seed: int = 0) -> np.ndarray:

@@ -95,9 +95,10 @@ def choose_new_objects(
 ) -> tuple[str, str, list]:
     """Two library objects unused by ``scenes`` for which the relation's candidates exist.
 
-    The reference is of the kind most demos use as reference (e.g. a container for
-    "inside"), the object of the kind most demos place; objects of other kinds are tried
-    when no unused one of the preferred kind admits the relation.
+    The dataset's reserved pair for the relation comes first (`GENERALIZATION_PAIRS`, when
+    none of ``scenes`` uses it); then a reference of the kind most demos use as reference
+    (e.g. a container for "inside") and an object of the kind most demos place; objects of
+    other kinds are tried when no unused one of the preferred kind admits the relation.
 
     Returns
     -------
@@ -117,23 +118,33 @@ def choose_new_objects(
 
     references = ranked(_kind_counts([s.reference.model for s in scenes]))
     objects = ranked(_kind_counts([s.object.model for s in scenes]))
+    pairs = [(r, o) for r in references for o in objects]
+    # The dataset reserves a pair per held-out relation that its scenes never use.
+    try:
+        from teachbot.datasets.synthetic import GENERALIZATION_PAIRS
+    except ImportError:
+        GENERALIZATION_PAIRS = {}
+    reserved = GENERALIZATION_PAIRS.get(relation)
+    if reserved is not None and not set(reserved) & used:
+        pairs.insert(0, tuple(reserved))
     failures = []
-    for reference in references:
-        for obj in objects:
-            if obj == reference:
-                continue
-            try:
-                candidates = candidate_poses(
-                    relation,
-                    load_model(f"builtin:{reference}"),
-                    load_model(f"builtin:{obj}"),
-                    seed=seed,
-                )
-            except (InputError, ValueError, RuntimeError) as exc:
-                failures.append(f"{reference}/{obj}: {exc}")
-                continue
-            if sum(bool(ok) for _, ok in candidates) > 0:
-                return f"builtin:{reference}", f"builtin:{obj}", candidates
+    for reference, obj in pairs:
+        if obj == reference:
+            continue
+        try:
+            candidates = candidate_poses(
+                relation,
+                load_model(f"builtin:{reference}"),
+                load_model(f"builtin:{obj}"),
+                seed=seed,
+            )
+        except NotImplementedError:
+            raise
+        except (InputError, ValueError, RuntimeError) as exc:
+            failures.append(f"{reference}/{obj}: {exc}")
+            continue
+        if any(bool(ok) for _, ok in candidates):
+            return f"builtin:{reference}", f"builtin:{obj}", candidates
     raise RuntimeError(f"no unused object pair admits '{relation}' ({len(failures)} tried)")
 
 
@@ -488,7 +499,11 @@ def run_generalize(
     if orders < 1:
         raise InputError(f"--orders must be at least 1, got {orders}")
     started = time.perf_counter()
-    say = message or (lambda text: None)
+
+    def say(text: str) -> None:
+        if message is not None:
+            message(f"[{time.perf_counter() - started:6.1f} s] {text}")
+
     if dataset is None:
         from teachbot.datasets import default_dataset
 

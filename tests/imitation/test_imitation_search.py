@@ -186,14 +186,17 @@ def test_loss_of_poses_matches_search(box, cylinder, euclidean, on_top_descripto
 def test_default_grid_has_the_released_code_size_and_grows_with_large_objects(box, cylinder):
     assert DEFAULT_GRID.shape == (21, 21, 11)
     assert len(DEFAULT_GRID.translations()) == 4851
-    assert grid_for(box, cylinder) == DEFAULT_GRID
     from teachbot.geometry import ObjectModel
 
-    table = ObjectModel.from_mesh("table", box_mesh((0.6, 0.4, 0.3)))
-    grid = grid_for(table, cylinder)
-    assert grid.shape == (21, 21, 11)
-    assert grid.x[1] - grid.x[0] >= 0.6 + 0.12 - 1e-9
-    assert grid.z[1] >= 0.3
+    small = ObjectModel.from_mesh("small", box_mesh((0.1, 0.1, 0.05)))
+    assert grid_for(small, small) == DEFAULT_GRID
+    grid = grid_for(box, cylinder)  # 0.20 m box + 0.12 m cylinder: x reaches ±0.22
+    assert grid.step == DEFAULT_GRID.step and grid.x == pytest.approx((-0.22, 0.22))
+    tall = ObjectModel.from_mesh("tall", box_mesh((0.6, 0.4, 0.3)))
+    grid = grid_for(tall, cylinder)
+    assert grid.x[0] <= -0.3 - 0.12 + 1e-9 and grid.x[1] >= 0.3 + 0.12 - 1e-9
+    assert grid.z[1] >= 0.3 + 0.12 - 1e-9  # the top face and above are searched
+    assert len(grid.translations()) <= 3 * 4851
 
 
 class _BlockMetric:
