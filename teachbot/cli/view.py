@@ -14,6 +14,7 @@ from teachbot.scene import Placement, Scene, load_scene
 from teachbot.viewer import Viewer, open_viewer, parse_zmq_url
 
 MAX_COLUMNS = 6
+PING_SECONDS = 1.0
 ANSWER_WORDS = {"yes": "yes", "no": "no", "skipped": "skipped", None: "not answered"}
 
 
@@ -56,8 +57,8 @@ def session_view(db_path: Path, session_id: int) -> tuple[list[Scene], list[str]
 def _wait(viewer: Viewer) -> None:
     """Keep the server up until Ctrl-C (or until it stops answering)."""
     try:
-        while viewer.available:
-            time.sleep(0.5)
+        while viewer.ping():
+            time.sleep(PING_SECONDS)
     except KeyboardInterrupt:
         info("stopped")
         return

@@ -74,6 +74,10 @@ class Viewer(ABC):
         """True while the 3-D view works."""
         return self.message is None
 
+    def ping(self) -> bool:
+        """Check that the view still works (asks the server); False with a `message` if not."""
+        return self.available
+
     def __enter__(self) -> Viewer:
         return self
 

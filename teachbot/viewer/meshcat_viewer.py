@@ -190,6 +190,10 @@ class MeshcatViewer(Viewer):
                     return page.decode("utf-8")
             return NullViewer(self.message).static_html()
 
+    def ping(self) -> bool:
+        with self._lock:
+            return self._request([b"url"]) is not None
+
     def close(self) -> None:
         with self._lock:
             if self.message is None:

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
 from pathlib import Path
+from urllib.request import urlopen
 
 import numpy as np
 import pytest
@@ -64,7 +66,8 @@ def servers_started_by(parent: int) -> list[int]:
     return found
 
 
-def test_live_view_prints_the_url_and_stops_on_ctrl_c(tmp_path):
+@pytest.mark.parametrize("ending", ["ctrl-c", "server dies"])
+def test_live_view_prints_the_url_and_runs_until_stopped(tmp_path, ending):
     child = subprocess.Popen(
         [sys.executable, "-m", "teachbot", "view", str(EXAMPLES / "cylinder_on_box.json")],
         stdout=subprocess.PIPE,
@@ -74,17 +77,19 @@ def test_live_view_prints_the_url_and_stops_on_ctrl_c(tmp_path):
     try:
         url = child.stdout.readline().strip()
         assert url.startswith("http://127.0.0.1:") and url.endswith("/static/"), url
-        # The page is served.
-        from urllib.request import urlopen
-
-        with urlopen(url, timeout=10) as response:
+        with urlopen(url, timeout=10) as response:  # the page is served
             assert b"MeshCat" in response.read()
         server_pids = servers_started_by(child.pid)
         assert len(server_pids) == 1
-        child.send_signal(signal.SIGINT)
-        assert child.wait(timeout=20) == 0
-        assert "stopped" in child.stderr.read()
-        assert wait_gone(server_pids[0])
+        if ending == "ctrl-c":
+            child.send_signal(signal.SIGINT)
+            assert child.wait(timeout=20) == 0
+            assert "stopped" in child.stderr.read()
+            assert wait_gone(server_pids[0])
+        else:
+            os.kill(server_pids[0], signal.SIGKILL)
+            assert child.wait(timeout=20) == 1
+            assert "the 3-D view stopped" in child.stderr.read()
     finally:
         if child.poll() is None:
             child.kill()
