@@ -11,11 +11,12 @@ d = p_l - p_k:
 f(s) = [h_θ, h_φ, h_d], each histogram normalised to sum 1.  Pairs whose angle is undefined
 (zero-length r or d, r parallel to g, d parallel to r) are left out of that histogram.
 
-All cosines and distances come from inner products, so the products that do not depend on
-the translation are shared by every pose of one rotation; bins are found by comparing the
-cosine with precomputed bin-edge cosines (no arccos), and h_d by counting pairs under each
-distance edge (no sort).  `describe` runs the plain numpy path; `describe_poses` runs a
-numba kernel (`teachbot._descriptor_kernel`) that bins every pair the same way.
+Cosines and distances come from inner products (Lagrange / Binet–Cauchy, no cross
+products); bins are found by comparing the cosine with precomputed bin-edge cosines (no
+arccos), and h_d by counting pairs under each distance edge (no sort).  `describe` runs the
+plain numpy path; `describe_poses` runs a numba kernel (`teachbot._descriptor_kernel`,
+float64, parallel over poses) that bins every pair the same way, 20–30 times faster per
+CPU-second than describing one pose at a time (benchmarks/descriptor.py).
 """
 
 from __future__ import annotations
