@@ -99,6 +99,7 @@ def teach(
     if resume and demos:
         raise InputError("--resume continues a stored session; it takes no --demos")
     path = db_path or default_db_path()
+    info(f"teachbot teach: opening {path}…")
     store = open_store_with_progress(path)
 
     from teachbot.tui import TeachApp, TeachBackend, TeachOptions

@@ -225,12 +225,12 @@ class TeachApp(App[None]):
 
         return self.run_worker(runner, name=name, group=group, thread=True, exit_on_error=False)
 
-    def _call_back(self, callback: Callable[..., Any], *args: Any) -> None:
+    def _call_back(self, callback: Callable[..., Any], *args: Any, **kwargs: Any) -> None:
         # The teacher may have quit while the work ran: then there is no loop to call back.
         if not self.is_running:
             return
         try:
-            self.call_from_thread(callback, *args)
+            self.call_from_thread(callback, *args, **kwargs)
         except RuntimeError:
             pass
 
@@ -247,11 +247,15 @@ class TeachApp(App[None]):
 
         def runner() -> None:
             with self._viewer_lock:  # one request at a time, in the order they were made
+                before = getattr(self.viewer, "message", None)
                 try:
                     call(self.viewer)
                 except Exception as exc:  # a lost browser must not stop the teaching
-                    self.call_from_thread(
-                        self.notify, f"viewer: {exc}", severity="warning", timeout=5
-                    )
+                    self._call_back(self.notify, f"3-D view: {exc}", severity="warning")
+                    return
+                # Viewers degrade instead of raising; say so once when the view is lost.
+                message = getattr(self.viewer, "message", None)
+                if message and message != before:
+                    self._call_back(self.notify, f"3-D view: {message}", severity="warning")
 
         self.run_worker(runner, name="viewer", group="viewer", thread=True, exit_on_error=False)

@@ -54,6 +54,11 @@ async def test_whole_session_keeping_the_prior(make_app, db_path):
         assert isinstance(app.screen, SummaryScreen)
         assert "joined the database" in text_of(app.screen, "#summary-saved")
         session_id = app.session.id
+    # Each query's demo and neighbour went to the viewer, then the result.
+    shown = app.viewer.shown
+    assert shown[0] == ("scenes", ["demo 1 of 3", "neighbour 1 of demo 1"])
+    assert len([s for s in shown if s[0] == "scenes"]) == queries
+    assert shown[-1] == ("result", ["best placement"])
 
     with Store.open(db_path, create=False) as store:
         row = store.session_row(session_id)
@@ -283,3 +288,27 @@ async def test_quitting_before_the_score_then_scoring_after_resuming(make_app, d
         assert store.session_row(session_id)["status"] == "finished"
         (result,) = store.results(session_id)
         assert result["score"] == 1.0
+
+
+@run_async
+async def test_a_lost_3d_view_is_reported_and_teaching_goes_on(make_app):
+    from teachbot.viewer import NullViewer
+
+    class LosingViewer(NullViewer):
+        def __init__(self) -> None:
+            super().__init__(message=None)
+            self.url = "http://127.0.0.1:7000/static/"
+
+        def show_scenes(self, scenes, captions=None, columns=None) -> None:
+            self.message = "the meshcat server stopped"
+
+    app = make_app()
+    app.viewer = LosingViewer()
+    async with app.run_test(size=(80, 24), notifications=True) as pilot:
+        await settle(pilot)
+        assert "http://127.0.0.1:7000/static/" in text_of(app.screen, "#viewer-line")
+        await start_first_demo_set(pilot)
+        await press(pilot, "y")
+        messages = [n.message for n in app._notifications]
+        assert messages.count("3-D view: the meshcat server stopped") == 1
+        assert app.session.queries[0].answer is True
