@@ -97,17 +97,23 @@ def grid_layout(
     columns = count if columns is None else max(1, min(columns, count))
     rows = math.ceil(count / columns)
     sizes = np.array([b[1] - b[0] for b in bounds])
+    elevation = math.radians(28.0 if rows == 1 else 50.0)
     cell_width = max(sizes[:, 0].max() * CELL_SPREAD + CELL_PAD, MIN_CELL)
-    # A row behind another must leave room for the captions standing in front of it.
-    cell_depth = max(sizes[:, 1].max() * 1.3 + CELL_PAD, MIN_CELL, 0.6 * cell_width)
+    # Captions keep one size in the picture (which frames all columns), within their cell.
+    caption_height = min(CAPTION_HEIGHT / 2 * columns, CAPTION_HEIGHT) * cell_width
     top = max(max(float(b[1][2]) for b in bounds), 0.0)
+    cell_depth = max(sizes[:, 1].max() * 1.3 + CELL_PAD, MIN_CELL, 0.6 * cell_width)
+    if rows > 1:
+        # Seen from above at the camera's elevation, a row's captions hide the ground up to
+        # this far behind them: the row behind must start further back.
+        caption_shadow = (top + CAPTION_GAP + caption_height) / math.tan(elevation)
+        cell_depth = max(cell_depth, sizes[:, 1].max() + caption_shadow + CELL_PAD)
     # Captions stand at the back edge of the deepest scene: behind every object, all in line.
     caption_back = float(sizes[:, 1].max()) / 2
     frame = (cell_width, cell_depth, top, caption_back)
     if previous is not None and previous.grid == (columns, rows) and _keep(frame, previous.frame):
         cell_width, cell_depth, top, caption_back = frame = previous.frame
-    # Captions keep one size in the picture (which frames all columns), within their cell.
-    caption_height = min(CAPTION_HEIGHT / 2 * columns, CAPTION_HEIGHT) * cell_width
+        caption_height = min(CAPTION_HEIGHT / 2 * columns, CAPTION_HEIGHT) * cell_width
     caption_z = top + CAPTION_GAP + caption_height / 2
 
     cells = []
@@ -129,7 +135,6 @@ def grid_layout(
 
     width, depth = columns * cell_width, rows * cell_depth
     height = caption_z + caption_height / 2
-    elevation = math.radians(28.0 if rows == 1 else 45.0)
     # Half the content's apparent size across and up the picture, then the distance
     # at which it fills the field of view.
     half_up = (depth * math.sin(elevation) + height * math.cos(elevation)) / 2
