@@ -67,6 +67,13 @@ def test_grid_rows_go_back_from_the_camera(demo_scene):
     assert ys[0] == ys[1] == ys[2] > ys[3] == ys[4]  # the first row is at the back
     xs = [cell.caption_position[0] for cell in layout.cells]
     assert xs[0] < xs[1] < xs[2] and xs[3] < xs[4]
+    # The front row's captions, seen from the camera, end before the back row's scenes start.
+    bounds = posed_bounds(demo_scene)
+    _, y, z = layout.camera_position
+    front, back = layout.cells[3], layout.cells[0]
+    caption_top = front.caption_position[2] + front.caption_height / 2
+    hidden_up_to = front.caption_position[1] + caption_top * (-y / z)
+    assert hidden_up_to < bounds[0][1] + back.offset[1]
 
 
 def test_zmq_urls():
