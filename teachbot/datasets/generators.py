@@ -154,7 +154,7 @@ def _at_the_rim(
             inward /= np.linalg.norm(inward)
             side = np.array([-inward[1], inward[0]])
             target = (
-                anchor + inward * rng.uniform(0.1, 0.7) * size + side * rng.normal(0.0, 0.1) * size
+                anchor + inward * rng.uniform(0.1, 0.9) * size + side * rng.normal(0.0, 0.1) * size
             )
         else:
             i = rng.integers(len(corners))
@@ -180,7 +180,32 @@ def _at_the_rim(
     return None
 
 
+def _on_the_rim(rng, ref, obj, search) -> PlacedPose | None:
+    """Rest the object on a container's rim, covering its opening (a lid on its box)."""
+    opening = ref.cavity.opening
+    aligned = _principal_yaw(ref.footprint)
+    for attempt in range(ATTEMPTS):
+        yaw = aligned + rng.integers(4) * np.pi / 2 + rng.normal(0.0, 0.08)
+        if attempt % 2:
+            yaw = rng.uniform(0.0, 2 * np.pi)
+        rotation = small_rotation(rng, NOISE_DEG) @ yaw_matrix(yaw)
+        footprint = _footprint(obj, rotation)
+        low = opening.max(axis=0) - footprint.max(axis=0) + 0.004
+        high = opening.min(axis=0) - footprint.min(axis=0) - 0.004
+        if np.any(low > high):
+            continue
+        xy = rng.uniform(low, high)
+        if not polygons.contains(footprint + xy, opening, 0.004).all():
+            continue
+        dropped = search.drop(rotation, xy, ref.top + 0.02, rng.uniform(0.0005, 0.004))
+        if dropped is not None and dropped[1] == "reference":
+            return rotation, dropped[0]
+    return None
+
+
 def on_top(rng, ref, obj, search):
+    if ref.cavity is not None:
+        return _on_the_rim(rng, ref, obj, search)
     return _on_top_face(rng, ref, obj, search, np.eye(3))
 
 
@@ -204,11 +229,23 @@ def upside_down_on_top(rng, ref, obj, search):
 
 
 def inside(rng, ref, obj, search):
+    """Stand the object in the cavity (or lay it down, if it lies and fits so); standing, a
+    third of the time a little tilted against the container's wall (a can in a pot)."""
     cavity = ref.cavity
     if cavity is None:
         return None
     for _ in range(ATTEMPTS):
-        rotation = small_rotation(rng, NOISE_DEG) @ yaw_matrix(rng.uniform(0.0, 2 * np.pi))
+        azimuth = rng.uniform(0.0, 2 * np.pi)
+        kind = infer_kind(obj)
+        lying = _lies(kind, obj) and _fits_inside(cavity, obj, LIE_X)
+        if not (_standing_kinds(kind) and _fits_inside(cavity, obj, np.eye(3))):
+            base = LIE_X if lying else np.eye(3)
+        else:
+            base = LIE_X if lying and rng.random() < 0.3 else np.eye(3)
+        rotation = small_rotation(rng, NOISE_DEG) @ yaw_matrix(rng.uniform(0.0, 2 * np.pi)) @ base
+        against_wall = base is not LIE_X and rng.random() < 1 / 3
+        if against_wall:
+            rotation = tilt_matrix(np.radians(rng.uniform(3.0, 9.0)), azimuth) @ rotation
         footprint = _footprint(obj, rotation)
         low = cavity.low.min(axis=0) - footprint.min(axis=0) + 0.003
         high = cavity.low.max(axis=0) - footprint.max(axis=0) - 0.003
@@ -218,8 +255,19 @@ def inside(rng, ref, obj, search):
         if not polygons.contains(cavity.low, footprint + xy, 0.003).all():
             continue
         dropped = search.drop(rotation, xy, cavity.rim + 0.01, rng.uniform(0.0005, 0.004))
-        if dropped is not None and dropped[1] == "reference":
+        if dropped is None or dropped[1] != "reference":
+            continue
+        if not against_wall:
             return rotation, dropped[0]
+        toward = np.array([np.cos(azimuth), np.sin(azimuth), 0.0])
+        slid = search.move_to_contact(rotation, dropped[0], toward, 0.3, rng.uniform(0.0003, 0.002))
+        if slid is None or not slid[1]:
+            continue
+        settled = search.move_to_contact(
+            rotation, slid[0], np.array([0.0, 0.0, -1.0]), 0.05, rng.uniform(0.0003, 0.002)
+        )
+        if settled is not None:
+            return rotation, settled[0]
     return None
 
 
@@ -230,12 +278,14 @@ def inside_inclined(rng, ref, obj, search):
         return None
     centre = polygons.centroid(cavity.low)
     reach = cavity.inner_radius
+    # Steeper than this and the object wedges in the opening before its foot gets down.
+    steepest = min(55.0, 0.95 * np.degrees(np.arctan2(2 * reach, cavity.depth)))
     for _ in range(ATTEMPTS):
         azimuth = rng.uniform(0.0, 2 * np.pi)
         toward = np.array([np.cos(azimuth), np.sin(azimuth)])
         rotation = (
             small_rotation(rng, NOISE_DEG)
-            @ tilt_matrix(np.radians(rng.uniform(20.0, 55.0)), azimuth)
+            @ tilt_matrix(np.radians(rng.uniform(16.0, max(steepest, 20.0))), azimuth)
             @ yaw_matrix(rng.uniform(0.0, 2 * np.pi))
         )
         posed = obj.vertices @ rotation.T
@@ -287,7 +337,7 @@ def _beside(
 
 def next_to(rng, ref, obj, search):
     rotation = small_rotation(rng, NOISE_DEG) @ yaw_matrix(rng.uniform(0.0, 2 * np.pi))
-    return _beside(rng, ref, obj, search, rotation, rng.uniform(0.005, 0.095))
+    return _beside(rng, ref, obj, search, rotation, rng.uniform(0.001, 0.095))
 
 
 def next_to_far(rng, ref, obj, search):
@@ -308,7 +358,7 @@ def inclined(rng, ref, obj, search):
         azimuth = rng.uniform(0.0, 2 * np.pi)
         outward = np.array([np.cos(azimuth), np.sin(azimuth), 0.0])
         side = np.array([-outward[1], outward[0], 0.0])
-        angle = rng.uniform(55.0, 78.0) if flat else rng.uniform(15.0, 50.0)
+        angle = rng.uniform(55.0, 78.0) if flat else rng.uniform(13.0, 50.0)
         rotation = (
             small_rotation(rng, NOISE_DEG)
             @ tilt_matrix(np.radians(angle), azimuth + np.pi)
@@ -359,6 +409,11 @@ def _fits_top(ref: ModelInfo, obj: ModelInfo, base: np.ndarray) -> bool:
 
 
 def _pair_on_top(ref, obj, ref_kind, obj_kind):
+    if ref.cavity is not None:  # on the rim, over the opening: lids, plates, boards, boxes
+        if obj_kind not in (FLAT, BOX):
+            return False
+        size, opening = _extents(_footprint(obj, np.eye(3))), _extents(ref.cavity.opening)
+        return bool(np.all(size >= opening + 0.008) and size[1] <= 2.5 * opening[1])
     return _standing_kinds(obj_kind) and _fits_top(ref, obj, np.eye(3))
 
 
@@ -383,14 +438,20 @@ def _pair_upside_down(ref, obj, ref_kind, obj_kind):
     return stands and _fits_top(ref, obj, UPSIDE_DOWN)
 
 
+def _fits_inside(cavity, obj: ModelInfo, base: np.ndarray) -> bool:
+    centroid_height = (base @ obj.centroid)[2] - (obj.vertices @ base[2]).min()
+    return _fits(cavity.low, _footprint(obj, base), 0.003) and (
+        centroid_height + cavity.floor < cavity.rim - 0.01
+    )
+
+
 def _pair_inside(ref, obj, ref_kind, obj_kind):
     cavity = ref.cavity
-    if cavity is None or not _standing_kinds(obj_kind):
+    if cavity is None:
         return False
-    return (
-        _fits(cavity.low, _footprint(obj, np.eye(3)), 0.003)
-        and obj.centroid[2] + cavity.floor < cavity.rim - 0.01
-    )
+    if _standing_kinds(obj_kind) and _fits_inside(cavity, obj, np.eye(3)):
+        return True
+    return _lies(obj_kind, obj) and _fits_inside(cavity, obj, LIE_X)
 
 
 def _pair_inside_inclined(ref, obj, ref_kind, obj_kind):
@@ -417,11 +478,11 @@ def _pair_lying_next_to(ref, obj, ref_kind, obj_kind):
 def _pair_inclined(ref, obj, ref_kind, obj_kind):
     if obj_kind not in (UTENSIL, BOTTLE, BOX, FLAT, CYLINDER) or ref.height < 0.04:
         return False
-    if min(_extents(ref.footprint)) < 0.3 * max(_extents(obj.footprint)):
+    if min(_extents(ref.footprint)) < 0.4 * max(_extents(obj.footprint)):
         return False  # too slim to lean on
     if obj_kind == FLAT:
         return ref.height >= 0.6 * max(_extents(obj.footprint))
-    return obj.height >= 0.08 and _elongated(obj, 1.0) and ref.height >= 0.45 * obj.height
+    return obj.height >= 0.08 and _elongated(obj, 1.0) and ref.height >= 0.55 * obj.height
 
 
 @dataclass(frozen=True)

@@ -38,10 +38,12 @@ UPRIGHT_MAX = 15.0  # degrees of tilt still counted as upright
 INCLINED_MIN = 12.0  # degrees of tilt that count as leaning
 INCLINED_MAX = 85.0
 LYING = (60.0, 120.0)
+LYING_INSIDE = (75.0, 105.0)  # lying in a container (a bottle in a drawer) is inside too
 UPSIDE_DOWN_MIN = 150.0
 TOUCH = 0.006  # a leaning object is this close to what it leans on (m)
 LEAN = 0.010  # ... measured on surface samples away from its foot (sampling adds a few mm)
 LEAN_SAMPLES = 2500  # object surface samples used for that
+FOOT_DEPTH = 0.5  # a leaning object's foot is in the lower half of the cavity
 FOOT = 0.02  # the part of an object within this of its lowest point is its foot (m)
 REST = 0.012  # a resting object's lowest point is this close to its support (m)
 NEAR = 0.10  # "next to": gap between the meshes at most this (m)
@@ -159,11 +161,22 @@ def relation_from_facts(facts: PlacementFacts) -> str | None:
             centroid_inside = bool(polygons.contains(cavity.opening, centre_xy)[0]) and (
                 facts.centroid[2] < cavity.rim
             )
-            if facts.tilt <= UPRIGHT_MAX and centroid_inside:
+            lying = LYING_INSIDE[0] <= facts.tilt <= LYING_INSIDE[1]
+            if centroid_inside and (facts.tilt <= UPRIGHT_MAX or lying):
                 return "inside"
-            if facts.tilt >= INCLINED_MIN and facts.gap <= TOUCH and facts.lean_gap <= LEAN:
+            deep = facts.lowest <= cavity.floor + FOOT_DEPTH * cavity.depth  # not wedged in the rim
+            if (
+                facts.tilt >= INCLINED_MIN
+                and facts.gap <= TOUCH
+                and deep
+                and facts.lean_gap <= LEAN
+            ):
                 return "inside_inclined"
             return None
+    if cavity is not None and covers_opening(facts):
+        # a lid on its box, a plate on a bowl: resting on the rim, over the opening
+        resting = facts.gap <= REST and facts.centroid[2] > cavity.rim
+        return "on_top" if resting and facts.tilt <= UPRIGHT_MAX else None
     on_top_face = ref.top - 0.004 <= facts.lowest <= ref.top + REST
     if ref.flat_top and on_top_face and polygons.contains(ref.top_polygon, centre_xy)[0]:
         if facts.tilt >= UPSIDE_DOWN_MIN:
@@ -190,6 +203,14 @@ def relation_from_facts(facts: PlacementFacts) -> str | None:
             if FAR[0] <= facts.gap <= FAR[1]:
                 return "next_to_far"
     return None
+
+
+def covers_opening(facts: PlacementFacts, margin: float = 0.003) -> bool:
+    """Whether the object's footprint spans the whole opening of the reference's cavity."""
+    cavity = facts.reference.cavity
+    return cavity is not None and bool(
+        polygons.contains(facts.footprint, cavity.opening, margin).all()
+    )
 
 
 def _upright_view(model: ObjectModel, rotation: np.ndarray) -> ModelInfo:

@@ -18,6 +18,7 @@ class Measured:
     centroid: np.ndarray  # object surface centroid
     tilt: float  # degrees between the object's own z axis and up
     gap: float  # mesh distance
+    depth_below_rim: float  # how far a drop from above the reference's middle falls
 
     @property
     def table(self) -> float:
@@ -26,6 +27,12 @@ class Measured:
     @property
     def rim(self) -> float:
         return float(self.ref[:, 2].max())
+
+    @property
+    def open_top(self) -> bool:
+        """Whether the reference is open at the top (a straight drop from above its middle
+        falls well below its rim)."""
+        return self.depth_below_rim > 0.02
 
     @property
     def lowest(self) -> np.ndarray:
@@ -49,7 +56,15 @@ def measure(scene) -> Measured:
         centroid=obj_points.mean(axis=0),
         tilt=float(np.degrees(np.arccos(np.clip(axis[2], -1, 1)))),
         gap=distance(ref_model, scene.reference.pose, obj_model, scene.object.pose),
+        depth_below_rim=_drop_depth(ref_model.mesh),
     )
+
+
+def _drop_depth(mesh) -> float:
+    top = float(mesh.vertices[:, 2].max())
+    centre = (mesh.bounds[0] + mesh.bounds[1]) / 2
+    hits, _, _ = mesh.ray.intersects_location([[centre[0], centre[1], top + 0.1]], [[0, 0, -1.0]])
+    return top - float(hits[:, 2].max()) if len(hits) else float("inf")
 
 
 def inside_hull(hull_points: np.ndarray, queries: np.ndarray) -> np.ndarray:

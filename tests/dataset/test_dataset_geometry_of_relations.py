@@ -21,8 +21,18 @@ def assert_resting_on_top(m):
 
 def test_on_top(dataset):
     for m in scenes_of(dataset, "on_top"):
-        assert_resting_on_top(m)
         assert m.tilt < 15
+        rim = m.ref[m.ref[:, 2] >= m.rim - 0.002]
+        if m.open_top:
+            # on a container's rim, over its opening (a lid on its box)
+            assert m.centroid[2] > m.rim and 0 < m.gap <= REST
+            centre = rim[:, :2].mean(axis=0)
+            offsets = rim[:, :2] - centre
+            radii = np.linalg.norm(offsets, axis=1, keepdims=True)
+            opening = centre + offsets * (1 - 0.008 / radii)  # the rim ring's inner edge, about
+            assert inside_hull(m.obj, opening).all()
+            continue
+        assert_resting_on_top(m)
         lo, hi = m.ref[:, :2].min(axis=0), m.ref[:, :2].max(axis=0)
         assert np.all(m.obj[:, :2] >= lo - 0.003) and np.all(m.obj[:, :2] <= hi + 0.003)
 
@@ -35,11 +45,14 @@ def test_on_top_corner(dataset):
 
 
 def test_inside(dataset):
+    lying = 0
     for m in scenes_of(dataset, "inside"):
         assert inside_hull(m.ref, m.centroid)[0]  # centroid within the container's footprint
         assert m.centroid[2] < m.rim  # ... and below its rim
         assert m.obj[:, 2].min() >= m.table and m.obj[:, 2].min() < m.rim
-        assert m.tilt < 15
+        assert m.tilt < 15 or 75 <= m.tilt <= 105  # standing, or lying (a pen in a drawer)
+        lying += m.tilt > 15
+    assert 0 < lying < 45
 
 
 def test_inside_inclined(dataset):

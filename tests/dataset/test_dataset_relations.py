@@ -41,6 +41,14 @@ def test_on_top_and_its_variants():
     )
 
 
+def test_on_top_of_an_open_container_means_on_its_rim():
+    # the box's own lid (skirt down) on the small open box (0.16 x 0.12 x 0.07)
+    assert classify("small_open_box", "small_box_lid", pose(0.0, 0.0, 0.071 - 0.02 + 0.004)) is None
+    assert classify("small_open_box", "small_box_lid", pose(0.0, 0.0, 0.07 + 0.002)) == "on_top"
+    # a lid too small for the pot falls in: not on top
+    assert classify("pot", "small_plate", pose(0.0, 0.0, 0.132)) is None
+
+
 def test_not_on_top_when_floating_or_unsupported():
     assert classify("shoe_box", "soda_can", pose(0.0, 0.0, SHOE_TOP + 0.05)) is None  # floating
     # centre of mass beyond the edge: it would fall
@@ -60,8 +68,8 @@ def test_inside_and_not_inside():
     assert classify("pot", "soda_can", pose(0.0, 0.0, 0.007)) == "inside"
     # a tall bottle standing in the pot: its centroid is above the rim
     assert classify("drawer", "oil_bottle", pose(0.0, 0.0, 0.010)) is None
-    # resting on the rim of a cup is not inside
-    assert classify("cup", "small_plate", pose(0.0, 0.0, 0.092)) is None
+    # a saucer resting on the rim of a cup is on top of it, not inside
+    assert classify("cup", "small_plate", pose(0.0, 0.0, 0.092)) == "on_top"
 
 
 def test_spoon_leaning_in_a_cup_is_inside_inclined():

@@ -65,7 +65,7 @@ def test_reference_pose_and_pairs_are_randomised(dataset):
 def test_perception_noise_tilts_upright_objects_a_little(dataset):
     tilts = []
     for scene in dataset:
-        if scene.relation in ("on_top", "inside", "next_to"):
+        if scene.relation in ("on_top", "next_to"):
             axis = scene.object.pose.rotation_matrix[:, 2]
             tilts.append(np.degrees(np.arccos(np.clip(axis[2], -1, 1))))
     tilts = np.array(tilts)
