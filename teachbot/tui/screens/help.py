@@ -14,9 +14,10 @@ HELP_TEXT = """\
 [b]Teaching a relation[/b]
 You show a few demos.  The robot finds the scenes it knows that look most alike and asks, \
 for each, whether it shows the same relation.  From your answers it decides whether what \
-it knows is good enough (ε_NN ≥ 77 %) or learns a new metric; then it places two new \
+it knows is good enough (ε_NN ≥ 77%) or learns a new metric; then it places two new \
 objects and you score the result.  Every answer is saved as you give it.
 
+[b]Start[/b]      ↑ ↓ enter  demo set   tab  next field   r  resume   v  review
 [b]Queries[/b]    y / a  yes   n / x  no   s / space  skip   u / ⌫  undo
            tab  the answers list: ↑ ↓ pick, y / n change, esc back
            enter  decide, once every query is answered

@@ -79,6 +79,8 @@ class StartScreen(Screen[None]):
 
     def show_demo_sets(self, demo_sets: list[Any]) -> None:
         """Fill the list of built-in demo sets (loaded in a worker)."""
+        if not self.is_attached:  # the teacher already moved on (loaded files, resumed)
+            return
         self._demo_sets = list(demo_sets)
         demo_list = self.query_one("#demo-sets", OptionList)
         demo_list.clear_options()
