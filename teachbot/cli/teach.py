@@ -98,6 +98,8 @@ def teach(
     demos = load_demo_files(demo_paths + more_demos) if demo_paths else None
     if resume and demos:
         raise InputError("--resume continues a stored session; it takes no --demos")
+    if review and (demos or resume):
+        raise InputError("--review opens on past sessions; it takes no --demos or --resume")
     path = db_path or default_db_path()
     info(f"teachbot teach: opening {path}…")
     store = open_store_with_progress(path)

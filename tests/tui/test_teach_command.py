@@ -59,6 +59,7 @@ def test_review_and_resume_flags(captured, db_path):
         (["--demos", "missing.json"], "no such file or folder"),
         (["--resume", "--demos", "{scene}"], "--resume"),
         (["{scene}"], "after --demos"),
+        (["--review", "--resume"], "--review"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_code_2(
