@@ -145,7 +145,12 @@ def main() -> None:
         "cached_switch_until_drawn": summary(drawn) if drawn else None,
         "goal_cached_ms": GOAL_MS,
         "meets_goal": summary(cached)["p95_ms"] < GOAL_MS,
-        "machine": {"cpus": os.cpu_count(), "python": platform.python_version()},
+        "machine": {
+            "cpus": os.cpu_count(),
+            "python": platform.python_version(),
+            # Other work on the machine inflates every number here.
+            "load_average_1min": os.getloadavg()[0],
+        },
     }
     result["first_over_cached_median"] = (
         result["first_upload"]["median_ms"] / result["cached_switch"]["median_ms"]
