@@ -303,6 +303,21 @@ class TeachBackend:
             )
         return lines
 
+    def session_queries(self, session_id: int) -> list[tuple[str, str, str, str, str]]:
+        """(query, demo, neighbour scene, its relation in D, answer) rows of a session."""
+        from teachbot.store.review import session_report
+
+        return [
+            (
+                str(q["index"] + 1),
+                str(q["demo_index"] + 1),
+                q["scene"],
+                q["scene_relation"] or "—",
+                q["answer"] or "·",
+            )
+            for q in session_report(self.store, session_id)["queries"]
+        ]
+
     def summary_lines(self, session: TeachingSession, summary: Any) -> tuple[list[str], list[str]]:
         """(what was saved, what the robot now knows) after `TeachingSession.finish`."""
         if summary is None:

@@ -81,7 +81,11 @@ async def test_whole_session_keeping_the_prior(make_app, db_path):
         assert app.screen.query_one("#session-table").row_count == 1
         details = text_of(app.screen, "#session-details")
         assert "'high above' taught by ada" in details and "score 1" in details
-        await press(pilot, "escape")
+        await press(pilot, "enter")  # the session's queries and answers
+        table = app.screen.query_one("#detail-queries")
+        assert table.row_count == queries
+        assert {table.get_row_at(i)[4] for i in range(queries)} == {"yes"}
+        await press(pilot, "escape", "escape")
         assert isinstance(app.screen, StartScreen)
 
 

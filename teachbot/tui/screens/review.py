@@ -16,6 +16,7 @@ class ReviewScreen(Screen[None]):
 
     BINDINGS: ClassVar[list[BindingType]] = [
         Binding("escape,b", "back", "back"),
+        Binding("enter", "open", "show queries", show=True),
         Binding("r", "resume", "resume this one"),
         Binding("q", "app.quit", "quit"),
     ]
@@ -23,7 +24,9 @@ class ReviewScreen(Screen[None]):
     def compose(self) -> ComposeResult:
         yield Header()
         with Vertical(id="review"):
-            yield Static("[b]Past sessions[/b] — ↑ ↓ to pick one", id="review-title")
+            yield Static(
+                "[b]Past sessions[/b] — ↑ ↓ pick one, enter shows its queries", id="review-title"
+            )
             yield DataTable(id="session-table", cursor_type="row", zebra_stripes=True)
             yield Static("", id="session-details")
         yield Footer()
@@ -63,6 +66,16 @@ class ReviewScreen(Screen[None]):
         if not self.rows:
             return None
         return self.rows[table.cursor_row]
+
+    def on_data_table_row_selected(self, event: DataTable.RowSelected) -> None:
+        self.action_open()
+
+    def action_open(self) -> None:
+        from teachbot.tui.screens.session_detail import SessionDetailScreen
+
+        row = self._selected()
+        if row is not None:
+            self.app.push_screen(SessionDetailScreen(row.id))
 
     def action_resume(self) -> None:
         row = self._selected()
