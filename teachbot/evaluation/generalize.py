@@ -41,7 +41,9 @@ DEMOS_PER_STEP = 5
 NEIGHBOURS = 8
 # Re-learning the prior after every step: a warm start from the previous prior with a
 # smaller iteration budget (measured: see the module's report in the project notes).
-FAST_RETRAIN = {"max_iter": 30, "max_outer": 2}
+# Keys a metric does not have are ignored (LMNN / χ²-LMNN: max_iter, max_outer; GB-LMNN:
+# lmnn_max_iter, n_estimators).
+FAST_RETRAIN = {"max_iter": 30, "max_outer": 2, "lmnn_max_iter": 30, "n_estimators": 20}
 
 Progress = Callable[[int, int], None] | None
 
@@ -454,13 +456,25 @@ class GeneralizeResult:
         }
 
 
-def _template(kind: str, path: Path, scenes, X, Y, preset, leaf, seed) -> None:
+def _base_database(path: Path, scenes, X, preset, leaf) -> None:
+    """The database D of the base scenes and their labels, with a Euclidean prior."""
+    from teachbot.metrics import baseline
     from teachbot.store import Store
     from teachbot.store.building import populate
 
-    prior = _fit(kind, X, Y, seed)
     with Store.create_empty(path) as store:
-        populate(store, scenes, X, prior, preset=preset, leaf=leaf)
+        populate(store, scenes, X, baseline("euclidean"), preset=preset, leaf=leaf)
+
+
+def _template(kind: str, path: Path, base: Path, X, Y, preset, seed) -> None:
+    """A copy of the base database whose prior is a metric of ``kind`` fitted on it."""
+    from teachbot.store import Store
+
+    shutil.copyfile(base, path)
+    if kind == "euclidean":
+        return
+    with Store.open(path, create=False) as store:
+        store.add_metric(_fit(kind, X, Y, seed), prior=True, preset=preset, note=f"{kind} prior")
 
 
 def run_generalize(
@@ -532,11 +546,14 @@ def run_generalize(
     with tempfile.TemporaryDirectory(prefix="teachbot-generalize-") as tmp:
         workdir = Path(tmp)
         jobs = []
+        say(f"writing the database of {len(base_scenes)} base scenes")
+        base_db = workdir / "base.sqlite"
+        _base_database(base_db, base_scenes, X_base, preset, leaf)
         for kind in metrics:
             began = time.perf_counter()
             say(f"learning the {kind} prior on {len(base_scenes)} base scenes")
             template = workdir / f"{kind}.template.sqlite"
-            _template(kind, template, base_scenes, X_base, Y_base, preset, leaf, seed)
+            _template(kind, template, base_db, X_base, Y_base, preset, seed)
             timings[kind] = {
                 "prior": round(time.perf_counter() - began, 2),
                 "sessions": 0.0,
@@ -565,6 +582,9 @@ def run_generalize(
             progress(0, len(jobs))
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+            # The slowest kinds first, so that the processes finish together.
+            cost = {"gb-lmnn": 0, "chi2-lmnn": 1, "lmnn": 2}
+            jobs.sort(key=lambda job: (cost.get(job.kind, 3), job.order))
             pending = {pool.submit(_run_order, job) for job in jobs}
             while pending:
                 finished, pending = wait(pending, return_when=FIRST_COMPLETED)
