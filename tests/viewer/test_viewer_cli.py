@@ -17,7 +17,7 @@ from teachbot.cli import main
 from teachbot.geometry import Pose
 from teachbot.scene import Placement, Scene, save_scene
 from tests.viewer.conftest import blue_mask, red_mask
-from tests.viewer.test_lifecycle import wait_gone
+from tests.viewer.test_viewer_lifecycle import wait_gone
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
@@ -46,7 +46,7 @@ def test_html_snapshot_of_two_scenes(tmp_path, capsys):
     page = out.read_text(encoding="utf-8")
     assert "MeshCat.Viewer" in page and "<script" in page
     assert "http://" not in page.split("<script>", 1)[0]  # self-contained: nothing to fetch
-    # Every drawing command is inline (how it renders is checked in test_render): at least
+    # Every drawing command is inline (how it renders is checked in test_viewer_render): at least
     # two meshes per scene, two captions and the table.
     assert page.count('fetch("data:application/octet-binary;base64,') >= 7
 
