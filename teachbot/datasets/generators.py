@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from teachbot.datasets import polygons
-from teachbot.datasets.analysis import ModelInfo
+from teachbot.datasets.analysis import Cavity, ModelInfo
 from teachbot.datasets.objects import BOTTLE, BOX, CONTAINER, CYLINDER, FLAT, UTENSIL, object_kind
 from teachbot.datasets.placement import ContactSearch, small_rotation, tilt_matrix, yaw_matrix
 from teachbot.datasets.relations import placement_facts, relation_from_facts
@@ -180,7 +180,9 @@ def _at_the_rim(
     return None
 
 
-def _on_the_rim(rng, ref, obj, search) -> PlacedPose | None:
+def _on_the_rim(
+    rng: np.random.Generator, ref: ModelInfo, obj: ModelInfo, search: ContactSearch
+) -> PlacedPose | None:
     """Rest the object on a container's rim, covering its opening (a lid on its box)."""
     opening = ref.cavity.opening
     aligned = _principal_yaw(ref.footprint)
@@ -203,32 +205,44 @@ def _on_the_rim(rng, ref, obj, search) -> PlacedPose | None:
     return None
 
 
-def on_top(rng, ref, obj, search):
+def on_top(
+    rng: np.random.Generator, ref: ModelInfo, obj: ModelInfo, search: ContactSearch
+) -> PlacedPose | None:
     if ref.cavity is not None:
         return _on_the_rim(rng, ref, obj, search)
     return _on_top_face(rng, ref, obj, search, np.eye(3))
 
 
-def on_top_corner(rng, ref, obj, search):
+def on_top_corner(
+    rng: np.random.Generator, ref: ModelInfo, obj: ModelInfo, search: ContactSearch
+) -> PlacedPose | None:
     return _at_the_rim(rng, ref, obj, search, corner=True)
 
 
-def over_the_edge(rng, ref, obj, search):
+def over_the_edge(
+    rng: np.random.Generator, ref: ModelInfo, obj: ModelInfo, search: ContactSearch
+) -> PlacedPose | None:
     return _at_the_rim(rng, ref, obj, search, corner=False)
 
 
-def lying_on_top(rng, ref, obj, search):
+def lying_on_top(
+    rng: np.random.Generator, ref: ModelInfo, obj: ModelInfo, search: ContactSearch
+) -> PlacedPose | None:
     return _on_top_face(rng, ref, obj, search, _lying_rotation(rng, infer_kind(obj)))
 
 
-def upside_down_on_top(rng, ref, obj, search):
+def upside_down_on_top(
+    rng: np.random.Generator, ref: ModelInfo, obj: ModelInfo, search: ContactSearch
+) -> PlacedPose | None:
     return _on_top_face(rng, ref, obj, search, UPSIDE_DOWN)
 
 
 # --------------------------------------------------------------------------- inside
 
 
-def inside(rng, ref, obj, search):
+def inside(
+    rng: np.random.Generator, ref: ModelInfo, obj: ModelInfo, search: ContactSearch
+) -> PlacedPose | None:
     """Stand the object in the cavity (or lay it down, if it lies and fits so); standing, a
     third of the time a little tilted against the container's wall (a can in a pot)."""
     cavity = ref.cavity
@@ -271,7 +285,9 @@ def inside(rng, ref, obj, search):
     return None
 
 
-def inside_inclined(rng, ref, obj, search):
+def inside_inclined(
+    rng: np.random.Generator, ref: ModelInfo, obj: ModelInfo, search: ContactSearch
+) -> PlacedPose | None:
     """Put the object's foot in the cavity and lean its top on the container."""
     cavity = ref.cavity
     if cavity is None:
@@ -335,23 +351,31 @@ def _beside(
     return rotation, translation
 
 
-def next_to(rng, ref, obj, search):
+def next_to(
+    rng: np.random.Generator, ref: ModelInfo, obj: ModelInfo, search: ContactSearch
+) -> PlacedPose | None:
     rotation = small_rotation(rng, NOISE_DEG) @ yaw_matrix(rng.uniform(0.0, 2 * np.pi))
     return _beside(rng, ref, obj, search, rotation, rng.uniform(0.001, 0.095))
 
 
-def next_to_far(rng, ref, obj, search):
+def next_to_far(
+    rng: np.random.Generator, ref: ModelInfo, obj: ModelInfo, search: ContactSearch
+) -> PlacedPose | None:
     rotation = small_rotation(rng, NOISE_DEG) @ yaw_matrix(rng.uniform(0.0, 2 * np.pi))
     return _beside(rng, ref, obj, search, rotation, rng.uniform(0.15, 0.33))
 
 
-def lying_next_to(rng, ref, obj, search):
+def lying_next_to(
+    rng: np.random.Generator, ref: ModelInfo, obj: ModelInfo, search: ContactSearch
+) -> PlacedPose | None:
     base = _lying_rotation(rng, infer_kind(obj))
     rotation = small_rotation(rng, NOISE_DEG) @ yaw_matrix(rng.uniform(0.0, 2 * np.pi)) @ base
     return _beside(rng, ref, obj, search, rotation, rng.uniform(0.01, 0.07))
 
 
-def inclined(rng, ref, obj, search):
+def inclined(
+    rng: np.random.Generator, ref: ModelInfo, obj: ModelInfo, search: ContactSearch
+) -> PlacedPose | None:
     """Foot on the table, top leaning on the reference, the centre of mass between the two."""
     flat = infer_kind(obj) == FLAT
     for _ in range(ATTEMPTS):
@@ -408,7 +432,7 @@ def _fits_top(ref: ModelInfo, obj: ModelInfo, base: np.ndarray) -> bool:
     return ref.flat_top and _fits(ref.top_polygon, _footprint(obj, base), 0.004)
 
 
-def _pair_on_top(ref, obj, ref_kind, obj_kind):
+def _pair_on_top(ref: ModelInfo, obj: ModelInfo, ref_kind: str, obj_kind: str) -> bool:
     if ref.cavity is not None:  # on the rim, over the opening: lids, plates, boards, boxes
         if obj_kind not in (FLAT, BOX):
             return False
@@ -417,7 +441,7 @@ def _pair_on_top(ref, obj, ref_kind, obj_kind):
     return _standing_kinds(obj_kind) and _fits_top(ref, obj, np.eye(3))
 
 
-def _pair_rim(ref, obj, ref_kind, obj_kind):
+def _pair_rim(ref: ModelInfo, obj: ModelInfo, ref_kind: str, obj_kind: str) -> bool:
     if not (
         ref.flat_top and len(ref.corners) >= 4 and obj_kind in (BOX, FLAT, CONTAINER, CYLINDER)
     ):
@@ -426,11 +450,11 @@ def _pair_rim(ref, obj, ref_kind, obj_kind):
     return bool(size[0] >= 0.04 and np.all(size <= _extents(ref.top_polygon) + 0.02))
 
 
-def _pair_lying_on_top(ref, obj, ref_kind, obj_kind):
+def _pair_lying_on_top(ref: ModelInfo, obj: ModelInfo, ref_kind: str, obj_kind: str) -> bool:
     return _lies(obj_kind, obj) and (_fits_top(ref, obj, LIE_X) or _fits_top(ref, obj, LIE_Y))
 
 
-def _pair_upside_down(ref, obj, ref_kind, obj_kind):
+def _pair_upside_down(ref: ModelInfo, obj: ModelInfo, ref_kind: str, obj_kind: str) -> bool:
     # Only objects with a flat rim or lid stand upside down: containers and cans.
     stands = obj_kind == CONTAINER or (
         obj_kind == CYLINDER and obj.flat_top and obj.top_inradius > 0.8 * obj.radius
@@ -438,14 +462,14 @@ def _pair_upside_down(ref, obj, ref_kind, obj_kind):
     return stands and _fits_top(ref, obj, UPSIDE_DOWN)
 
 
-def _fits_inside(cavity, obj: ModelInfo, base: np.ndarray) -> bool:
+def _fits_inside(cavity: Cavity, obj: ModelInfo, base: np.ndarray) -> bool:
     centroid_height = (base @ obj.centroid)[2] - (obj.vertices @ base[2]).min()
     return _fits(cavity.low, _footprint(obj, base), 0.003) and (
         centroid_height + cavity.floor < cavity.rim - 0.01
     )
 
 
-def _pair_inside(ref, obj, ref_kind, obj_kind):
+def _pair_inside(ref: ModelInfo, obj: ModelInfo, ref_kind: str, obj_kind: str) -> bool:
     cavity = ref.cavity
     if cavity is None:
         return False
@@ -454,7 +478,7 @@ def _pair_inside(ref, obj, ref_kind, obj_kind):
     return _lies(obj_kind, obj) and _fits_inside(cavity, obj, LIE_X)
 
 
-def _pair_inside_inclined(ref, obj, ref_kind, obj_kind):
+def _pair_inside_inclined(ref: ModelInfo, obj: ModelInfo, ref_kind: str, obj_kind: str) -> bool:
     cavity = ref.cavity
     if cavity is None or obj_kind not in (UTENSIL, BOTTLE, CYLINDER, BOX):
         return False
@@ -467,15 +491,15 @@ def _pair_inside_inclined(ref, obj, ref_kind, obj_kind):
     )
 
 
-def _pair_next_to(ref, obj, ref_kind, obj_kind):
+def _pair_next_to(ref: ModelInfo, obj: ModelInfo, ref_kind: str, obj_kind: str) -> bool:
     return _standing_kinds(obj_kind)
 
 
-def _pair_lying_next_to(ref, obj, ref_kind, obj_kind):
+def _pair_lying_next_to(ref: ModelInfo, obj: ModelInfo, ref_kind: str, obj_kind: str) -> bool:
     return _lies(obj_kind, obj)
 
 
-def _pair_inclined(ref, obj, ref_kind, obj_kind):
+def _pair_inclined(ref: ModelInfo, obj: ModelInfo, ref_kind: str, obj_kind: str) -> bool:
     if obj_kind not in (UTENSIL, BOTTLE, BOX, FLAT, CYLINDER) or ref.height < 0.04:
         return False
     if min(_extents(ref.footprint)) < 0.4 * max(_extents(obj.footprint)):
