@@ -101,12 +101,6 @@ class TeachApp(App[None]):
         else:
             self.push_screen(StartScreen())
 
-    def on_unmount(self) -> None:
-        with self._viewer_lock:
-            close = getattr(self.viewer, "close", None)
-            if close is not None:
-                close()
-
     def viewer_line(self) -> str:
         """Where the 3-D view is, or why there is none."""
         url = getattr(self.viewer, "url", None)
@@ -123,13 +117,24 @@ class TeachApp(App[None]):
             lambda: self.backend.start_session(relation, teacher, demos, self.options.neighbours),
             self.enter_session,
             name="start-session",
+            failed=self._fall_back_to_start,
         )
 
     def resume_session(self, session_id: int) -> None:
         """Load an unfinished session in a worker and continue where it stopped."""
         self.run_blocking(
-            lambda: self.backend.resume_session(session_id), self.enter_session, name="resume"
+            lambda: self.backend.resume_session(session_id),
+            self.enter_session,
+            name="resume",
+            failed=self._fall_back_to_start,
         )
+
+    def _fall_back_to_start(self, exc: BaseException) -> None:
+        # With --demos or --resume nothing is on screen yet: offer the start screen.
+        from teachbot.tui.screens.start import StartScreen
+
+        if len(self.screen_stack) == 1:
+            self.push_screen(StartScreen())
 
     def enter_session(self, session: Any) -> None:
         """Make ``session`` the current one and show the screen for its state."""

@@ -316,3 +316,14 @@ async def test_a_lost_3d_view_is_reported_and_teaching_goes_on(make_app):
         messages = [n.message for n in app._notifications]
         assert messages.count("3-D view: the meshcat server stopped") == 1
         assert app.session.queries[0].answer is True
+
+
+@run_async
+async def test_demos_that_cannot_start_a_session_fall_back_to_the_start_screen(make_app):
+    from tui_scenes import demo_sets
+
+    app = make_app(demos=demo_sets()[0].scenes, relation="   ")  # a blank name is refused
+    async with app.run_test(size=(80, 24), notifications=True) as pilot:
+        await settle(pilot)
+        assert isinstance(app.screen, StartScreen)
+        assert any("relation" in n.message for n in app._notifications)
