@@ -80,6 +80,8 @@ class Metric(BaseEstimator):
     name: ClassVar[str] = ""
     #: True when pairwise(A, A) is symmetric with a zero diagonal.
     symmetric: ClassVar[bool] = True
+    #: False for metrics that can measure distances without fitting (the baselines).
+    _needs_fit: ClassVar[bool] = True
 
     @property
     def block_sizes(self) -> tuple[int, ...] | None:

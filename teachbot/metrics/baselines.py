@@ -155,6 +155,8 @@ class Baseline(Metric):
         (39 → 18, 18, 3), else one block.
     """
 
+    _needs_fit = False
+
     def __init__(self, kind: str = "euclidean", blocks: Any = None) -> None:
         self.kind = kind
         self.blocks = blocks

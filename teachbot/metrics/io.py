@@ -59,10 +59,19 @@ def _header(metric: Metric) -> dict[str, Any]:
     }
 
 
+def _plain(value: Any) -> Any:
+    """numpy scalars in parameters as plain JSON numbers."""
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"parameter value {value!r} cannot be saved")
+
+
 def metric_to_bytes(metric: Metric) -> bytes:
-    """The npz content of ``metric``."""
-    header = json.dumps(_header(metric), sort_keys=True).encode("utf-8")
-    arrays = {} if metric.block_sizes is None and not metric._arrays() else metric._arrays()
+    """The npz content of ``metric`` (a learned metric must be fitted)."""
+    if metric.block_sizes is None and metric._needs_fit:
+        raise RuntimeError(f"{type(metric).__name__} is not fitted; nothing to save")
+    header = json.dumps(_header(metric), sort_keys=True, default=_plain).encode("utf-8")
+    arrays = metric._arrays() if metric.block_sizes is not None else {}
     buffer = io.BytesIO()
     np.savez_compressed(buffer, header=np.frombuffer(header, dtype=np.uint8), **arrays)
     return buffer.getvalue()

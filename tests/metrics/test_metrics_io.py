@@ -180,3 +180,17 @@ def test_zip_bomb_is_refused(monkeypatch):
         assert sum(i.file_size for i in archive.infolist()) > 1000
     with pytest.raises(InputError, match="refusing"):
         load_metric(data)
+
+
+def test_unfitted_learned_metric_cannot_be_saved(tmp_path):
+    with pytest.raises(RuntimeError):
+        make_metric("lmnn").save(tmp_path / "x.npz")
+    assert not (tmp_path / "x.npz").exists()
+
+
+def test_numpy_parameters_are_saved_as_numbers(small):
+    X, Y = small
+    metric = make_metric("lmnn", k=np.int64(2), margin=np.float64(1.0)).fit(X, Y)
+    loaded = load_metric(metric.to_bytes())
+    assert loaded.get_params()["k"] == 2
+    np.testing.assert_array_equal(loaded.pairwise(X), metric.pairwise(X))
