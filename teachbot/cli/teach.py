@@ -41,7 +41,7 @@ def open_store_with_progress(path: Path):
 
 def load_demo_files(paths: tuple[Path, ...]):
     """The scenes given with ``--demos`` (files or folders of ``.json`` files)."""
-    from teachbot.tui.backend import load_scene_files
+    from teachbot.tui.records import load_scene_files
 
     return load_scene_files(" ".join(str(p) for p in paths))
 

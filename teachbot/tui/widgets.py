@@ -12,7 +12,7 @@ from textual.app import ComposeResult
 from textual.containers import Horizontal, Vertical
 from textual.widgets import DataTable, Label, ProgressBar, Sparkline
 
-from teachbot.tui.backend import SceneSummary
+from teachbot.tui.records import SceneSummary
 
 _HISTOGRAM_LABELS = {"theta": "θ", "phi": "φ", "distance": "d"}
 ANSWER_TEXT = {True: "yes", False: "no", None: "·", "skipped": "skipped"}

@@ -14,7 +14,7 @@ from teachbot.geometry import Pose, load_model
 from teachbot.imitation import Grid
 from teachbot.scene import Placement, Scene
 from teachbot.store import Store
-from teachbot.tui.backend import DemoSet
+from teachbot.tui.records import DemoSet
 
 REFERENCES = ("tea_box", "book", "shoe_box", "cutting_board")
 OBJECTS = ("cup", "soda_can", "mug", "tuna_can", "salt_shaker")

@@ -1,0 +1,132 @@
+"""Plain records the teaching app's screens display, and how they are made from scenes.
+
+Nothing here touches the database: `teachbot.tui.backend` fills these records from it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from teachbot.descriptor import DEFAULT_PRESET, get_preset
+from teachbot.errors import InputError
+from teachbot.geometry import BUILTIN_PREFIX
+from teachbot.scene import Scene, load_scene
+
+
+@dataclass(frozen=True)
+class SceneSummary:
+    """What the app shows of a scene in text.
+
+    Attributes
+    ----------
+    name : str
+    reference, object : str
+        The two objects' model names (``builtin:`` dropped).
+    offset : tuple of float
+        The object's position relative to the gravity-aligned reference frame (m).
+    histograms : dict
+        ``theta`` / ``phi`` / ``distance`` → the descriptor's histogram values.
+    """
+
+    name: str
+    reference: str
+    object: str
+    offset: tuple[float, float, float]
+    histograms: dict[str, list[float]] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class DemoSet:
+    """A ready-made set of demonstrations of one relation."""
+
+    title: str
+    relation: str
+    scenes: list[Scene]
+
+
+@dataclass(frozen=True)
+class Placed:
+    """A pose search's outcome as the placement screen shows it.
+
+    Attributes
+    ----------
+    search : teachbot.imitation.SearchResult
+    scene : Scene or None
+        The two new objects with the object at the best pose (``None``: nothing feasible).
+    summary : SceneSummary or None
+        Its text summary.
+    """
+
+    search: Any
+    scene: Scene | None
+    summary: SceneSummary | None
+
+
+@dataclass(frozen=True)
+class SessionRow:
+    """One past or unfinished session as listed in the app."""
+
+    id: int
+    relation: str
+    teacher: str
+    status: str
+    answered: int
+    queries: int
+    eps_nn: float | None
+    decision: str | None
+    score: float | None
+    started: str
+
+
+def model_name(spec: str) -> str:
+    """A model spec as a person reads it: ``builtin:cup`` → ``cup``, a path → its file name."""
+    if spec.startswith(BUILTIN_PREFIX):
+        return spec[len(BUILTIN_PREFIX) :]
+    return Path(spec).name
+
+
+def summarize_scene(
+    scene: Scene, descriptor: Sequence[float] | None = None, preset: str = DEFAULT_PRESET
+) -> SceneSummary:
+    """The text summary of ``scene``; its descriptor is computed unless given."""
+    values = list(scene.descriptor(preset) if descriptor is None else descriptor)
+    histograms = {
+        block: [float(v) for v in values[sl]] for block, sl in get_preset(preset).blocks.items()
+    }
+    x, y, z = (float(v) for v in scene.relative_pose().translation)
+    return SceneSummary(
+        name=scene.name,
+        reference=model_name(scene.reference.model),
+        object=model_name(scene.object.model),
+        offset=(x, y, z),
+        histograms=histograms,
+    )
+
+
+def load_scene_files(text: str) -> list[Scene]:
+    """Scenes from a path the teacher typed: one scene file, several (space separated), or a folder.
+
+    Raises
+    ------
+    InputError
+        When nothing is given, a path does not exist, or a folder holds no ``.json`` file.
+    """
+    parts = text.split()
+    if not parts:
+        raise InputError("type a scene file or a folder of scene files")
+    paths: list[Path] = []
+    for part in parts:
+        path = Path(part).expanduser()
+        if path.is_dir():
+            found = sorted(path.glob("*.json"))
+            if not found:
+                raise InputError(f"no .json scene files in {path}")
+            paths.extend(found)
+        elif path.is_file():
+            paths.append(path)
+        else:
+            raise InputError(f"no such file or folder: {path}")
+    return [load_scene(path) for path in paths]
