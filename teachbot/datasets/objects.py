@@ -196,6 +196,7 @@ _LIBRARY: tuple[HouseholdObject, ...] = (
     HouseholdObject("book", FLAT, lambda: box_mesh((0.24, 0.17, 0.03))),
     HouseholdObject("cutting_board", FLAT, lambda: box_mesh((0.30, 0.20, 0.015))),
     HouseholdObject("small_box_lid", FLAT, lambda: _lid((0.168, 0.128, 0.02))),
+    HouseholdObject("small_box_flat_lid", FLAT, lambda: box_mesh((0.164, 0.124, 0.008))),
     HouseholdObject("pot_lid", FLAT, _pot_lid),
     HouseholdObject("plate", FLAT, lambda: _standing(plate_mesh(0.12, 0.022))),
     HouseholdObject("small_plate", FLAT, lambda: _standing(plate_mesh(0.08, 0.016))),
