@@ -168,9 +168,10 @@ def _at_the_rim(
         xy = target - centre_offset
         placed = footprint + xy
         covered = int(polygons.contains(placed, corners, 0.01).sum())
-        if corner and covered != 1:
+        near = int(polygons.contains(placed, corners, -0.005).sum())  # clear of the others
+        if corner and (covered != 1 or near != 1):
             continue
-        if not corner and (covered or not 0.2 <= polygons.outside_fraction(placed, top) <= 0.45):
+        if not corner and (near or not 0.2 <= polygons.outside_fraction(placed, top) <= 0.45):
             continue
         if not polygons.contains(top, target[None], 0.01)[0]:
             continue  # the centre of mass must be well supported
@@ -447,7 +448,7 @@ def _pair_rim(ref: ModelInfo, obj: ModelInfo, ref_kind: str, obj_kind: str) -> b
     ):
         return False
     size = _extents(_footprint(obj, np.eye(3)))
-    return bool(size[0] >= 0.04 and np.all(size <= _extents(ref.top_polygon) + 0.02))
+    return bool(size[0] >= 0.04 and np.all(size <= _extents(ref.top_polygon)))
 
 
 def _pair_lying_on_top(ref: ModelInfo, obj: ModelInfo, ref_kind: str, obj_kind: str) -> bool:
