@@ -18,11 +18,13 @@ import math
 import os
 import threading
 import time
+import weakref
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial import Delaunay, QhullError
 from scipy.spatial.transform import Rotation
 
 from teachbot.descriptor import DEFAULT_PRESET, Preset, describe_poses, get_preset
@@ -43,6 +45,8 @@ MAX_GRID_GROWTH = 3
 SETTLE_CLEARANCE = 0.001
 _SETTLE_STEP = 0.005
 _SETTLE_BISECTIONS = 10
+# Mesh vertices this close (m) to the table or the reference count as support points.
+CONTACT_TOLERANCE = 0.003
 
 
 # --------------------------------------------------------------------------- the grid
@@ -321,6 +325,51 @@ def settle_pose(
     return None
 
 
+_CENTRES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _centre_of_mass(model: ObjectModel) -> np.ndarray:
+    """Centre of mass of a solid mesh (its surface centroid when it is not watertight)."""
+    centre = _CENTRES.get(model)
+    if centre is None:
+        mesh = model.mesh
+        centre = np.asarray(mesh.center_mass if mesh.is_watertight else mesh.centroid, dtype=float)
+        _CENTRES[model] = centre
+    return centre
+
+
+def is_stable(
+    reference_model: ObjectModel,
+    object_model: ObjectModel,
+    pose: Pose,
+    tolerance: float = CONTACT_TOLERANCE,
+) -> bool:
+    """Whether the resting object stays put: its centre of mass is over its support.
+
+    The support points are the object's mesh vertices within ``tolerance`` (m) of the
+    table or of the reference's surface; the object is stable when the vertical line
+    through its centre of mass crosses their convex hull (seen from above).  A tilted object
+    standing on one rim point, or a pose that touches nothing, is not.
+    """
+    vertices = pose.apply(object_model.mesh.vertices)
+    support = [vertices[vertices[:, 2] <= tolerance]]
+    bounds = reference_model.bounds
+    near = np.all((vertices >= bounds[0] - tolerance) & (vertices <= bounds[1] + tolerance), axis=1)
+    if near.any():
+        import trimesh
+
+        _, gap, _ = trimesh.proximity.closest_point(reference_model.mesh, vertices[near])
+        support.append(vertices[near][gap <= tolerance])
+    points = np.concatenate(support)[:, :2]
+    if len(points) < 3:
+        return False
+    centre = pose.apply(_centre_of_mass(object_model)[None])[0, :2]
+    try:
+        return bool(Delaunay(points).find_simplex(centre) >= 0)
+    except QhullError:  # all support points on a line
+        return False
+
+
 def is_feasible(
     reference_model: ObjectModel,
     object_model: ObjectModel,
@@ -333,11 +382,13 @@ def is_feasible(
 
     Infeasible: the object's lowest point below the table (z < 0), its mesh intersecting
     the reference's (python-fcl; touching counts as collision), one object inside the
-    other's closed volume, and with ``require_support`` a floating object: one that would
-    fall farther than ``support_tolerance`` (m) before resting on the reference or the table.
+    other's closed volume, and with ``require_support`` a floating object (one that would
+    fall farther than ``support_tolerance`` (m) before resting on the reference or the
+    table) or one that would tip over once resting (`is_stable`).
     """
     if require_support:
-        return settle_pose(reference_model, object_model, pose, support_tolerance) is not None
+        settled = settle_pose(reference_model, object_model, pose, support_tolerance)
+        return settled is not None and is_stable(reference_model, object_model, settled)
     return _free(reference_model, object_model, pose)
 
 
@@ -457,6 +508,8 @@ def _select_feasible(
         if require_support:
             pose = settle_pose(reference_model, object_model, pose, support_tolerance)
             if pose is None or any(_same_pose(pose, c.pose) for c in found):
+                continue
+            if not is_stable(reference_model, object_model, pose):
                 continue
         elif not _free(reference_model, object_model, pose):
             continue
@@ -606,7 +659,10 @@ def search_pose(
     infeasible when the object's lowest point lies below the table (z < 0), when it
     collides with the reference (python-fcl mesh check; touching counts as collision), when
     one object lies inside the other's closed volume, and with ``require_support`` when it
-    floats (farther than ``support_tolerance`` from both the table and the reference).
+    floats or would tip over: each pose is then lowered straight down onto the reference or
+    the table (`settle_pose`; rejected when that is farther than ``support_tolerance``), kept
+    only when its centre of mass is over its support points (`is_stable`), and reported
+    with the loss of the settled pose.
 
     Parameters
     ----------
@@ -632,7 +688,7 @@ def search_pose(
         Refine around the best grid poses with two rounds of finer local grids (half, then
         a quarter of the grid step) that also tilt the rotation by a few degrees.
     require_support : bool
-        Reject floating poses.
+        Settle poses onto their support; reject floating and tipping ones.
     support_tolerance : float, optional
         Largest gap (m) that still counts as resting; default: the grid step.
     progress : callable(done, total), optional
