@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import base64
+import contextlib
 import io
 import itertools
 import json
@@ -149,7 +150,13 @@ class HeadlessPage:
     def close(self) -> None:
         socket = getattr(self, "_socket", None)
         if socket is not None:
-            socket.close()
+            # Inside our loop: outside it, tornado looks for a current loop, which other
+            # tests may have unset.
+            async def close_socket() -> None:
+                socket.close()
+
+            with contextlib.suppress(Exception):
+                self._loop.run_until_complete(close_socket())
         self._loop.close()
         if self.process.poll() is None:
             self.process.terminate()
