@@ -90,7 +90,9 @@ def test_review_screen(snap_compare, snapshot_app, db_path):
         for answer in (True, False, True, True):
             done.answer(answer)
         done.decide()
-        done.imitate(load_model("builtin:tea_box"), load_model("builtin:cup"), **SEARCH_OPTIONS)
+        done.imitate(
+            load_model("builtin:tui_small_box"), load_model("builtin:tui_cup"), **SEARCH_OPTIONS
+        )
         done.score(0.5)
         done.finish()
         TeachingSession.start(store, "diagonal", "bo", sets[1].scenes, 3).answer(True)

@@ -10,14 +10,37 @@ from pathlib import Path
 
 import numpy as np
 
-from teachbot.geometry import Pose, load_model
+from teachbot.geometry import (
+    Pose,
+    box_mesh,
+    cylinder_mesh,
+    load_model,
+    open_cup_mesh,
+    register_builtin,
+)
 from teachbot.imitation import Grid
 from teachbot.scene import Placement, Scene
 from teachbot.store import Store
 from teachbot.tui.records import DemoSet
 
-REFERENCES = ("tea_box", "book", "shoe_box", "cutting_board")
-OBJECTS = ("cup", "soda_can", "mug", "tuna_can", "salt_shaker")
+# Test objects built from the core shape builders, so that the tests (and their snapshots)
+# do not move when the household library is retuned.
+_SHAPES = {
+    "tui_small_box": lambda: box_mesh((0.14, 0.08, 0.065)),
+    "tui_book": lambda: box_mesh((0.24, 0.17, 0.03)),
+    "tui_big_box": lambda: box_mesh((0.32, 0.19, 0.115)),
+    "tui_board": lambda: box_mesh((0.30, 0.20, 0.015)),
+    "tui_cup": lambda: open_cup_mesh(0.04, 0.09),
+    "tui_can": lambda: cylinder_mesh(0.033, 0.122, sections=24),
+    "tui_mug": lambda: open_cup_mesh(0.05, 0.095),
+    "tui_flat_can": lambda: cylinder_mesh(0.043, 0.04, sections=24),
+    "tui_shaker": lambda: cylinder_mesh(0.021, 0.09, sections=16),
+}
+for _name, _factory in _SHAPES.items():
+    register_builtin(_name, _factory)
+
+REFERENCES = ("tui_small_box", "tui_book", "tui_big_box", "tui_board")
+OBJECTS = ("tui_cup", "tui_can", "tui_mug", "tui_flat_can", "tui_shaker")
 BASE_RELATIONS = ("on top", "next to", "behind")
 HELD_OUT = ("high above", "diagonal")
 
