@@ -148,20 +148,23 @@ class HeadlessPage:
         return np.asarray(Image.open(io.BytesIO(data)).convert("RGB")).astype(int)
 
     def close(self) -> None:
-        socket = getattr(self, "_socket", None)
-        if socket is not None:
-            # Inside our loop: outside it, tornado looks for a current loop, which other
-            # tests may have unset.
-            async def close_socket() -> None:
-                socket.close()
+        """End the DevTools connection and the browser (always the browser, whatever fails)."""
+        try:
+            socket = getattr(self, "_socket", None)
+            if socket is not None:
+                # Inside our loop: outside it, tornado looks for a current loop, which other
+                # tests may have unset.
+                async def close_socket() -> None:
+                    socket.close()
 
-            with contextlib.suppress(Exception):
-                self._loop.run_until_complete(close_socket())
-        self._loop.close()
-        if self.process.poll() is None:
-            self.process.terminate()
-            try:
-                self.process.wait(10)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-                self.process.wait()
+                with contextlib.suppress(Exception):
+                    self._loop.run_until_complete(close_socket())
+            self._loop.close()
+        finally:
+            if self.process.poll() is None:
+                self.process.terminate()
+                try:
+                    self.process.wait(10)
+                except subprocess.TimeoutExpired:
+                    self.process.kill()
+                    self.process.wait()
