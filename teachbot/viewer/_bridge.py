@@ -11,6 +11,7 @@ also send without delay (TCP_NODELAY): a switch is about ten small messages.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib.util
 import os
 import socket
@@ -87,6 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--parent", type=int, default=None, help="exit when this process is gone")
     parser.add_argument("--host", default="127.0.0.1")
+    parser.add_argument("--log", default=None, help="this server's log file, removed if orphaned")
     args = parser.parse_args(argv)
 
     import tornado.ioloop
@@ -108,6 +110,10 @@ def main(argv: list[str] | None = None) -> int:
         bridge.run()
     except KeyboardInterrupt:
         pass
+    if args.parent is not None and os.getppid() != args.parent and args.log:
+        # Orphaned: nobody is left to clean up after us.
+        with contextlib.suppress(OSError):
+            os.unlink(args.log)
     return 0
 
 

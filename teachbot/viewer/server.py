@@ -211,6 +211,7 @@ def start_server(timeout: float = START_TIMEOUT) -> ServerProcess:
     fd, name = tempfile.mkstemp(prefix="teachbot-meshcat-", suffix=".log")
     log_path = Path(name)
     command = [sys.executable, "-u", str(BRIDGE_SCRIPT), "--parent", str(os.getpid())]
+    command += ["--log", str(log_path)]
     with os.fdopen(fd, "wb") as log:
         process = subprocess.Popen(
             command, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, close_fds=True
