@@ -327,3 +327,19 @@ async def test_demos_that_cannot_start_a_session_fall_back_to_the_start_screen(m
         await settle(pilot)
         assert isinstance(app.screen, StartScreen)
         assert any("relation" in n.message for n in app._notifications)
+
+
+@run_async
+async def test_a_session_finished_elsewhere_is_reported_not_fatal(make_app):
+    from teachbot.teaching import TeachingSession
+
+    app = make_app()
+    async with app.run_test(size=(80, 24), notifications=True) as pilot:
+        await start_first_demo_set(pilot)
+        other = TeachingSession.resume(app.backend.store, app.session.id)  # another window
+        for _ in other.queries:
+            other.answer(True)
+        other.finish()
+        await press(pilot, "y")
+        assert any("finished" in n.message for n in app._notifications)
+        assert app.is_running and isinstance(app.screen, QueriesScreen)

@@ -11,6 +11,7 @@ from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
 from textual.widgets import Footer, Header, Input, Label, ProgressBar, Select, Static
 
+from teachbot.errors import InputError
 from teachbot.tui.widgets import SceneCard
 
 SCORES = {"1": (1.0, "good"), "5": (0.5, "half right"), "0": (0.0, "wrong")}
@@ -195,13 +196,20 @@ class PlacementScreen(Screen[None]):
         )
 
     def action_score(self, key: str) -> None:
+        if self._cancel is not None:
+            self.notify("A search is running; score its result when it is done.")
+            return
         placed = self.result is not None and self.result.summary is not None
         if self._scored or not (placed or (self.result is None and self._stored)):
             self.notify("Place the objects first (p).")
             return
         value, words = SCORES[key]
+        try:
+            self.app.session.score(value)
+        except InputError as exc:  # e.g. the session was finished elsewhere meanwhile
+            self.notify(str(exc), severity="error")
+            return
         self._scored = True
-        self.app.session.score(value)
         self._status(f"Scored {words}; saving…")
         self.app.finish_session()
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, ClassVar
 
 from textual.app import ComposeResult
@@ -10,6 +11,7 @@ from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
 from textual.widgets import Footer, Header, Static
 
+from teachbot.errors import InputError
 from teachbot.tui.widgets import AnswerTable, QueryProgress, SceneCard, answer_text
 
 
@@ -103,33 +105,38 @@ class QueriesScreen(Screen[None]):
 
     # ------------------------------------------------------------------ actions
 
+    def _apply(self, change: Callable[[], Any], keep_cursor: bool = False) -> None:
+        """Apply a change to the session (committed at once) and show the result."""
+        try:
+            change()
+        except InputError as exc:  # e.g. the session was finished in another window
+            self.notify(str(exc), severity="error")
+            return
+        self.refresh_view(keep_cursor=keep_cursor)
+
     def action_answer(self, yes: bool) -> None:
         table = self.query_one(AnswerTable)
         if table.has_focus:
             number = table.selected_query()
             if number is None:
                 return
-            self.session.answer(yes, index=number - 1)
-            self.refresh_view(keep_cursor=True)
+            self._apply(lambda: self.session.answer(yes, index=number - 1), keep_cursor=True)
             return
         if self.session.current is None:
             self.notify("Every query is answered: enter to decide, tab to change one.")
             return
-        self.session.answer(yes)
-        self.refresh_view()
+        self._apply(lambda: self.session.answer(yes))
 
     def action_skip(self) -> None:
         if self.session.current is None:
             return
-        self.session.skip()
-        self.refresh_view()
+        self._apply(self.session.skip)
 
     def action_undo(self) -> None:
         if not any(q.answer is not None for q in self.session.queries):
             self.notify("Nothing to undo.")
             return
-        self.session.undo()
-        self.refresh_view()
+        self._apply(self.session.undo)
 
     def action_change(self) -> None:
         table = self.query_one(AnswerTable)
