@@ -38,6 +38,8 @@ TABLE_TOLERANCE = 1e-4
 # Translations per descriptor call: small enough for prompt progress and cancel, large
 # enough that the kernel's per-rotation work is shared by many poses.
 DEFAULT_CHUNK = 1024
+# Feasibility checks per search at most (each costs a collision query, more with support).
+DEFAULT_MAX_CHECKS = 5000
 # `grid_for` may grow the default grid's translation count by at most this factor.
 MAX_GRID_GROWTH = 3
 # Settling a pose onto its support (require_support): the gap left above a contact (m),
@@ -492,6 +494,8 @@ def _select_feasible(
     top: int,
     require_support: bool,
     support_tolerance: float,
+    max_checks: int = 1 << 62,
+    cancel: threading.Event | None = None,
 ) -> tuple[list[Candidate], int]:
     """Walk poses in order of loss; keep the first ``top`` feasible ones.
 
@@ -501,7 +505,9 @@ def _select_feasible(
     found: list[Candidate] = []
     checked = 0
     for i in order:
-        if not np.isfinite(loss[i]):
+        if not np.isfinite(loss[i]) or checked >= max_checks:
+            break
+        if cancel is not None and checked % 64 == 0 and cancel.is_set():
             break
         checked += 1
         pose = _pose(rotations[rotation_index[i]], translations[i])
@@ -649,6 +655,7 @@ def search_pose(
     cancel: threading.Event | None = None,
     workers: int | None = None,
     chunk: int = DEFAULT_CHUNK,
+    max_checks: int = DEFAULT_MAX_CHECKS,
 ) -> SearchResult:
     """Find poses of the object that imitate the demonstrations (paper §6.2).
 
@@ -701,6 +708,9 @@ def search_pose(
         parallelises itself (numba), else the number of cores.
     chunk : int
         Translations per descriptor call.
+    max_checks : int
+        At most this many poses are checked for feasibility (in order of loss); the walk
+        also stops when ``cancel`` is set.
 
     Returns
     -------
@@ -790,12 +800,14 @@ def search_pose(
         want,
         require_support,
         tolerance,
+        max_checks,
+        cancel,
     )
     if require_support:
         found = _rescore(found, demos, metric, ref_points, obj_points, preset)
     timings["feasibility"] = time.perf_counter() - began
     evaluated = ev.evaluated
-    cancelled = ev.cancelled
+    cancelled = ev.cancelled or bool(cancel is not None and cancel.is_set())
 
     if refine and found and not cancelled:
         began = time.perf_counter()
@@ -836,6 +848,8 @@ def search_pose(
             top,
             require_support,
             tolerance,
+            max_checks,
+            cancel,
         )
         checked += more
         if require_support:
