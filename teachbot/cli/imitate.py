@@ -14,7 +14,7 @@ from teachbot.cli.common import db_option, emit_json, info, json_option, seed_op
 from teachbot.descriptor import DEFAULT_PRESET, PRESETS, Preset, get_preset
 from teachbot.errors import InputError
 from teachbot.geometry import DEFAULT_LEAF, Pose, load_model
-from teachbot.imitation import DEFAULT_GRID, Grid, SearchResult, search_pose
+from teachbot.imitation import DEFAULT_GRID, Grid, SearchResult, check_inputs, search_pose
 from teachbot.scene import Placement, Scene, load_scene, save_scene
 
 
@@ -211,6 +211,7 @@ def imitate(
     demos = [load_scene(path) for path in demo_paths]
     descriptors = np.stack([scene.descriptor(preset_obj, leaf) for scene in demos])
     metric, origin = resolve_metric(metric_name, db_path, preset_obj, leaf, seed)
+    check_inputs(descriptors, metric, preset_obj)  # a preset mismatch fails before any output
     info(f"metric: {origin}")
 
     def search(progress, cancel) -> SearchResult:

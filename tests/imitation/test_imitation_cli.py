@@ -1,0 +1,176 @@
+"""`teachbot imitate` and `teachbot eval generalize` from the command line: output and bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import COARSE, EuclideanMetric
+
+from teachbot.cli import main
+from teachbot.geometry import Pose
+from teachbot.scene import Placement, Scene, load_scene, save_scene
+
+
+class _FittedMetric(EuclideanMetric):
+    """A stand-in for a prior fitted on iros2017 descriptors (blocks 18, 18, 3)."""
+
+    name = "lmnn"
+    block_sizes = (18, 18, 3)
+
+
+@pytest.fixture()
+def demo(tmp_path):
+    scene = Scene(
+        "demo",
+        Placement("builtin:box", Pose()),
+        Placement("builtin:cylinder", Pose(np.array([0.0, 0.0, 0.101]))),
+        relation="on_top",
+    )
+    return save_scene(scene, tmp_path / "demo.json")
+
+
+@pytest.fixture()
+def fake_prior(monkeypatch):
+    import teachbot.cli.imitate as imitate
+
+    monkeypatch.setattr(imitate, "resolve_metric", lambda *args: (_FittedMetric(), "test prior"))
+
+
+def _run(args, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(args)
+    out, err = capsys.readouterr()
+    return exit_info.value.code, out, err
+
+
+def _grid_args():
+    return ["--step", str(COARSE.step), "--rotations", "2"]
+
+
+def test_imitate_json_and_scene_file(demo, tmp_path, capsys, fake_prior):
+    out_file = tmp_path / "placed.json"
+    try:
+        main(
+            [
+                "imitate",
+                "--demo",
+                str(demo),
+                "--reference",
+                "builtin:box",
+                "--object",
+                "builtin:cylinder",
+                "--top",
+                "2",
+                "--json",
+                "--out",
+                str(out_file),
+                *_grid_args(),
+            ]
+        )
+    except SystemExit as exc:
+        assert exc.code in (0, None)
+    out, _ = capsys.readouterr()
+    payload = json.loads(out)
+    assert len(payload["poses"]) == 2
+    assert payload["evaluated"] == 2 * len(COARSE.translations())
+    best = payload["poses"][0]
+    assert (
+        set(best) == {"translation", "rotation", "loss", "collision_free"}
+        and best["collision_free"]
+    )
+    placed = load_scene(out_file)
+    assert placed.reference.model == "builtin:box" and placed.relation == "on_top"
+    assert np.allclose(placed.object.pose.translation, best["translation"])
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--preset", "paper-text"], "preset"),
+        (["--grid-z", "0.2", "0.1"], "empty"),
+        (["--top", "0"], "--top"),
+    ],
+)
+def test_imitate_bad_options_exit_2(demo, capsys, fake_prior, extra, message):
+    code, out, err = _run(
+        [
+            "imitate",
+            "--demo",
+            str(demo),
+            "--reference",
+            "builtin:box",
+            "--object",
+            "builtin:cylinder",
+            *_grid_args(),
+            *extra,
+        ],
+        capsys,
+    )
+    assert code == 2
+    assert out == ""
+    assert err.startswith("error:") and message in err and err.count("\n") == 1
+
+
+def test_imitate_unloadable_model_exit_2(demo, tmp_path, capsys, fake_prior):
+    broken = tmp_path / "broken.obj"
+    broken.write_text("this is not a mesh\n")
+    for spec in (str(tmp_path / "missing.obj"), str(broken), "builtin:no_such_thing"):
+        code, _, err = _run(
+            ["imitate", "--demo", str(demo), "--reference", spec, "--object", "builtin:cylinder"],
+            capsys,
+        )
+        assert code == 2, spec
+        assert err.startswith("error:") and err.count("\n") == 1
+
+
+def test_imitate_bad_demo_file_exit_2(tmp_path, capsys, fake_prior):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    code, _, err = _run(
+        [
+            "imitate",
+            "--demo",
+            str(bad),
+            "--reference",
+            "builtin:box",
+            "--object",
+            "builtin:cylinder",
+        ],
+        capsys,
+    )
+    assert code == 2 and "bad.json" in err
+
+
+def test_console_script_exit_code_is_2(demo):
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "teachbot",
+            "imitate",
+            "--demo",
+            str(demo),
+            "--reference",
+            "builtin:box",
+            "--object",
+            "builtin:cylinder",
+            "--metric",
+            "nonsense",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 2
+    assert "unknown metric" in result.stderr and result.stdout == ""
+
+
+def test_eval_generalize_bad_options_exit_2(capsys):
+    for args in (["--orders", "0"], ["--metrics", "lmnn,bogus"], ["--plot", "curve.txt"]):
+        code, out, err = _run(["eval", "generalize", *args], capsys)
+        assert code == 2, args
+        assert out == "" and err.startswith("error:")
