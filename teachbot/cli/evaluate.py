@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import time
 from pathlib import Path
 from typing import Any
 
@@ -129,7 +130,12 @@ def knn(dataset_dir: Path | None, split_count: int, k: int, seed: int, as_json: 
         def progress(done: int, total: int, label: str) -> None:
             bar.update(task, completed=done, total=total, description=label)
 
+        start = time.perf_counter()
         result = knn_experiment(X, base.similarity(), splits[:split_count], k=k, progress=progress)
+    info(
+        f"{len(result.methods)} methods × {result.splits} splits in "
+        f"{time.perf_counter() - start:.1f} s"
+    )
     if as_json:
         emit_json(result.to_json())
         return
