@@ -29,7 +29,7 @@ from scipy.spatial.transform import Rotation
 
 from teachbot.descriptor import DEFAULT_PRESET, Preset, describe_poses, get_preset
 from teachbot.errors import InputError
-from teachbot.geometry import DEFAULT_LEAF, ObjectModel, Pose, in_collision
+from teachbot.geometry import DEFAULT_LEAF, ObjectModel, Pose, distance, in_collision
 
 Progress = Callable[[int, int], None]
 
@@ -49,6 +49,8 @@ _SETTLE_STEP = 0.005
 _SETTLE_BISECTIONS = 10
 # Mesh vertices this close (m) to the table or the reference count as support points.
 CONTACT_TOLERANCE = 0.003
+# An object standing on the table this close (m) to the reference leans on it.
+LEAN_TOLERANCE = 0.006
 
 
 # --------------------------------------------------------------------------- the grid
@@ -350,8 +352,9 @@ def is_stable(
 
     The support points are the object's mesh vertices within ``tolerance`` (m) of the
     table or of the reference's surface; the object is stable when the vertical line
-    through its centre of mass crosses their convex hull (seen from above).  A tilted object
-    standing on one rim point, or a pose that touches nothing, is not.
+    through its centre of mass crosses their convex hull (seen from above), or when it
+    stands on the table within `LEAN_TOLERANCE` of the reference (leaning on it).  A tilted
+    object standing on one rim point in the open, or a pose that touches nothing, is not.
     """
     vertices = pose.apply(object_model.mesh.vertices)
     support = [vertices[vertices[:, 2] <= tolerance]]
@@ -362,6 +365,8 @@ def is_stable(
 
         _, gap, _ = trimesh.proximity.closest_point(reference_model.mesh, vertices[near])
         support.append(vertices[near][gap <= tolerance])
+    if len(support[0]) and distance(reference_model, Pose(), object_model, pose) <= LEAN_TOLERANCE:
+        return True  # foot on the table, leaning on the reference: propped up
     points = np.concatenate(support)[:, :2]
     if len(points) < 3:
         return False
@@ -379,6 +384,7 @@ def is_feasible(
     *,
     require_support: bool = False,
     support_tolerance: float = 0.02,
+    require_stable: bool = False,
 ) -> bool:
     """Whether the object at ``pose`` may stand there next to the reference at the origin.
 
@@ -386,11 +392,14 @@ def is_feasible(
     the reference's (python-fcl; touching counts as collision), one object inside the
     other's closed volume, and with ``require_support`` a floating object (one that would
     fall farther than ``support_tolerance`` (m) before resting on the reference or the
-    table) or one that would tip over once resting (`is_stable`).
+    table), and with ``require_stable`` too one that would tip over once resting
+    (`is_stable`).
     """
     if require_support:
         settled = settle_pose(reference_model, object_model, pose, support_tolerance)
-        return settled is not None and is_stable(reference_model, object_model, settled)
+        if settled is None:
+            return False
+        return not require_stable or is_stable(reference_model, object_model, settled)
     return _free(reference_model, object_model, pose)
 
 
@@ -496,6 +505,7 @@ def _select_feasible(
     support_tolerance: float,
     max_checks: int = 1 << 62,
     cancel: threading.Event | None = None,
+    require_stable: bool = False,
 ) -> tuple[list[Candidate], int]:
     """Walk poses in order of loss; keep the first ``top`` feasible ones.
 
@@ -515,7 +525,7 @@ def _select_feasible(
             pose = settle_pose(reference_model, object_model, pose, support_tolerance)
             if pose is None or any(_same_pose(pose, c.pose) for c in found):
                 continue
-            if not is_stable(reference_model, object_model, pose):
+            if require_stable and not is_stable(reference_model, object_model, pose):
                 continue
         elif not _free(reference_model, object_model, pose):
             continue
@@ -651,6 +661,7 @@ def search_pose(
     refine: bool = False,
     require_support: bool = False,
     support_tolerance: float | None = None,
+    require_stable: bool = False,
     progress: Progress | None = None,
     cancel: threading.Event | None = None,
     workers: int | None = None,
@@ -666,10 +677,10 @@ def search_pose(
     infeasible when the object's lowest point lies below the table (z < 0), when it
     collides with the reference (python-fcl mesh check; touching counts as collision), when
     one object lies inside the other's closed volume, and with ``require_support`` when it
-    floats or would tip over: each pose is then lowered straight down onto the reference or
-    the table (`settle_pose`; rejected when that is farther than ``support_tolerance``), kept
-    only when its centre of mass is over its support points (`is_stable`), and reported
-    with the loss of the settled pose.
+    floats: each pose is then lowered straight down onto the reference or the table
+    (`settle_pose`; rejected when that is farther than ``support_tolerance``) and reported
+    with the loss of the settled pose; ``require_stable`` also rejects settled poses that
+    would tip over (`is_stable`).
 
     Parameters
     ----------
@@ -695,9 +706,12 @@ def search_pose(
         Refine around the best grid poses with two rounds of finer local grids (half, then
         a quarter of the grid step) that also tilt the rotation by a few degrees.
     require_support : bool
-        Settle poses onto their support; reject floating and tipping ones.
+        Settle poses onto their support; reject floating ones.
     support_tolerance : float, optional
         Largest gap (m) that still counts as resting; default: the grid step.
+    require_stable : bool
+        With ``require_support``: also reject poses whose centre of mass is not over their
+        support points (leaning on the reference counts as supported).
     progress : callable(done, total), optional
         Called after each chunk of poses (from worker threads); ``done`` reaches ``total``.
     cancel : threading.Event, optional
@@ -802,6 +816,7 @@ def search_pose(
         tolerance,
         max_checks,
         cancel,
+        require_stable,
     )
     if require_support:
         found = _rescore(found, demos, metric, ref_points, obj_points, preset)
@@ -850,6 +865,7 @@ def search_pose(
             tolerance,
             max_checks,
             cancel,
+            require_stable,
         )
         checked += more
         if require_support:

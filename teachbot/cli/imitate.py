@@ -160,7 +160,12 @@ def _relative_model(spec: str, out: Path) -> str:
 @click.option(
     "--require-support",
     is_flag=True,
-    help="Reject floating poses (not resting on the table or the reference).",
+    help="Settle poses onto the table or the reference; reject floating ones.",
+)
+@click.option(
+    "--require-stable",
+    is_flag=True,
+    help="With --require-support: also reject poses that would tip over.",
 )
 @db_option
 @seed_option
@@ -181,6 +186,7 @@ def imitate(
     step,
     refine: bool,
     require_support: bool,
+    require_stable: bool,
     db_path: Path | None,
     seed: int,
     as_json: bool,
@@ -227,7 +233,8 @@ def imitate(
             seed=seed,
             top=top,
             refine=refine,
-            require_support=require_support,
+            require_support=require_support or require_stable,
+            require_stable=require_stable,
             progress=progress,
             cancel=cancel,
         )

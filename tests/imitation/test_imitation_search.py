@@ -267,3 +267,18 @@ def test_support_search_returns_resting_poses(box, cylinder, euclidean, on_top_d
         on_top_descriptor, euclidean, box, cylinder, [c.pose for c in result.poses]
     )
     assert np.allclose(losses, [c.loss for c in result.poses])
+
+
+def test_stability_rejects_a_cylinder_balanced_on_its_rim(box, cylinder):
+    from teachbot.imitation import is_stable, settle_pose
+
+    upright = settle_pose(box, cylinder, Pose(np.array([0.25, 0.0, 0.01])), max_drop=0.02)
+    assert is_stable(box, cylinder, upright)
+    tilt = np.array([np.cos(np.pi / 8), np.sin(np.pi / 8), 0.0, 0.0])  # 45° about x
+    lowest = Pose(np.zeros(3), tilt).apply(cylinder.mesh.vertices)[:, 2].min()
+    on_rim = Pose(np.array([0.3, 0.0, -lowest + 0.001]), tilt)
+    settled = settle_pose(box, cylinder, on_rim, max_drop=0.02)
+    assert settled is not None  # it rests on the table …
+    assert not is_stable(box, cylinder, settled)  # … but would tip over
+    assert is_feasible(box, cylinder, on_rim, require_support=True)
+    assert not is_feasible(box, cylinder, on_rim, require_support=True, require_stable=True)
