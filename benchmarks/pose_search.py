@@ -133,25 +133,29 @@ def _run_case(
     return row
 
 
-def six_relation_pairs(dataset, demos_per_relation: int = 5):
-    """Per base relation: its first demos and a library pair that none of them uses."""
+def six_relation_pairs(dataset):
+    """Per base relation: a library pair the relation's scenes use least, and as demos every
+    base scene of the relation that uses neither object (as tests/imitation does)."""
     from teachbot.datasets import BASE_RELATIONS
     from teachbot.datasets.synthetic import relation_pairs
 
+    base = [i for i, held in enumerate(dataset.held_out) if not held]
     cases = []
     for relation in BASE_RELATIONS:
-        scenes = [
-            s
-            for s, held in zip(dataset.scenes, dataset.held_out, strict=True)
-            if not held and s.relation == relation
-        ][:demos_per_relation]
-        used = {s.reference.model for s in scenes} | {s.object.model for s in scenes}
-        pair = next(
-            (r, o)
-            for r, o in relation_pairs(relation)
-            if f"builtin:{r}" not in used and f"builtin:{o}" not in used
-        )
-        cases.append((relation, scenes, f"builtin:{pair[0]}", f"builtin:{pair[1]}"))
+        index = [i for i in base if dataset.scenes[i].relation == relation]
+
+        def models(i):
+            return {dataset.scenes[i].reference.model, dataset.scenes[i].object.model}
+
+        def uses(pair, index=index):
+            return sum(
+                bool(models(i) & {f"builtin:{pair[0]}", f"builtin:{pair[1]}"}) for i in index
+            )
+
+        ref, obj = min(relation_pairs(relation), key=lambda pair: (uses(pair), pair))
+        specs = {f"builtin:{ref}", f"builtin:{obj}"}
+        scenes = [dataset.scenes[i] for i in index if not models(i) & specs]
+        cases.append((relation, scenes, f"builtin:{ref}", f"builtin:{obj}"))
     return cases
 
 
@@ -171,6 +175,7 @@ def run_relations(out: Path) -> None:
         "plain": {},
         "refine": {"refine": True},
         "support": {"require_support": True},
+        "support+stable": {"require_support": True, "require_stable": True},
         "refine+support": {"refine": True, "require_support": True},
     }
     rows = []
@@ -178,8 +183,14 @@ def run_relations(out: Path) -> None:
         demos = np.stack([s.descriptor() for s in scenes])
         reference, obj = load_model(ref_spec), load_model(obj_spec)
         for name, options in variants.items():
-            result = search_pose(demos, lmnn, reference, obj, top=1, **options)
+            result = search_pose(demos, lmnn, reference, obj, top=5, **options)
             best = result.best
+            top5 = [
+                classify_relation(
+                    Scene("r", Placement(ref_spec, Pose()), Placement(obj_spec, c.pose))
+                )
+                for c in result.poses
+            ]
             got = None
             if best is not None:
                 got = classify_relation(
@@ -193,6 +204,8 @@ def run_relations(out: Path) -> None:
                     "variant": name,
                     "classified": got,
                     "success": got == relation,
+                    "top5": top5,
+                    "success_in_top5": relation in top5,
                     "loss": None if best is None else best.loss,
                     "seconds": result.seconds,
                     "evaluated": result.evaluated,
@@ -200,10 +213,17 @@ def run_relations(out: Path) -> None:
             )
             print(
                 f"{relation:16s} {ref_spec:22s} {obj_spec:22s} {name:15s} → {got!s:18s} "
-                f"loss {rows[-1]['loss'] or float('nan'):.4f}  {result.seconds:5.2f} s",
+                f"loss {rows[-1]['loss'] or float('nan'):.4f}  {result.seconds:5.2f} s  "
+                f"top-5 {top5}",
                 flush=True,
             )
-    summary = {name: sum(r["success"] for r in rows if r["variant"] == name) for name in variants}
+    summary = {
+        name: {
+            "best": sum(r["success"] for r in rows if r["variant"] == name),
+            "in_top5": sum(r["success_in_top5"] for r in rows if r["variant"] == name),
+        }
+        for name in variants
+    }
     print("relations realised (of 6):", summary)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(
