@@ -85,5 +85,6 @@ def main(argv: list[str] | None = None) -> None:
     except Exception as exc:
         if os.environ.get("TEACHBOT_DEBUG"):
             raise
-        click.echo(f"error: {type(exc).__name__}: {exc} (set TEACHBOT_DEBUG=1 for a traceback)", err=True)
+        hint = "(set TEACHBOT_DEBUG=1 for a traceback)"
+        click.echo(f"error: {type(exc).__name__}: {exc} {hint}", err=True)
         sys.exit(1)

@@ -14,7 +14,7 @@ DEFAULT_DB = Path("sessions") / "teachbot.sqlite"
 
 
 def default_db_path() -> Path:
-    """``$TEACHBOT_DB`` if set, else ``sessions/teachbot.sqlite`` (relative to the working folder)."""
+    """``$TEACHBOT_DB`` if set, else ``sessions/teachbot.sqlite`` under the working folder."""
     return Path(os.environ.get("TEACHBOT_DB") or DEFAULT_DB)
 
 
