@@ -47,6 +47,7 @@ MAX_GRID_GROWTH = 3
 SETTLE_CLEARANCE = 0.001
 _SETTLE_STEP = 0.005
 _SETTLE_BISECTIONS = 10
+_SETTLED_POOL = 4  # × top: poses settled and rescored before the best are kept
 # Mesh vertices this close (m) to the table or the reference count as support points.
 CONTACT_TOLERANCE = 0.003
 # An object standing on the table this close (m) to the reference leans on it.
@@ -802,7 +803,10 @@ def search_pose(
     lowest = _lowest_offsets(object_model, rots)[ev.rotation_index] + ev.translations[:, 2]
     loss = np.where(lowest < -TABLE_TOLERANCE, np.inf, ev.loss)
     order = np.argsort(loss, kind="stable")
-    want = max(top, _REFINE_SEEDS) if refine and not ev.cancelled else top
+    # Settling changes a pose's loss, so with support more poses are settled and rescored
+    # than are returned, and the best settled ones kept.
+    pool = max(_SETTLED_POOL * top, 20) if require_support else top
+    want = max(pool, _REFINE_SEEDS) if refine and not ev.cancelled else pool
     found, checked = _select_feasible(
         order,
         loss,
@@ -860,7 +864,7 @@ def search_pose(
             all_trans,
             reference_model,
             object_model,
-            top,
+            pool,
             require_support,
             tolerance,
             max_checks,
