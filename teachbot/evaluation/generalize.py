@@ -290,7 +290,6 @@ def _run_order(job: _Job) -> tuple[list[StepRecord], dict[str, float]]:
     from teachbot.store import Store
     from teachbot.teaching import TeachingSession
 
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
     path = job.workdir / f"{job.kind}-{job.order}.sqlite"
     shutil.copyfile(job.template, path)
     rng = np.random.default_rng([job.seed, job.order])  # the same orders for every metric
