@@ -4,23 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.spatial.distance import cdist
 
 from teachbot.descriptor import describe
 from teachbot.geometry import Pose, load_model
-from teachbot.imitation import Grid
-
-COARSE = Grid(step=0.04)
-
-
-class EuclideanMetric:
-    """Stand-in for teachbot.metrics' Euclidean baseline (tests must not depend on it)."""
-
-    name = "euclidean"
-    block_sizes = None
-
-    def pairwise(self, A, B):
-        return cdist(np.asarray(A), np.asarray(B))
+from tests.imitation.helpers import EuclideanMetric
 
 
 @pytest.fixture(scope="session")

@@ -8,11 +8,11 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import COARSE, EuclideanMetric
 
 from teachbot.cli import main
 from teachbot.geometry import Pose
 from teachbot.scene import Placement, Scene, load_scene, save_scene
+from tests.imitation.helpers import COARSE, EuclideanMetric
 
 
 class _FittedMetric(EuclideanMetric):

@@ -14,12 +14,11 @@ import pytest
 
 datasets = pytest.importorskip("teachbot.datasets")
 
-from conftest import EuclideanMetric  # noqa: E402
-from test_imitation_search import _fcl_collide  # noqa: E402
 
 from teachbot.geometry import Pose, load_model  # noqa: E402
 from teachbot.imitation import Grid, search_pose  # noqa: E402
 from teachbot.scene import Placement, Scene  # noqa: E402
+from tests.imitation.helpers import EuclideanMetric, fcl_collide  # noqa: E402
 
 # A coarse grid (4 cm) keeps the six searches within the test budget.
 GRID_STEP = 0.04
@@ -91,7 +90,7 @@ def test_six_relations_with_new_objects(dataset, lmnn_prior):
         )
         assert result.poses, f"{relation}: no feasible pose"
         best = result.best
-        assert not _fcl_collide(reference.mesh, Pose(), obj.mesh, best.pose), relation
+        assert not fcl_collide(reference.mesh, Pose(), obj.mesh, best.pose), relation
         assert best.pose.apply(obj.mesh.vertices)[:, 2].min() >= -1e-4, relation
         scene = Scene("imitated", Placement(ref_spec, Pose()), Placement(obj_spec, best.pose))
         outcomes.append((relation, datasets.classify_relation(scene)))
@@ -109,5 +108,5 @@ def test_euclidean_stand_in_also_returns_collision_free_poses(dataset):
     )
     assert len(result.poses) == 3
     for candidate in result.poses:
-        assert not _fcl_collide(reference.mesh, Pose(), obj.mesh, candidate.pose)
+        assert not fcl_collide(reference.mesh, Pose(), obj.mesh, candidate.pose)
     assert np.all(np.diff([c.loss for c in result.poses]) >= 0)

@@ -4,10 +4,8 @@ from __future__ import annotations
 
 import threading
 
-import fcl
 import numpy as np
 import pytest
-from conftest import COARSE
 
 from teachbot.errors import InputError
 from teachbot.geometry import Pose, box_mesh, load_model
@@ -20,24 +18,7 @@ from teachbot.imitation import (
     search_pose,
     search_rotations,
 )
-
-
-def _fcl_collide(mesh_a, pose_a: Pose, mesh_b, pose_b: Pose) -> bool:
-    """A collision check built from scratch (not through teachbot.geometry)."""
-
-    def obj(mesh, pose):
-        bvh = fcl.BVHModel()
-        bvh.beginModel(len(mesh.vertices), len(mesh.faces))
-        bvh.addSubModel(np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int32))
-        bvh.endModel()
-        return fcl.CollisionObject(bvh, fcl.Transform(pose.rotation_matrix, pose.translation))
-
-    return (
-        fcl.collide(
-            obj(mesh_a, pose_a), obj(mesh_b, pose_b), fcl.CollisionRequest(), fcl.CollisionResult()
-        )
-        > 0
-    )
+from tests.imitation.helpers import COARSE, fcl_collide
 
 
 def test_returns_top_feasible_poses_best_first(box, cylinder, euclidean, on_top_descriptor):
@@ -50,7 +31,7 @@ def test_returns_top_feasible_poses_best_first(box, cylinder, euclidean, on_top_
     assert result.evaluated == 4 * len(COARSE.translations())
     for candidate in result.poses:
         assert candidate.collision_free
-        assert not _fcl_collide(box.mesh, Pose(), cylinder.mesh, candidate.pose)
+        assert not fcl_collide(box.mesh, Pose(), cylinder.mesh, candidate.pose)
         assert candidate.pose.apply(cylinder.mesh.vertices)[:, 2].min() >= -1e-4
 
 
@@ -169,7 +150,7 @@ def test_below_table_inside_and_colliding_poses_are_infeasible(box, cylinder):
     big = ObjectModel.from_mesh("big", box_mesh((0.4, 0.4, 0.4)))
     small = ObjectModel.from_mesh("small", box_mesh((0.05, 0.05, 0.05)))
     inside = Pose(np.array([0.0, 0.0, 0.1]))
-    assert not _fcl_collide(big.mesh, Pose(), small.mesh, inside)  # fcl alone misses it
+    assert not fcl_collide(big.mesh, Pose(), small.mesh, inside)  # fcl alone misses it
     assert not is_feasible(big, small, inside)
 
 
@@ -257,7 +238,7 @@ def test_support_search_returns_resting_poses(box, cylinder, euclidean, on_top_d
     )
     assert result.poses
     for candidate in result.poses:
-        assert not _fcl_collide(box.mesh, Pose(), cylinder.mesh, candidate.pose)
+        assert not fcl_collide(box.mesh, Pose(), cylinder.mesh, candidate.pose)
         lowest = candidate.pose.apply(cylinder.mesh.vertices)[:, 2].min()
         on_table = abs(lowest) < 1e-6
         from teachbot.geometry import distance
