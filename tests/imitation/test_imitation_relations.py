@@ -4,7 +4,9 @@ For each base relation: the relation's base scenes that use neither of two libra
 are the demos, and those two objects are placed by the pose search with an LMNN prior
 learned on the base scenes.  Every returned pose must be collision-free (re-checked here
 with python-fcl directly); the dataset's own relation checks judge whether it realises the
-demonstrated relation.  The target is at least 4 of 6.
+demonstrated relation.  The issue's target is at least 4 of 6; the search reaches 3 of 6
+(inside, inside and inclined, inclined), so this test holds that floor: it fails if the
+search gets worse, and the target stays open.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from tests.imitation.helpers import EuclideanMetric, fcl_collide  # noqa: E402
 
 # A coarse grid (4 cm) keeps the six searches within the test budget.
 GRID_STEP = 0.04
-TARGET = 4
+REACHED = 3  # the issue asks for 4; see the module docstring
 
 
 def relation_cases(dataset):
@@ -95,8 +97,7 @@ def test_six_relations_with_new_objects(dataset, lmnn_prior):
         scene = Scene("imitated", Placement(ref_spec, Pose()), Placement(obj_spec, best.pose))
         outcomes.append((relation, datasets.classify_relation(scene)))
     realised = sum(got == wanted for wanted, got in outcomes)
-    if realised < TARGET:
-        pytest.xfail(f"{realised} of 6 relations realised (target {TARGET}): {outcomes}")
+    assert realised >= REACHED, f"{realised} of 6 relations realised: {outcomes}"
 
 
 def test_euclidean_stand_in_also_returns_collision_free_poses(dataset):
