@@ -167,7 +167,7 @@ def _print_table(result: Any) -> None:
         console.print(f"mean fit time per split: {times}")
 
 
-@evaluate.command()
+@evaluate.command(short_help="The paper's Fig. 6: t-SNE of six relations under LMNN.")
 @dataset_option
 @click.option(
     "--out",
