@@ -144,6 +144,18 @@ def search_rotations(count: int = 10, seed: int = 0) -> np.ndarray:
     return np.asarray(fixed)
 
 
+def upright_rotations(yaws: int) -> np.ndarray:
+    """(2 × yaws, 3, 3) gravity-aligned rotations: identity and 90° about x, each turned
+    about the vertical by k · 180° / ``yaws`` (k = 0 … yaws − 1)."""
+    if yaws < 1:
+        raise InputError(f"the number of upright yaws must be at least 1, got {yaws}")
+    turns = Rotation.from_euler(
+        "z", (np.arange(yaws) * 180.0 / yaws)[:, None], degrees=True
+    ).as_matrix()
+    lying = Rotation.from_euler("x", 90, degrees=True).as_matrix()
+    return np.concatenate([turns, turns @ lying])
+
+
 # --------------------------------------------------------------------------- results
 
 
@@ -172,7 +184,7 @@ class SearchResult:
     poses : list of Candidate
         Feasible poses, best (lowest loss) first; at most ``top``.
     evaluated : int
-        Poses whose descriptor was computed (grid plus refinement).
+        Poses whose descriptor was computed (grid, upright pass and refinement).
     seconds : float
         Wall time of the whole search.
     cancelled : bool
@@ -183,7 +195,7 @@ class SearchResult:
     grid : Grid or None
         The translation grid used (None when explicit translations were given).
     timings : dict
-        Seconds per stage: ``descriptors``, ``loss``, ``feasibility``, ``refine``.
+        Seconds per stage: ``descriptors``, ``grid``, ``feasibility``, ``upright``, ``refine``.
     """
 
     poses: list[Candidate]
@@ -660,6 +672,7 @@ def search_pose(
     seed: int = 0,
     top: int = 5,
     refine: bool = False,
+    upright_yaws: int = 0,
     require_support: bool = False,
     support_tolerance: float | None = None,
     require_stable: bool = False,
@@ -706,6 +719,14 @@ def search_pose(
     refine : bool
         Refine around the best grid poses with two rounds of finer local grids (half, then
         a quarter of the grid step) that also tilt the rotation by a few degrees.
+    upright_yaws : int
+        0 (the paper's search): the grid × ``rotations`` only.  Otherwise a second pass
+        over gravity-aligned rotations (`upright_rotations`: standing and lying on its side,
+        each at this many yaws over a half turn) on a grid of half the step (same bounds;
+        explicit translations are reused as they are); its feasible poses join the first
+        pass's by loss.  The random rotations are mostly tilted and the grid step is coarse
+        next to small tops and corners: this adds the upright placements most relations
+        use, at finer spacing.
     require_support : bool
         Settle poses onto their support; reject floating ones.
     support_tolerance : float, optional
@@ -746,6 +767,8 @@ def search_pose(
         raise InputError(f"leaf must be positive, got {leaf}")
     if chunk < 1:
         raise InputError(f"chunk must be at least 1, got {chunk}")
+    if upright_yaws < 0:
+        raise InputError(f"upright_yaws must be 0 or more, got {upright_yaws}")
 
     used_grid: Grid | None
     if grid is None:
@@ -776,7 +799,17 @@ def search_pose(
 
     ref_points = reference_model.downsampled(leaf)
     obj_points = object_model.downsampled(leaf)
-    grid_total = len(rots) * len(translations)
+    if upright_yaws:
+        upright_rots = upright_rotations(upright_yaws)
+        upright_trans = (
+            Grid(used_grid.x, used_grid.y, used_grid.z, used_grid.step / 2).translations()
+            if used_grid is not None
+            else translations
+        )
+        upright_total = len(upright_rots) * len(upright_trans)
+    else:
+        upright_total = 0
+    grid_total = len(rots) * len(translations) + upright_total
     total = grid_total + (_REFINE_ROUNDS * _refine_poses_per_round(_REFINE_SEEDS) if refine else 0)
     timings: dict[str, float] = {}
 
@@ -828,6 +861,48 @@ def search_pose(
     evaluated = ev.evaluated
     cancelled = ev.cancelled or bool(cancel is not None and cancel.is_set())
 
+    if upright_total and not cancelled:
+        began = time.perf_counter()
+        up = _evaluate(
+            demos,
+            metric,
+            ref_points,
+            obj_points,
+            upright_rots,
+            upright_trans,
+            preset,
+            chunk=chunk,
+            workers=workers,
+            progress=progress,
+            cancel=cancel,
+            done_before=grid_total - upright_total,
+            total=total,
+        )
+        evaluated += up.evaluated
+        low = _lowest_offsets(object_model, upright_rots)[up.rotation_index]
+        up_loss = np.where(low + up.translations[:, 2] < -TABLE_TOLERANCE, np.inf, up.loss)
+        more_found, more = _select_feasible(
+            np.argsort(up_loss, kind="stable"),
+            up_loss,
+            upright_rots,
+            up.rotation_index,
+            up.translations,
+            reference_model,
+            object_model,
+            want,
+            require_support,
+            tolerance,
+            max_checks,
+            cancel,
+            require_stable,
+        )
+        checked += more
+        if require_support:
+            more_found = _rescore(more_found, demos, metric, ref_points, obj_points, preset)
+        found = _merge(found, more_found)
+        cancelled = up.cancelled or bool(cancel is not None and cancel.is_set())
+        timings["upright"] = time.perf_counter() - began
+
     if refine and found and not cancelled:
         began = time.perf_counter()
         rng = np.random.default_rng([seed, 1])
@@ -874,11 +949,7 @@ def search_pose(
         checked += more
         if require_support:
             refined = _rescore(refined, demos, metric, ref_points, obj_points, preset)
-        merged: list[Candidate] = []
-        for candidate in sorted(found + refined, key=lambda c: c.loss):
-            if not any(_same_pose(candidate.pose, c.pose) for c in merged):
-                merged.append(candidate)
-        found = merged
+        found = _merge(found, refined)
         timings["refine"] = time.perf_counter() - began
     found = found[:top]
     if progress is not None and not cancelled:
@@ -892,6 +963,15 @@ def search_pose(
         grid=used_grid,
         timings=timings,
     )
+
+
+def _merge(a: list[Candidate], b: list[Candidate]) -> list[Candidate]:
+    """Both lists' candidates, best first, each pose once."""
+    merged: list[Candidate] = []
+    for candidate in sorted(a + b, key=lambda c: c.loss):
+        if not any(_same_pose(candidate.pose, c.pose) for c in merged):
+            merged.append(candidate)
+    return merged
 
 
 def _spacing(translations: np.ndarray) -> float:

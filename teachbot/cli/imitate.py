@@ -158,6 +158,14 @@ def _relative_model(spec: str, out: Path) -> str:
 )
 @click.option("--refine", is_flag=True, help="Refine around the best grid poses on finer grids.")
 @click.option(
+    "--upright",
+    "upright_yaws",
+    type=int,
+    default=0,
+    help="Also search standing and lying rotations at this many yaws on a grid of half "
+    "the step [0: off].",
+)
+@click.option(
     "--require-support",
     is_flag=True,
     help="Settle poses onto the table or the reference; reject floating ones.",
@@ -185,6 +193,7 @@ def imitate(
     grid_z,
     step,
     refine: bool,
+    upright_yaws: int,
     require_support: bool,
     require_stable: bool,
     db_path: Path | None,
@@ -208,6 +217,8 @@ def imitate(
         raise InputError(f"--leaf must be positive, got {leaf}")
     if rotations < 1:
         raise InputError(f"--rotations must be at least 1, got {rotations}")
+    if upright_yaws < 0:
+        raise InputError(f"--upright must be 0 or more, got {upright_yaws}")
     grid = _grid(grid_x, grid_y, grid_z, step)
     if grid is not None and len(grid.translations()) == 0:
         raise InputError("the search grid is empty")
@@ -233,6 +244,7 @@ def imitate(
             seed=seed,
             top=top,
             refine=refine,
+            upright_yaws=upright_yaws,
             require_support=require_support or require_stable,
             require_stable=require_stable,
             progress=progress,

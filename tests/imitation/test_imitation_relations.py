@@ -4,9 +4,16 @@ For each base relation: the relation's base scenes that use neither of two libra
 are the demos, and those two objects are placed by the pose search with an LMNN prior
 learned on the base scenes.  Every returned pose must be collision-free (re-checked here
 with python-fcl directly); the dataset's own relation checks judge whether it realises the
-demonstrated relation.  The issue's target is at least 4 of 6; the search reaches 3 of 6
-(inside, inside and inclined, inclined), so this test holds that floor: it fails if the
-search gets worse, and the target stays open.
+demonstrated relation.  The issue's target is at least 4 of 6.
+
+The search runs with its upright pass (``upright_yaws``: standing and lying rotations at
+four yaws on a grid of half the step, merged with the grid's poses by settled loss).  It
+reaches 4 of 6: inside, inside and inclined, inclined, and on top over a corner (the
+paper's grid alone, without the upright pass, reaches 3: its 4 cm step has no pose over the
+small box's corner).  On top (plate on a bowl) and next to (bottle beside a cereal box) stay
+out of reach of the search: there feasible poses of other relations (the plate tilted on
+the rim, the bottle lying on its side) have a lower loss under this prior than any pose of
+the demonstrated relation, so a wider search finds them sooner, not the right one.
 """
 
 from __future__ import annotations
@@ -24,7 +31,8 @@ from tests.imitation.helpers import EuclideanMetric, fcl_collide  # noqa: E402
 
 # A coarse grid (4 cm) keeps the six searches within the test budget.
 GRID_STEP = 0.04
-REACHED = 3  # the issue asks for 4; see the module docstring
+UPRIGHT_YAWS = 4
+REACHED = 4  # the issue asks for 4; see the module docstring
 
 
 def relation_cases(dataset):
@@ -88,6 +96,7 @@ def test_six_relations_with_new_objects(dataset, lmnn_prior):
             obj,
             grid=Grid(step=GRID_STEP),
             top=1,
+            upright_yaws=UPRIGHT_YAWS,
             require_support=True,
         )
         assert result.poses, f"{relation}: no feasible pose"

@@ -17,6 +17,7 @@ from teachbot.imitation import (
     loss_of_poses,
     search_pose,
     search_rotations,
+    upright_rotations,
 )
 from tests.imitation.helpers import COARSE, fcl_collide
 
@@ -190,7 +191,15 @@ class _BlockMetric:
 
 @pytest.mark.parametrize(
     "change",
-    ["no demos", "wrong length", "metric blocks", "empty grid", "reversed range", "top zero"],
+    [
+        "no demos",
+        "wrong length",
+        "metric blocks",
+        "empty grid",
+        "reversed range",
+        "top zero",
+        "negative upright",
+    ],
 )
 def test_bad_inputs_raise_input_error(box, cylinder, euclidean, on_top_descriptor, change):
     demos, metric, kwargs = on_top_descriptor, euclidean, {"grid": COARSE, "rotations": 1}
@@ -204,6 +213,8 @@ def test_bad_inputs_raise_input_error(box, cylinder, euclidean, on_top_descripto
         kwargs["grid"] = np.empty((0, 3))
     elif change == "top zero":
         kwargs["top"] = 0
+    elif change == "negative upright":
+        kwargs["upright_yaws"] = -1
     with pytest.raises(InputError):
         if change == "reversed range":
             kwargs["grid"] = Grid(z=(0.2, 0.0))
@@ -263,3 +274,41 @@ def test_stability_rejects_a_cylinder_balanced_on_its_rim(box, cylinder):
     assert not is_stable(box, cylinder, settled)  # … but would tip over
     assert is_feasible(box, cylinder, on_rim, require_support=True)
     assert not is_feasible(box, cylinder, on_rim, require_support=True, require_stable=True)
+
+
+def test_upright_rotations_stand_or_lie_and_turn_about_gravity():
+    rotations = upright_rotations(4)
+    assert rotations.shape == (8, 3, 3)
+    assert np.allclose(rotations @ rotations.transpose(0, 2, 1), np.eye(3), atol=1e-12)
+    # standing: the object's z axis stays vertical; lying: it becomes horizontal
+    assert np.allclose(rotations[:4, :, 2], [0.0, 0.0, 1.0])
+    assert np.allclose(rotations[4:, 2, 2], 0.0)
+    assert np.allclose(rotations[0], np.eye(3))
+
+
+def test_upright_pass_adds_finer_poses_and_never_loses(box, cylinder, euclidean, on_top_descriptor):
+    calls = []
+    lock = threading.Lock()
+
+    def progress(done, total):
+        with lock:
+            calls.append((done, total))
+
+    plain = search_pose(on_top_descriptor, euclidean, box, cylinder, grid=COARSE, rotations=2)
+    upright = search_pose(
+        on_top_descriptor,
+        euclidean,
+        box,
+        cylinder,
+        grid=COARSE,
+        rotations=2,
+        upright_yaws=2,
+        progress=progress,
+    )
+    fine = Grid(COARSE.x, COARSE.y, COARSE.z, COARSE.step / 2).translations()
+    total = 2 * len(COARSE.translations()) + 4 * len(fine)
+    assert upright.evaluated == total
+    assert calls[-1] == (total, total)
+    assert upright.best.loss <= plain.best.loss
+    for candidate in upright.poses:
+        assert not fcl_collide(box.mesh, Pose(), cylinder.mesh, candidate.pose)
