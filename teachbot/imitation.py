@@ -832,31 +832,43 @@ def search_pose(
     timings["grid"] = time.perf_counter() - began
 
     began = time.perf_counter()
-    # Cheap vectorised pre-filter: poses whose lowest point is below the table.
-    lowest = _lowest_offsets(object_model, rots)[ev.rotation_index] + ev.translations[:, 2]
-    loss = np.where(lowest < -TABLE_TOLERANCE, np.inf, ev.loss)
-    order = np.argsort(loss, kind="stable")
     # Settling changes a pose's loss, so with support more poses are settled and rescored
     # than are returned, and the best settled ones kept.
     pool = max(_SETTLED_POOL * top, 20) if require_support else top
     want = max(pool, _REFINE_SEEDS) if refine and not ev.cancelled else pool
-    found, checked = _select_feasible(
-        order,
-        loss,
-        rots,
-        ev.rotation_index,
-        ev.translations,
-        reference_model,
-        object_model,
-        want,
-        require_support,
-        tolerance,
-        max_checks,
-        cancel,
-        require_stable,
-    )
-    if require_support:
-        found = _rescore(found, demos, metric, ref_points, obj_points, preset)
+
+    def feasible(
+        loss: np.ndarray,
+        rotation_set: np.ndarray,
+        rotation_index: np.ndarray,
+        candidate_translations: np.ndarray,
+        count: int,
+    ) -> tuple[list[Candidate], int]:
+        """The best ``count`` feasible poses by loss (settled and rescored with support)."""
+        # Cheap vectorised pre-filter: poses whose lowest point is below the table.
+        lowest = _lowest_offsets(object_model, rotation_set)[rotation_index]
+        lowest = lowest + candidate_translations[:, 2]
+        loss = np.where(lowest < -TABLE_TOLERANCE, np.inf, loss)
+        chosen, checks = _select_feasible(
+            np.argsort(loss, kind="stable"),
+            loss,
+            rotation_set,
+            rotation_index,
+            candidate_translations,
+            reference_model,
+            object_model,
+            count,
+            require_support,
+            tolerance,
+            max_checks,
+            cancel,
+            require_stable,
+        )
+        if require_support:
+            chosen = _rescore(chosen, demos, metric, ref_points, obj_points, preset)
+        return chosen, checks
+
+    found, checked = feasible(ev.loss, rots, ev.rotation_index, ev.translations, want)
     timings["feasibility"] = time.perf_counter() - began
     evaluated = ev.evaluated
     cancelled = ev.cancelled or bool(cancel is not None and cancel.is_set())
@@ -879,26 +891,8 @@ def search_pose(
             total=total,
         )
         evaluated += up.evaluated
-        low = _lowest_offsets(object_model, upright_rots)[up.rotation_index]
-        up_loss = np.where(low + up.translations[:, 2] < -TABLE_TOLERANCE, np.inf, up.loss)
-        more_found, more = _select_feasible(
-            np.argsort(up_loss, kind="stable"),
-            up_loss,
-            upright_rots,
-            up.rotation_index,
-            up.translations,
-            reference_model,
-            object_model,
-            want,
-            require_support,
-            tolerance,
-            max_checks,
-            cancel,
-            require_stable,
-        )
+        more_found, more = feasible(up.loss, upright_rots, up.rotation_index, up.translations, want)
         checked += more
-        if require_support:
-            more_found = _rescore(more_found, demos, metric, ref_points, obj_points, preset)
         found = _merge(found, more_found)
         cancelled = up.cancelled or bool(cancel is not None and cancel.is_set())
         timings["upright"] = time.perf_counter() - began
@@ -927,28 +921,8 @@ def search_pose(
         all_rot = np.concatenate([b[0] for b in batches])
         all_trans = np.concatenate([b[1] for b in batches])
         all_loss = np.concatenate([b[2] for b in batches])
-        low = np.einsum("pj,vj->pv", all_rot[:, 2, :], np.asarray(object_model.mesh.vertices)).min(
-            axis=1
-        )
-        all_loss = np.where(low + all_trans[:, 2] < -TABLE_TOLERANCE, np.inf, all_loss)
-        refined, more = _select_feasible(
-            np.argsort(all_loss, kind="stable"),
-            all_loss,
-            all_rot,
-            np.arange(len(all_rot)),
-            all_trans,
-            reference_model,
-            object_model,
-            pool,
-            require_support,
-            tolerance,
-            max_checks,
-            cancel,
-            require_stable,
-        )
+        refined, more = feasible(all_loss, all_rot, np.arange(len(all_rot)), all_trans, pool)
         checked += more
-        if require_support:
-            refined = _rescore(refined, demos, metric, ref_points, obj_points, preset)
         found = _merge(found, refined)
         timings["refine"] = time.perf_counter() - began
     found = found[:top]
