@@ -24,6 +24,18 @@ from PIL import Image
 from tornado.websocket import websocket_connect
 
 START_TIMEOUT = 30.0
+# How the viewer tests start Chromium: headless with software WebGL (swiftshader; the
+# --use-gl=swiftshader spelling renders a blank page), and no calls to the network.
+HEADLESS_FLAGS = (
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--enable-unsafe-swiftshader",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+)
 
 
 class HeadlessPage:
@@ -32,14 +44,7 @@ class HeadlessPage:
         self.process = subprocess.Popen(
             [
                 chromium,
-                "--headless",
-                "--no-sandbox",
-                "--disable-gpu",
-                "--enable-unsafe-swiftshader",
-                "--no-first-run",
-                "--disable-background-networking",
-                "--disable-component-update",
-                "--disable-sync",
+                *HEADLESS_FLAGS,
                 f"--user-data-dir={profile}",
                 f"--window-size={size[0]},{size[1]}",
                 "--remote-debugging-port=0",

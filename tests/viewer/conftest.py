@@ -15,6 +15,7 @@ from PIL import Image
 from teachbot.geometry import Pose
 from teachbot.scene import Placement, Scene
 from teachbot.viewer import open_viewer
+from tests.viewer.browser import HEADLESS_FLAGS
 
 WINDOW = (1200, 700)
 
@@ -47,14 +48,7 @@ def screenshot(chromium: str, tmp_path: Path) -> Callable[..., np.ndarray]:
         out = tmp_path / (name or f"shot{index}.png")
         command = [
             chromium,
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--enable-unsafe-swiftshader",
-            "--no-first-run",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
+            *HEADLESS_FLAGS,
             f"--user-data-dir={tmp_path / f'chromium-profile{index}'}",
             f"--window-size={WINDOW[0]},{WINDOW[1]}",
             f"--screenshot={out}",
