@@ -17,6 +17,22 @@ from teachbot.tui.widgets import SceneCard
 SCORES = {"1": (1.0, "good"), "5": (0.5, "half right"), "0": (0.0, "wrong")}
 
 
+def _model_row(role: str, choices: list[tuple[str, str]], value: str) -> ComposeResult:
+    """One row to pick the reference or the object: a built-in model, or a mesh file."""
+    with Horizontal(classes="field-row"):
+        yield Label(role, classes="field-label")
+        yield Select(
+            choices,
+            value=value,
+            allow_blank=False,
+            compact=True,
+            type_to_search=False,
+            id=f"{role}-choice",
+        )
+        yield Label(" or file ", classes="or-label")
+        yield Input(placeholder="mesh file", id=f"{role}-file", compact=True)
+
+
 class PlacementScreen(Screen[None]):
     """Runs the pose search in a worker (cancellable) and takes the teacher's score."""
 
@@ -46,30 +62,8 @@ class PlacementScreen(Screen[None]):
         yield Header()
         with Vertical(id="placement"):
             yield Static("", id="placement-title")
-            with Horizontal(classes="field-row"):
-                yield Label("reference", classes="field-label")
-                yield Select(
-                    choices,
-                    value=reference,
-                    allow_blank=False,
-                    compact=True,
-                    type_to_search=False,
-                    id="reference-choice",
-                )
-                yield Label(" or file ", classes="or-label")
-                yield Input(placeholder="mesh file", id="reference-file", compact=True)
-            with Horizontal(classes="field-row"):
-                yield Label("object", classes="field-label")
-                yield Select(
-                    choices,
-                    value=obj,
-                    allow_blank=False,
-                    compact=True,
-                    type_to_search=False,
-                    id="object-choice",
-                )
-                yield Label(" or file ", classes="or-label")
-                yield Input(placeholder="mesh file", id="object-file", compact=True)
+            yield from _model_row("reference", choices, reference)
+            yield from _model_row("object", choices, obj)
             yield Static("", id="placement-status")
             with Horizontal(classes="progress-row"):
                 yield ProgressBar(total=None, show_eta=True, id="search-bar")
