@@ -25,7 +25,7 @@ from teachbot.metrics.base import (
     infer_block_sizes,
 )
 from teachbot.metrics.baselines import chi2_distances
-from teachbot.metrics.lmnn import check_lmnn_params
+from teachbot.metrics.lmnn import check_lmnn_params, check_prior_strength
 from teachbot.metrics.triplets import Targets, TripletSet, candidate_triplets, find_targets
 
 # A block column is M[:, c] / Σ M[:, c] with M ≥ 0 (L-BFGS-B bounds): the identity is
@@ -83,7 +83,8 @@ class Chi2LMNN(Metric):
         Target neighbours per example (nearest similar ones under χ² in the input space).
     margin : float or None
         Margin in χ² units; ``None``: the median χ² distance of the target pairs in the
-        input space (the map cannot rescale χ², so the margin has to match its scale).
+        input space, or under ``init`` when given (the map cannot rescale χ², so the
+        margin has to match its scale).
     push_weight : float
         λ, weight of the impostor hinges.
     max_iter, max_outer : int
@@ -92,6 +93,13 @@ class Chi2LMNN(Metric):
         Candidates are impostors within (1 + slack) · margin of the target.
     blocks : sequence of int, optional
         Histogram blocks; default: the descriptor preset's (18, 18, 3 for 39 values).
+    init : (K, K) array or fitted Chi2LMNN, optional
+        Start from this block-diagonal column-stochastic map instead of the identity, and
+        choose the target neighbours under it (a warm start).  A fit-time starting point,
+        not part of the saved metric.
+    prior_strength : float
+        s ≥ 0: adds s · T · ‖B − B0‖² / ‖B0‖² over the blocks B of the map (T target
+        pairs, B0 the start); see `LMNN`.
 
     Attributes
     ----------
@@ -113,6 +121,8 @@ class Chi2LMNN(Metric):
         max_outer: int = 4,
         slack: float = 1.0,
         blocks: Any = None,
+        init: Any = None,
+        prior_strength: float = 0.0,
     ) -> None:
         self.k = k
         self.margin = margin
@@ -121,24 +131,30 @@ class Chi2LMNN(Metric):
         self.max_outer = max_outer
         self.slack = slack
         self.blocks = blocks
+        self.init = init
+        self.prior_strength = prior_strength
 
     def fit(self, X: Any, Y: Any) -> Self:
         """Learn the block maps from descriptors ``X`` and similarities ``Y``.  Returns self."""
         check_lmnn_params(self.k, self.margin, self.push_weight, self.max_iter, self.max_outer)
+        check_prior_strength(self.prior_strength)
         X = as_descriptors(X)
         if np.any(X < 0):
             raise InputError("χ²-LMNN needs non-negative histograms")
         Y = as_similarity(Y, len(X))
         self.block_sizes_ = infer_block_sizes(X.shape[1], self.blocks)
+        initial = self._initial_blocks(X.shape[1])
         with blas_single_thread():
             base = chi2_distances(X, X)
+            if self.init is not None:
+                mapped = X @ _assemble(initial, self.block_sizes_).T
+                base = chi2_distances(mapped, mapped)
             targets = find_targets(base, Y, self.k)
             if self.margin is None:
                 typical = np.median(base[targets.i, targets.j]) if targets.count else 1.0
                 self.margin_ = float(typical) if typical > 0 else 1.0
             else:
                 self.margin_ = float(self.margin)
-            initial = [np.eye(s) for s in self.block_sizes_]
             blocks, self.n_iter_, self.loss_ = _fit_blocks(
                 X,
                 targets,
@@ -149,9 +165,27 @@ class Chi2LMNN(Metric):
                 self.max_iter,
                 self.max_outer,
                 self.slack * self.margin_,
+                self.prior_strength,
             )
         self.L_ = _assemble(blocks, self.block_sizes_)
         return self
+
+    def _initial_blocks(self, n_features: int) -> list[np.ndarray]:
+        if self.init is None:
+            return [np.eye(s) for s in self.block_sizes_]
+        L0 = getattr(self.init, "L_", self.init)
+        try:
+            L0 = np.array(L0, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InputError("init must be a map or a fitted Chi2LMNN") from exc
+        if L0.shape != (n_features, n_features) or not np.all(np.isfinite(L0)) or np.any(L0 < 0):
+            raise InputError(f"init must be a non-negative ({n_features}, {n_features}) map")
+        return [L0[sl, sl].copy() for sl in block_slices(self.block_sizes_)]
+
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        params = super().get_params(deep=False)
+        params["init"] = None  # a fit-time starting point, not part of the metric
+        return params
 
     def transform(self, X: Any) -> np.ndarray:
         """Map descriptors: L x (each block stays a histogram)."""
@@ -197,14 +231,21 @@ def _fit_blocks(
     max_iter: int,
     max_outer: int,
     slack: float,
+    prior_strength: float = 0.0,
 ) -> tuple[list[np.ndarray], int, float]:
-    """Minimise the χ²-LMNN loss over the column-stochastic blocks, from ``initial``."""
+    """Minimise the χ²-LMNN loss over the column-stochastic blocks, from ``initial``.
+
+    ``prior_strength`` = s > 0 adds s · T · ‖B − B0‖² / ‖B0‖² over the blocks (T target
+    pairs, B0 the normalised ``initial``), as `LMNN`'s ``prior_strength`` does.
+    """
     n = len(X)
     slices = block_slices(sizes)
     shapes = [A.shape for A in initial]
     cuts = np.cumsum([0] + [A.size for A in initial])
     if targets.count == 0:
         return initial, 0, 0.0
+    anchors = [_normalise_columns(A) for A in initial]
+    penalty_scale = prior_strength * targets.count / sum(float(np.sum(A**2)) for A in anchors)
 
     def unpack(flat: np.ndarray) -> list[np.ndarray]:
         return [flat[a:b].reshape(s) for a, b, s in zip(cuts[:-1], cuts[1:], shapes, strict=True)]
@@ -233,8 +274,11 @@ def _fit_blocks(
         w = np.bincount(np.searchsorted(pairs, flat_pairs), weights=weight, minlength=len(pairs))
         grad_z = _pair_chi2_gradient(Z, pa, pb, w)
         grads = []
-        for sl, M, B in zip(slices, raw, blocks, strict=True):
+        for sl, M, B, B0 in zip(slices, raw, blocks, anchors, strict=True):
             G = grad_z[:, sl].T @ X[:, sl]  # ∂loss/∂B
+            if penalty_scale > 0:
+                loss += penalty_scale * float(np.sum((B - B0) ** 2))
+                G = G + 2.0 * penalty_scale * (B - B0)
             colsum = np.maximum(M.sum(axis=0, keepdims=True), 1e-12)
             excess = colsum - 1.0
             loss += _SCALE_PENALTY * float(np.sum(excess**2))

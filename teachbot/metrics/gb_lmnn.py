@@ -19,7 +19,7 @@ from sklearn.tree import DecisionTreeRegressor
 from teachbot.errors import InputError
 from teachbot.metrics.base import Metric, as_descriptors, as_similarity, blas_single_thread
 from teachbot.metrics.baselines import euclidean_distances
-from teachbot.metrics.lmnn import LMNN
+from teachbot.metrics.lmnn import LMNN, check_prior_strength
 from teachbot.metrics.trees import TreeEnsemble
 from teachbot.metrics.triplets import (
     TripletSet,
@@ -79,6 +79,8 @@ class GBLMNN(Metric):
         random_state: int = 0,
         blocks: Any = None,
         linear: LMNN | None = None,
+        init: GBLMNN | None = None,
+        prior_strength: float = 0.0,
     ) -> None:
         self.k = k
         self.margin = margin
@@ -92,6 +94,8 @@ class GBLMNN(Metric):
         self.random_state = random_state
         self.blocks = blocks
         self.linear = linear
+        self.init = init
+        self.prior_strength = prior_strength
 
     def _check_params(self) -> None:
         for label in ("n_estimators", "max_depth", "min_samples_leaf", "refresh"):
@@ -102,12 +106,18 @@ class GBLMNN(Metric):
                 raise InputError(f"{label} must be a positive integer, got {value!r}")
         if not (isinstance(self.learning_rate, int | float) and self.learning_rate > 0):
             raise InputError(f"learning_rate must be positive, got {self.learning_rate!r}")
+        check_prior_strength(self.prior_strength)
 
     def fit(self, X: Any, Y: Any) -> Self:
         """Fit LMNN, then boost trees on its loss.  Returns ``self``."""
         self._check_params()
         X = as_descriptors(X)
         Y = as_similarity(Y, len(X))
+        init = self.init
+        if init is not None and (
+            getattr(init, "trees_", None) is None or init.L_.shape[1] != X.shape[1]
+        ):
+            raise InputError("init must be a GB-LMNN fitted on descriptors of this size")
         linear = self.linear
         if linear is None:
             linear = LMNN(
@@ -116,17 +126,19 @@ class GBLMNN(Metric):
                 push_weight=self.push_weight,
                 max_iter=self.lmnn_max_iter,
                 blocks=self.blocks,
+                init=None if init is None else init.L_,
+                prior_strength=self.prior_strength if init is not None else 0.0,
             ).fit(X, Y)
         elif getattr(linear, "L_", None) is None or linear.L_.shape[1] != X.shape[1]:
             raise InputError("linear must be an LMNN fitted on descriptors of this size")
         self.block_sizes_ = linear.block_sizes_
         self.L_ = linear.L_
-        trees = TreeEnsemble.empty(self.L_.shape[0])
+        trees = TreeEnsemble.empty(self.L_.shape[0]) if init is None else init.trees_
         X32 = X.astype(np.float32)
         n = len(X)
         self.loss_ = np.nan
         with blas_single_thread():
-            phi = X @ self.L_.T
+            phi = X @ self.L_.T + trees.predict(X)
             targets = find_targets(squared_euclidean(phi), Y, self.k)
             for t in range(self.n_estimators if targets.count else 0):
                 if t % self.refresh == 0:
@@ -157,7 +169,8 @@ class GBLMNN(Metric):
 
     def get_params(self, deep: bool = True) -> dict[str, Any]:
         params = super().get_params(deep=False)
-        params["linear"] = None  # a fit-time starting point, not part of the metric
+        params["linear"] = None  # fit-time starting points, not part of the metric
+        params["init"] = None
         return params
 
     def _arrays(self) -> dict[str, np.ndarray]:

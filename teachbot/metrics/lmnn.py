@@ -32,6 +32,12 @@ from teachbot.metrics.triplets import (
 )
 
 
+def check_prior_strength(prior_strength: Any) -> None:
+    """Raise `InputError` unless ``prior_strength`` is a non-negative number."""
+    if not (isinstance(prior_strength, int | float) and prior_strength >= 0):
+        raise InputError(f"prior_strength must be non-negative, got {prior_strength!r}")
+
+
 def check_lmnn_params(k: Any, margin: Any, push_weight: Any, max_iter: Any, max_outer: Any) -> None:
     """Raise `InputError` for parameter values LMNN cannot use."""
     if not isinstance(k, int | np.integer) or k < 1:
@@ -65,6 +71,16 @@ class LMNN(Metric):
         Candidates are impostors within ``margin + slack`` (squared distance).
     blocks : sequence of int, optional
         Descriptor blocks (recorded; the map itself is full).
+    init : (K', K) array or fitted LMNN, optional
+        Start from this map instead of the scaled identity, and choose the target
+        neighbours under it (a warm start: refining a prior metric on new data).  A
+        fit-time starting point, not part of the saved metric.
+    prior_strength : float
+        s ≥ 0: adds s · T · ‖L − L0‖² / ‖L0‖² to the loss (T target pairs, L0 the start),
+        so a relative change of the map weighs against the pull of T target pairs.  With
+        ``init`` the prior metric, the map moves only as far as the new labels insist:
+        the local metric of a teaching session, learned from a few dozen scenes, stays a
+        refinement of the prior (the idea of ITML's regulariser towards a prior metric).
 
     Attributes
     ----------
@@ -86,6 +102,8 @@ class LMNN(Metric):
         max_outer: int = 8,
         slack: float = 1.0,
         blocks: Any = None,
+        init: Any = None,
+        prior_strength: float = 0.0,
     ) -> None:
         self.k = k
         self.margin = margin
@@ -94,6 +112,8 @@ class LMNN(Metric):
         self.max_outer = max_outer
         self.slack = slack
         self.blocks = blocks
+        self.init = init
+        self.prior_strength = prior_strength
 
     def fit(self, X: Any, Y: Any) -> Self:
         """Learn L from descriptors ``X`` (N×K) and similarities ``Y`` (N×N, 1 / 0 / NaN).
@@ -103,12 +123,17 @@ class LMNN(Metric):
         self
         """
         check_lmnn_params(self.k, self.margin, self.push_weight, self.max_iter, self.max_outer)
+        check_prior_strength(self.prior_strength)
         X = as_descriptors(X)
         Y = as_similarity(Y, len(X))
         self.block_sizes_ = infer_block_sizes(X.shape[1], self.blocks)
-        base = squared_euclidean(X)
-        targets = find_targets(base, Y, self.k)
-        L0 = np.eye(X.shape[1]) / np.sqrt(typical_target_distance(base, targets))
+        if self.init is None:
+            base = squared_euclidean(X)
+            targets = find_targets(base, Y, self.k)
+            L0 = np.eye(X.shape[1]) / np.sqrt(typical_target_distance(base, targets))
+        else:
+            L0 = initial_map(self.init, X.shape[1])
+            targets = find_targets(squared_euclidean(X @ L0.T), Y, self.k)
         with blas_single_thread():
             self.L_, self.n_iter_, self.loss_ = fit_linear_lmnn(
                 X,
@@ -119,8 +144,14 @@ class LMNN(Metric):
                 self.max_iter,
                 self.max_outer,
                 self.slack,
+                self.prior_strength,
             )
         return self
+
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        params = super().get_params(deep=False)
+        params["init"] = None  # a fit-time starting point, not part of the metric
+        return params
 
     def transform(self, X: Any) -> np.ndarray:
         """Map descriptors into the learned space: L x."""
@@ -141,6 +172,20 @@ class LMNN(Metric):
         self.L_ = L
 
 
+def initial_map(init: Any, n_features: int) -> np.ndarray:
+    """The (K', K) starting map of ``init``: an array or a fitted metric with ``L_``."""
+    L0 = getattr(init, "L_", init)
+    try:
+        L0 = np.array(L0, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"init must be a map or a fitted LMNN, got {type(init).__name__}") from exc
+    if L0.ndim != 2 or L0.shape[1] != n_features or not 1 <= L0.shape[0] <= n_features:
+        raise InputError(f"init must have shape (≤{n_features}, {n_features}), got {L0.shape}")
+    if not np.all(np.isfinite(L0)):
+        raise InputError("init must be finite")
+    return L0
+
+
 def fit_linear_lmnn(
     X: np.ndarray,
     targets: Targets,
@@ -150,8 +195,12 @@ def fit_linear_lmnn(
     max_iter: int,
     max_outer: int,
     slack: float,
+    prior_strength: float = 0.0,
 ) -> tuple[np.ndarray, int, float]:
     """Minimise the LMNN loss over a linear map, starting from ``L0``.
+
+    ``prior_strength`` = s > 0 adds s · T · ‖L − L0‖² / ‖L0‖² (Frobenius, T target pairs),
+    a pull of L towards where it started (see `LMNN`).
 
     Returns
     -------
@@ -164,14 +213,19 @@ def fit_linear_lmnn(
     loss = np.nan
     if targets.count == 0:
         return L, 0, 0.0
+    penalty_scale = prior_strength * targets.count / max(float(np.sum(L0**2)), 1e-300)
 
     def objective(flat: np.ndarray, triplets: TripletSet) -> tuple[float, np.ndarray]:
         M = flat.reshape(shape)
         Z = X @ M.T
         d = squared_euclidean(Z).ravel()
         loss, pairs, weight, _ = triplets.loss_and_weights(d, margin, push_weight)
-        grad_z = triplets.euclidean_gradient(Z, pairs, weight)
-        return loss, (grad_z.T @ X).ravel()
+        grad = triplets.euclidean_gradient(Z, pairs, weight).T @ X
+        if penalty_scale > 0:
+            change = M - L0
+            loss += penalty_scale * float(np.sum(change**2))
+            grad = grad + 2.0 * penalty_scale * change
+        return loss, grad.ravel()
 
     for _ in range(max_outer):
         d = squared_euclidean(X @ L.T)
