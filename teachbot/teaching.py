@@ -13,7 +13,8 @@ States: ``asking`` → ``decided`` → ``placed`` → ``scored`` → ``finished`
   (with its labels) in its own transaction as it is given.
 * ``decide``: ε_NN = yes / answered; ε_NN ≥ 0.77 (compared exactly on integers) keeps the
   prior metric, otherwise a local metric of the prior's kind is learned on D* = D′ ∪ D_NN
-  with the full Y* of `local_similarity` (no/no → 1 is used here only).
+  with the full Y* of `local_similarity` (no/no → 1 is used here only), starting from the
+  prior and pulled towards it (`teachbot.metrics.local`).
 * ``imitate`` runs the pose search with the chosen metric; ``score`` records 0 / 0.5 / 1.
 * ``finish``: the demos join D and Y grows by demo–demo 1, the teacher's answers and the
   valid implications of `implied_labels` (yes/yes → 1, yes/no → 0, never no/no → 1).
@@ -76,11 +77,11 @@ def _db_answer(answer: Any) -> str | None:
     return _TO_DB[bool(answer)]
 
 
-def _make_metric(kind: str) -> Any:
-    """A new, unfitted metric of ``kind``; a module-level hook so tests can stand in."""
-    from teachbot.metrics import make_metric
+def _fit_local_metric(prior: Any, X: np.ndarray, Y: np.ndarray) -> Any:
+    """`teachbot.metrics.local.fit_local_metric`; a module-level hook so tests can stand in."""
+    from teachbot.metrics.local import fit_local_metric
 
-    return make_metric(kind)
+    return fit_local_metric(prior, X, Y)
 
 
 # --------------------------------------------------------------------------- the rules
@@ -563,10 +564,7 @@ class TeachingSession:
     def _learn_local_metric(self) -> int:
         prior = self._metric(self._row["prior_metric_id"])
         _, X, Y = self.local_problem()
-        local = _make_metric(prior.name)
-        if "random_state" in local.get_params():
-            local.set_params(random_state=0)
-        local.fit(X, Y)
+        local = _fit_local_metric(prior, X, Y)
         return self.store.add_metric(
             local, preset=self.preset, note=f"local metric of session {self.id}"
         )

@@ -40,7 +40,7 @@ STEPS = 6
 DEMOS_PER_STEP = 5
 NEIGHBOURS = 8
 # Re-learning the prior after every step: a warm start from the previous prior with a
-# smaller iteration budget (measured: see the module's report in the project notes).
+# smaller iteration budget.
 # Keys a metric does not have are ignored (LMNN / χ²-LMNN: max_iter, max_outer; GB-LMNN:
 # lmnn_max_iter, n_estimators).
 FAST_RETRAIN = {"max_iter": 30, "max_outer": 2, "lmnn_max_iter": 30, "n_estimators": 20}
@@ -210,47 +210,18 @@ def _is_baseline(kind: str) -> bool:
 def retrain_prior(kind: str, previous, X: np.ndarray, Y: np.ndarray, seed: int, fast: bool = True):
     """Re-learn the prior of ``kind`` on the whole database (X, Y).
 
-    Baselines need no learning.  ``fast``: LMNN starts from the previous prior's map with a
-    smaller iteration budget (`FAST_RETRAIN`); the other learned kinds are fitted afresh
-    with that budget.
+    Baselines need no learning.  ``fast``: LMNN and χ²-LMNN start from the previous prior's
+    map (``init``) with a smaller iteration budget (`FAST_RETRAIN`); GB-LMNN is fitted
+    afresh with that budget (a warm start would stack trees step after step).
     """
     if _is_baseline(kind):
         return previous
     if not fast:
         return _fit(kind, X, Y, seed)
-    if kind == "lmnn" and hasattr(previous, "L_"):
-        warm = _warm_lmnn(previous, X, Y)
-        if warm is not None:
-            return warm
-    return _fit(kind, X, Y, seed, FAST_RETRAIN)
-
-
-def _warm_lmnn(previous, X: np.ndarray, Y: np.ndarray):
-    """LMNN fitted from the previous map L (fewer iterations than a cold start)."""
-    try:
-        from teachbot.metrics import make_metric
-        from teachbot.metrics.base import as_similarity, blas_single_thread, infer_block_sizes
-        from teachbot.metrics.lmnn import fit_linear_lmnn
-        from teachbot.metrics.triplets import find_targets, squared_euclidean
-    except ImportError:
-        return None
-    metric = make_metric("lmnn")
-    metric.set_params(**{k: v for k, v in FAST_RETRAIN.items() if k in metric.get_params()})
-    Y = as_similarity(Y, len(X))
-    metric.block_sizes_ = infer_block_sizes(X.shape[1], metric.blocks)
-    targets = find_targets(squared_euclidean(X), Y, metric.k)
-    with blas_single_thread():
-        metric.L_, metric.n_iter_, metric.loss_ = fit_linear_lmnn(
-            X,
-            targets,
-            np.asarray(previous.L_, dtype=float),
-            metric.margin,
-            metric.push_weight,
-            metric.max_iter,
-            metric.max_outer,
-            metric.slack,
-        )
-    return metric
+    params = dict(FAST_RETRAIN)
+    if kind in ("lmnn", "chi2-lmnn") and hasattr(previous, "L_"):
+        params["init"] = previous
+    return _fit(kind, X, Y, seed, params)
 
 
 # --------------------------------------------------------------------------- one order

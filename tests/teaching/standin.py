@@ -78,7 +78,7 @@ def install(monkeypatch=None) -> None:
 
     hooks = [
         (database, "_load_metric", load_standin),
-        (teaching, "_make_metric", lambda kind: StandInMetric()),
+        (teaching, "_fit_local_metric", lambda prior, X, Y: StandInMetric().fit(X, Y)),
         (retraining, "_make_metric", lambda kind: StandInMetric()),
     ]
     for module, name, value in hooks:
