@@ -12,7 +12,8 @@ Writes benchmarks/results/pose_search.json.
 
 ``--relations`` instead runs the six-relation check of the tests (five demos of each base
 relation, a new object pair, the default grid, an LMNN prior) with the plain search, with
-refinement, with the support check and with both, and writes
+refinement, with the support check (alone, with the stability check, with refinement and
+with the upright pass), and writes
 benchmarks/results/pose_search_relations.json: which variant realises more relations.
 """
 
@@ -133,34 +134,9 @@ def _run_case(
     return row
 
 
-def six_relation_pairs(dataset):
-    """Per base relation: a library pair the relation's scenes use least, and as demos every
-    base scene of the relation that uses neither object (as tests/imitation does)."""
-    from teachbot.datasets import BASE_RELATIONS
-    from teachbot.datasets.synthetic import relation_pairs
-
-    base = [i for i, held in enumerate(dataset.held_out) if not held]
-    cases = []
-    for relation in BASE_RELATIONS:
-        index = [i for i in base if dataset.scenes[i].relation == relation]
-
-        def models(i):
-            return {dataset.scenes[i].reference.model, dataset.scenes[i].object.model}
-
-        def uses(pair, index=index):
-            return sum(
-                bool(models(i) & {f"builtin:{pair[0]}", f"builtin:{pair[1]}"}) for i in index
-            )
-
-        ref, obj = min(relation_pairs(relation), key=lambda pair: (uses(pair), pair))
-        specs = {f"builtin:{ref}", f"builtin:{obj}"}
-        scenes = [dataset.scenes[i] for i in index if not models(i) & specs]
-        cases.append((relation, scenes, f"builtin:{ref}", f"builtin:{obj}"))
-    return cases
-
-
 def run_relations(out: Path) -> None:
     from teachbot.datasets import classify_relation, default_dataset
+    from teachbot.evaluation.imitation_cases import imitation_cases
     from teachbot.metrics import make_metric
     from teachbot.scene import Placement, Scene
     from teachbot.store.building import relation_similarity
@@ -177,10 +153,12 @@ def run_relations(out: Path) -> None:
         "support": {"require_support": True},
         "support+stable": {"require_support": True, "require_stable": True},
         "refine+support": {"refine": True, "require_support": True},
+        "upright+support": {"upright_yaws": 4, "require_support": True},
     }
     rows = []
-    for relation, scenes, ref_spec, obj_spec in six_relation_pairs(dataset):
-        demos = np.stack([s.descriptor() for s in scenes])
+    for case in imitation_cases(dataset):
+        relation, ref_spec, obj_spec = case.relation, case.reference, case.object
+        demos = X[case.demos]
         reference, obj = load_model(ref_spec), load_model(obj_spec)
         for name, options in variants.items():
             result = search_pose(demos, lmnn, reference, obj, top=5, **options)

@@ -37,26 +37,9 @@ REACHED = 4  # the issue asks for 4; see the module docstring
 
 def relation_cases(dataset):
     """Per base relation: (relation, demo indices, reference spec, object spec)."""
-    from teachbot.datasets.synthetic import relation_pairs
+    from teachbot.evaluation.imitation_cases import imitation_cases
 
-    base = [i for i, held in enumerate(dataset.held_out) if not held]
-    cases = []
-    for relation in datasets.BASE_RELATIONS:
-        index = [i for i in base if dataset.scenes[i].relation == relation]
-
-        def models(i):
-            return {dataset.scenes[i].reference.model, dataset.scenes[i].object.model}
-
-        def uses(pair, index=index):
-            return sum(
-                bool(models(i) & {f"builtin:{pair[0]}", f"builtin:{pair[1]}"}) for i in index
-            )
-
-        ref, obj = min(relation_pairs(relation), key=lambda pair: (uses(pair), pair))
-        specs = {f"builtin:{ref}", f"builtin:{obj}"}
-        demos = [i for i in index if not models(i) & specs]
-        cases.append((relation, demos, f"builtin:{ref}", f"builtin:{obj}"))
-    return cases
+    return [(c.relation, c.demos, c.reference, c.object) for c in imitation_cases(dataset)]
 
 
 @pytest.fixture(scope="module")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from metric_synthetic import knn_success, similarity_from_labels
@@ -48,7 +50,7 @@ def test_a_stronger_pull_keeps_the_map_nearer_the_start(prior_and_local, metric_
         for s in (0.0, 1.0, 10.0, 100.0)
     ]
     assert moved[0] > 0
-    assert all(a > b for a, b in zip(moved, moved[1:], strict=False)), moved
+    assert all(a > b for a, b in itertools.pairwise(moved)), moved
 
 
 def test_init_is_where_the_fit_starts(small):
