@@ -65,9 +65,11 @@ def generalize(
     """Generalize five new relations to new objects (paper §7.E).
 
     For each held-out relation: five demos at a time, oracle answers to the neighbour
-    queries, a local metric when ε_NN < 0.77, and the mean average precision of ranking 75
-    candidate poses between two new objects; the demos then join the database and the prior
-    is re-learned, six times up to 30 demos.  Averaged over random orders and relations.
+    queries, a local metric when ε_NN < 0.77 (the prior refined on the queried scenes, as
+    in `teachbot teach`), and the mean average precision of ranking 75 candidate poses
+    between two new objects; the demos then join the database and the prior is re-learned,
+    six times up to 30 demos.  Averaged over random orders and relations.  --orders 5 takes
+    about two minutes on two cores, the default 50 about twenty.
 
     \b
     Example:

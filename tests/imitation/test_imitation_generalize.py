@@ -20,3 +20,34 @@ def test_average_precision_of_perfect_worst_and_tied_rankings():
 def test_average_precision_needs_a_correct_candidate():
     with pytest.raises(ValueError):
         average_precision(np.arange(3.0), np.zeros(3, dtype=bool))
+
+
+@pytest.mark.timeout(300)
+def test_one_order_end_to_end_from_the_command_line(tmp_path):
+    """`teachbot eval generalize` on the real dataset: sessions, local metrics, JSON, plot."""
+    import json
+    import subprocess
+    import sys
+
+    plot = tmp_path / "curve.png"
+    options = ["--orders", "1", "--metrics", "euclidean,lmnn", "--workers", "2", "--json"]
+    run = subprocess.run(
+        [sys.executable, "-m", "teachbot", "eval", "generalize", *options, "--plot", str(plot)],
+        capture_output=True,
+        text=True,
+        timeout=280,
+    )
+    assert run.returncode == 0, run.stderr
+    result = json.loads(run.stdout)
+    assert result["demos"] == [5, 10, 15, 20, 25, 30]
+    assert len(result["relations"]) == 5
+    for kind in ("euclidean", "lmnn"):
+        curve = result["metrics"][kind]
+        assert len(curve["map"]) == 6
+        assert all(15 / 75 / 2 < ap <= 1.0 for ap in curve["map"]), curve["map"]
+        # No neighbour of the first five demos shows the new relation: a local metric.
+        assert curve["local_metric_share"][0] == 1.0
+        assert curve["mean_eps_nn"][0] == 0.0
+    # Later steps find the relation's earlier demos among the neighbours.
+    assert max(result["metrics"]["lmnn"]["mean_eps_nn"][1:]) > 0.0
+    assert plot.stat().st_size > 10_000
