@@ -302,13 +302,16 @@ def settle_pose(
 
     The object keeps its rotation and x, y.  It stops ``clearance`` (m) above the first
     contact with the reference (surface contact counts as collision), or with its lowest
-    point on the table z = 0.
+    point on the table z = 0.  It rests only when its lowest point is what touches
+    (`foot_rests`): a tilted object caught by its side on the reference's edge, its foot
+    in the air, would slide on down.
 
     Returns
     -------
     Pose or None
-        The resting pose, or None when the pose is not free to begin with or the object
-        would have to fall farther than ``max_drop`` (m): it floats.
+        The resting pose, or None when the pose is not free to begin with, the object
+        would have to fall farther than ``max_drop`` (m) (it floats), or it would not stay
+        where the drop stops it (its foot does not rest).
     """
     if not _free(reference_model, object_model, pose):
         return None
@@ -335,11 +338,36 @@ def settle_pose(
                     blocked = middle
                 else:
                     free = middle
-            return dropped(max(free - clearance, 0.0))
+            resting = dropped(max(free - clearance, 0.0))
+            return resting if foot_rests(reference_model, object_model, resting) else None
         free = nxt
     if to_table <= max_drop:
         return dropped(to_table)
     return None
+
+
+def foot_rests(
+    reference_model: ObjectModel,
+    object_model: ObjectModel,
+    pose: Pose,
+    tolerance: float = CONTACT_TOLERANCE,
+) -> bool:
+    """Whether the object's lowest part touches the table or the reference.
+
+    The lowest part: the mesh vertices within ``tolerance`` (m) of the lowest one.  An
+    object held up only by a contact higher up (a box caught by its side on a drawer's
+    edge, its foot in the air) does not rest: it would slide until its foot meets
+    something, and the pose it would end in is not this one.
+    """
+    vertices = pose.apply(object_model.mesh.vertices)
+    lowest = float(vertices[:, 2].min())
+    if lowest <= tolerance:
+        return True
+    import trimesh
+
+    foot = vertices[vertices[:, 2] <= lowest + tolerance]
+    _, gap, _ = trimesh.proximity.closest_point(reference_model.mesh, foot)
+    return bool(np.min(gap) <= tolerance + SETTLE_CLEARANCE)
 
 
 _CENTRES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -728,7 +756,8 @@ def search_pose(
         next to small tops and corners: this adds the upright placements most relations
         use, at finer spacing.
     require_support : bool
-        Settle poses onto their support; reject floating ones.
+        Settle poses onto their support; reject floating ones and those whose foot would
+        not rest where the drop stops them (`settle_pose`).
     support_tolerance : float, optional
         Largest gap (m) that still counts as resting; default: the grid step.
     require_stable : bool

@@ -7,13 +7,16 @@ with python-fcl directly); the dataset's own relation checks judge whether it re
 demonstrated relation.  The issue's target is at least 4 of 6.
 
 The search runs with its upright pass (``upright_yaws``: standing and lying rotations at
-four yaws on a grid of half the step, merged with the grid's poses by settled loss).  It
-reaches 4 of 6: inside, inside and inclined, inclined, and on top over a corner (the
-paper's grid alone, without the upright pass, reaches 3: its 4 cm step has no pose over the
-small box's corner).  On top (plate on a bowl) and next to (bottle beside a cereal box) stay
+four yaws on a grid of half the step, merged with the grid's poses by settled loss) and
+the support check.  It reaches 4 of 6: inside, inside and inclined, inclined, and on top
+over a corner (without the upright pass, 3: the 4 cm step has no pose over the small
+box's corner).  On top (plate on a bowl) and next to (bottle beside a cereal box) stay
 out of reach of the search: there feasible poses of other relations (the plate tilted on
 the rim, the bottle lying on its side) have a lower loss under this prior than any pose of
-the demonstrated relation, so a wider search finds them sooner, not the right one.
+the demonstrated relation, so a wider search finds them sooner, not the right one.  On
+the default 2 cm grid the same search reaches 3 of 6 (`benchmarks/pose_search.py
+--relations`): there "inclined" loses to the box lying beside the drawer, a held-out
+relation the prior has never been told apart from it.
 """
 
 from __future__ import annotations

@@ -236,6 +236,24 @@ def test_settle_drops_onto_the_box_or_the_table(box, cylinder):
     assert settle_pose(box, cylinder, Pose(np.array([0.2, 0.0, 0.05])), max_drop=0.02) is None
 
 
+def test_settle_rejects_an_object_caught_by_its_side_with_its_foot_in_the_air(box, cylinder):
+    from teachbot.imitation import foot_rests, settle_pose
+
+    tilt = np.array([np.cos(np.pi / 6), np.sin(np.pi / 6), 0.0, 0.0])  # 60° about x
+    # Beside the box, leaning over it: dropped straight down, the cylinder's side meets the
+    # box's top edge while its foot is still 7-9 cm above the table.
+    for y in (0.12, 0.135, 0.15):
+        caught = Pose(np.array([0.0, y, 0.25]), tilt)
+        assert settle_pose(box, cylinder, caught, max_drop=0.5) is None, y
+    # The same tilt far from the box lands on the table and rests there.
+    landed = settle_pose(box, cylinder, Pose(np.array([0.0, 0.4, 0.25]), tilt), max_drop=0.5)
+    assert landed is not None and foot_rests(box, cylinder, landed)
+    # Standing on the box's top, the foot rests on the reference.
+    on_box = settle_pose(box, cylinder, Pose(np.array([0.0, 0.0, 0.115])), max_drop=0.02)
+    assert foot_rests(box, cylinder, on_box)
+    assert not foot_rests(box, cylinder, Pose(np.array([0.0, 0.0, 0.15])))  # floating
+
+
 def test_support_search_returns_resting_poses(box, cylinder, euclidean, on_top_descriptor):
     result = search_pose(
         on_top_descriptor,
