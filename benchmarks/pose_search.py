@@ -31,7 +31,7 @@ import trimesh
 
 from teachbot.descriptor import describe
 from teachbot.geometry import ObjectModel, Pose, load_model
-from teachbot.imitation import DEFAULT_GRID, search_pose
+from teachbot.imitation import DEFAULT_GRID, Grid, search_pose
 
 ROOT = Path(__file__).resolve().parent
 REFERENCE = ROOT.parent.parent / "shared" / "reference"
@@ -134,7 +134,7 @@ def _run_case(
     return row
 
 
-def run_relations(out: Path) -> None:
+def run_relations(out: Path, step: float | None = None, variants: list[str] | None = None) -> None:
     from teachbot.datasets import classify_relation, default_dataset
     from teachbot.evaluation.imitation_cases import imitation_cases
     from teachbot.metrics import make_metric
@@ -147,7 +147,7 @@ def run_relations(out: Path) -> None:
     lmnn = make_metric("lmnn").fit(
         X[base], relation_similarity([dataset.scenes[i].relation for i in base])
     )
-    variants = {
+    options_of = {
         "plain": {},
         "refine": {"refine": True},
         "support": {"require_support": True},
@@ -155,13 +155,19 @@ def run_relations(out: Path) -> None:
         "refine+support": {"refine": True, "require_support": True},
         "upright+support": {"upright_yaws": 4, "require_support": True},
     }
+    if variants:
+        unknown = sorted(set(variants) - set(options_of))
+        if unknown:
+            raise SystemExit(f"unknown variants {unknown} (known: {', '.join(options_of)})")
+        options_of = {name: options_of[name] for name in variants}
     rows = []
     for case in imitation_cases(dataset):
         relation, ref_spec, obj_spec = case.relation, case.reference, case.object
         demos = X[case.demos]
         reference, obj = load_model(ref_spec), load_model(obj_spec)
-        for name, options in variants.items():
-            result = search_pose(demos, lmnn, reference, obj, top=5, **options)
+        for name, options in options_of.items():
+            grid = {} if step is None else {"grid": Grid(step=step)}
+            result = search_pose(demos, lmnn, reference, obj, top=5, **grid, **options)
             best = result.best
             top5 = [
                 classify_relation(
@@ -200,13 +206,19 @@ def run_relations(out: Path) -> None:
             "best": sum(r["success"] for r in rows if r["variant"] == name),
             "in_top5": sum(r["success_in_top5"] for r in rows if r["variant"] == name),
         }
-        for name in variants
+        for name in options_of
     }
     print("relations realised (of 6):", summary)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(
         json.dumps(
-            {"benchmark": "pose_search_relations", "summary": summary, "rows": rows}, indent=2
+            {
+                "benchmark": "pose_search_relations",
+                "grid_step": step,
+                "summary": summary,
+                "rows": rows,
+            },
+            indent=2,
         )
         + "\n"
     )
@@ -219,10 +231,17 @@ def main() -> None:
     parser.add_argument("--leaf", type=float, action="append", help="leaf sizes (m) [0.03, 0.01]")
     parser.add_argument("--repeat", type=int, default=3, help="runs per case; the fastest counts")
     parser.add_argument("--repeat-fine", type=int, default=1, help="runs per case at leaf < 2 cm")
+    parser.add_argument(
+        "--step", type=float, help="with --relations: grid step (m) [the default grid's 0.02]"
+    )
+    parser.add_argument(
+        "--variant", action="append", help="with --relations: only these variants (repeatable)"
+    )
     parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args()
     if args.relations:
-        run_relations(ROOT / "results" / "pose_search_relations.json")
+        name = "pose_search_relations" + ("" if args.step is None else f"_step{args.step:g}")
+        run_relations(ROOT / "results" / f"{name}.json", args.step, args.variant)
         return
     leaves = args.leaf or [0.03, 0.01]
     rows = []

@@ -14,9 +14,10 @@ box's corner).  On top (plate on a bowl) and next to (bottle beside a cereal box
 out of reach of the search: there feasible poses of other relations (the plate tilted on
 the rim, the bottle lying on its side) have a lower loss under this prior than any pose of
 the demonstrated relation, so a wider search finds them sooner, not the right one.  On
-the default 2 cm grid the same search reaches 3 of 6 (`benchmarks/pose_search.py
---relations`): there "inclined" loses to the box lying beside the drawer, a held-out
-relation the prior has never been told apart from it.
+the default 2 cm grid the same search reaches 3 of 6 and on a 3 cm grid 1 of 6
+(`benchmarks/pose_search.py --relations --step S`): the count depends on which poses the
+grid happens to hold, so this test pins the 4 cm grid and does not show that the search
+reaches 4 of 6 in general.
 """
 
 from __future__ import annotations
