@@ -25,7 +25,7 @@ from teachbot.metrics.base import (
     infer_block_sizes,
 )
 from teachbot.metrics.baselines import chi2_distances
-from teachbot.metrics.lmnn import check_lmnn_params, check_prior_strength
+from teachbot.metrics.lmnn import check_lmnn_params, check_prior_strength, initial_map
 from teachbot.metrics.triplets import Targets, TripletSet, candidate_triplets, find_targets
 
 # A block column is M[:, c] / Σ M[:, c] with M ≥ 0 (L-BFGS-B bounds): the identity is
@@ -173,12 +173,8 @@ class Chi2LMNN(Metric):
     def _initial_blocks(self, n_features: int) -> list[np.ndarray]:
         if self.init is None:
             return [np.eye(s) for s in self.block_sizes_]
-        L0 = getattr(self.init, "L_", self.init)
-        try:
-            L0 = np.array(L0, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise InputError("init must be a map or a fitted Chi2LMNN") from exc
-        if L0.shape != (n_features, n_features) or not np.all(np.isfinite(L0)) or np.any(L0 < 0):
+        L0 = initial_map(self.init, n_features)
+        if L0.shape != (n_features, n_features) or np.any(L0 < 0):
             raise InputError(f"init must be a non-negative ({n_features}, {n_features}) map")
         return [L0[sl, sl].copy() for sl in block_slices(self.block_sizes_)]
 

@@ -178,7 +178,8 @@ def initial_map(init: Any, n_features: int) -> np.ndarray:
     try:
         L0 = np.array(L0, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise InputError(f"init must be a map or a fitted LMNN, got {type(init).__name__}") from exc
+        what = type(init).__name__
+        raise InputError(f"init must be a map or a fitted metric, got {what}") from exc
     if L0.ndim != 2 or L0.shape[1] != n_features or not 1 <= L0.shape[0] <= n_features:
         raise InputError(f"init must have shape (≤{n_features}, {n_features}), got {L0.shape}")
     if not np.all(np.isfinite(L0)):
