@@ -160,13 +160,13 @@ def run_relations(out: Path, step: float | None = None, variants: list[str] | No
         if unknown:
             raise SystemExit(f"unknown variants {unknown} (known: {', '.join(options_of)})")
         options_of = {name: options_of[name] for name in variants}
+    grid = {} if step is None else {"grid": Grid(step=step)}
     rows = []
     for case in imitation_cases(dataset):
         relation, ref_spec, obj_spec = case.relation, case.reference, case.object
         demos = X[case.demos]
         reference, obj = load_model(ref_spec), load_model(obj_spec)
         for name, options in options_of.items():
-            grid = {} if step is None else {"grid": Grid(step=step)}
             result = search_pose(demos, lmnn, reference, obj, top=5, **grid, **options)
             best = result.best
             top5 = [
