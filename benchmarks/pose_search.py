@@ -13,7 +13,8 @@ Writes benchmarks/results/pose_search.json.
 ``--relations`` instead runs the six-relation check of the tests (five demos of each base
 relation, a new object pair, the default grid, an LMNN prior) with the plain search, with
 refinement, with the support check (alone, with the stability check, with refinement and
-with the upright pass), and writes
+with the upright pass), with the demos' tilts matched (with support and stability, with
+and without the upright pass), and writes
 benchmarks/results/pose_search_relations.json: which variant realises more relations.
 """
 
@@ -154,6 +155,17 @@ def run_relations(out: Path, step: float | None = None, variants: list[str] | No
         "support+stable": {"require_support": True, "require_stable": True},
         "refine+support": {"refine": True, "require_support": True},
         "upright+support": {"upright_yaws": 4, "require_support": True},
+        "tilt+support+stable": {
+            "match_tilt": True,
+            "require_support": True,
+            "require_stable": True,
+        },
+        "tilt+upright+support+stable": {
+            "match_tilt": True,
+            "upright_yaws": 4,
+            "require_support": True,
+            "require_stable": True,
+        },
     }
     if variants:
         unknown = sorted(set(variants) - set(options_of))
@@ -165,8 +177,12 @@ def run_relations(out: Path, step: float | None = None, variants: list[str] | No
     for case in imitation_cases(dataset):
         relation, ref_spec, obj_spec = case.relation, case.reference, case.object
         demos = X[case.demos]
+        tilts = [dataset.scenes[i].object_tilt() for i in case.demos]
         reference, obj = load_model(ref_spec), load_model(obj_spec)
         for name, options in options_of.items():
+            options = dict(options)
+            if options.pop("match_tilt", False):
+                options["demo_tilts"] = tilts
             result = search_pose(demos, lmnn, reference, obj, top=5, **grid, **options)
             best = result.best
             top5 = [

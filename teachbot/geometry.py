@@ -137,6 +137,17 @@ def yaw_rotation(angle: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+def tilt_degrees(rotation: np.ndarray) -> np.ndarray:
+    """Angle (degrees) between an object's own z axis, turned by ``rotation``, and world up.
+
+    ``rotation``: a (3, 3) matrix or a stack (..., 3, 3); the result has the stack's shape.
+    Objects are modelled upright (their base down, z up), so 0° stands, 90° lies on its side
+    and 180° is upside down.
+    """
+    rotation = np.asarray(rotation, dtype=float)
+    return np.degrees(np.arccos(np.clip(rotation[..., 2, 2], -1.0, 1.0)))
+
+
 # --------------------------------------------------------------------------- point clouds
 
 

@@ -29,7 +29,7 @@ from scipy.spatial.transform import Rotation
 
 from teachbot.descriptor import DEFAULT_PRESET, Preset, describe_poses, get_preset
 from teachbot.errors import InputError
-from teachbot.geometry import DEFAULT_LEAF, ObjectModel, Pose, distance, in_collision
+from teachbot.geometry import DEFAULT_LEAF, ObjectModel, Pose, in_collision, tilt_degrees
 
 Progress = Callable[[int, int], None]
 
@@ -48,10 +48,15 @@ SETTLE_CLEARANCE = 0.001
 _SETTLE_STEP = 0.005
 _SETTLE_BISECTIONS = 10
 _SETTLED_POOL = 4  # × top: poses settled and rescored before the best are kept
-# Mesh vertices this close (m) to the table or the reference count as support points.
+# Mesh vertices (`foot_rests`) or surface samples (`is_stable`) this close (m) to the table
+# touch it; vertices this close to the reference touch it too.
 CONTACT_TOLERANCE = 0.003
-# An object standing on the table this close (m) to the reference leans on it.
+# Object surface samples this close (m) to the reference's samples touch it (`is_stable`).
 LEAN_TOLERANCE = 0.006
+# With demo tilts (`search_pose`): a pose's tilt from upright must be this close (degrees)
+# to some demo's.  The relations of the synthetic set keep their tilts at least ~15° apart
+# (upright ≤ 15°, leaning 12–85°, lying 60–120°); the demos' own spread fills the rest.
+TILT_TOLERANCE = 10.0
 
 
 # --------------------------------------------------------------------------- the grid
@@ -59,7 +64,7 @@ LEAN_TOLERANCE = 0.006
 
 @dataclass(frozen=True)
 class Grid:
-    """An axis-aligned grid of object translations (m), bounds inclusive.
+    """An axis-aligned grid of object translations (m), bounds inclusive, through the origin.
 
     The released code's default: x, y ∈ [−0.20, 0.20], z ∈ [0, 0.20], step 0.02
     (21 × 21 × 11 = 4,851 translations).
@@ -81,9 +86,14 @@ class Grid:
                 raise InputError(f"grid {axis} range is empty: [{lo}, {hi}]")
 
     def axis(self, bounds: tuple[float, float]) -> np.ndarray:
+        """The grid's values within ``bounds``: multiples of the step when the range holds
+        0, the reference's origin (so the poses straight above its centre are on the grid
+        whatever the step), else ``lo`` plus multiples of it."""
         lo, hi = bounds
-        count = math.floor((hi - lo) / self.step + 1e-6) + 1
-        return lo + self.step * np.arange(count)
+        anchor = 0.0 if lo <= 0.0 <= hi else lo
+        first = math.ceil((lo - anchor) / self.step - 1e-6)
+        last = math.floor((hi - anchor) / self.step + 1e-6)
+        return anchor + self.step * np.arange(first, last + 1)
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -144,16 +154,55 @@ def search_rotations(count: int = 10, seed: int = 0) -> np.ndarray:
     return np.asarray(fixed)
 
 
-def upright_rotations(yaws: int) -> np.ndarray:
-    """(2 × yaws, 3, 3) gravity-aligned rotations: identity and 90° about x, each turned
-    about the vertical by k · 180° / ``yaws`` (k = 0 … yaws − 1)."""
+def upright_rotations(yaws: int, tilts: Sequence[float] = (0.0, 90.0)) -> np.ndarray:
+    """(len(tilts) × yaws, 3, 3) rotations: each tilt (degrees) about x, turned about the
+    vertical by k · 180° / ``yaws`` (k = 0 … yaws − 1).  The default tilts stand the object
+    up and lay it on its side."""
     if yaws < 1:
         raise InputError(f"the number of upright yaws must be at least 1, got {yaws}")
     turns = Rotation.from_euler(
         "z", (np.arange(yaws) * 180.0 / yaws)[:, None], degrees=True
     ).as_matrix()
-    lying = Rotation.from_euler("x", 90, degrees=True).as_matrix()
-    return np.concatenate([turns, turns @ lying])
+    return np.concatenate(
+        [turns @ Rotation.from_euler("x", tilt, degrees=True).as_matrix() for tilt in tilts]
+    )
+
+
+def check_tilts(demo_tilts: Sequence[float]) -> np.ndarray:
+    """The demo tilts as a (D,) array of degrees in [0, 180]; `InputError` otherwise."""
+    tilts = np.asarray(demo_tilts, dtype=float).reshape(-1)
+    if len(tilts) == 0:
+        raise InputError("demo tilts: at least one is needed")
+    if not np.all(np.isfinite(tilts)) or tilts.min() < 0.0 or tilts.max() > 180.0:
+        raise InputError("demo tilts must be finite angles in degrees within [0, 180]")
+    return tilts
+
+
+def tilt_matches(
+    rotations: np.ndarray, demo_tilts: np.ndarray, tolerance: float = TILT_TOLERANCE
+) -> np.ndarray:
+    """(R,) bool: whether each rotation's tilt is within ``tolerance`` (°) of a demo's."""
+    tilts = tilt_degrees(rotations)
+    return np.min(np.abs(tilts[:, None] - np.asarray(demo_tilts)[None, :]), axis=1) <= tolerance
+
+
+def tilt_representatives(
+    demo_tilts: np.ndarray,
+    covered: Sequence[float] = (),
+    tolerance: float = TILT_TOLERANCE,
+) -> list[float]:
+    """A few tilts (°) that, with ``covered``, come within ``tolerance`` of every demo tilt.
+
+    Greedy over the sorted demo tilts: a demo not yet within ``tolerance`` of a chosen tilt
+    opens a group of demos spanning ``tolerance``, represented by its median.
+    """
+    chosen = [float(t) for t in covered]
+    for tilt in np.sort(demo_tilts):
+        if chosen and min(abs(tilt - c) for c in chosen) <= tolerance:
+            continue
+        group = demo_tilts[(demo_tilts >= tilt) & (demo_tilts <= tilt + tolerance)]
+        chosen.append(float(np.median(group)))
+    return chosen[len(covered) :]
 
 
 # --------------------------------------------------------------------------- results
@@ -383,6 +432,49 @@ def _centre_of_mass(model: ObjectModel) -> np.ndarray:
     return centre
 
 
+_SURFACE_TREES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_STABILITY_SAMPLES = 4000  # object surface samples the stability test looks at
+
+
+def _surface_tree(model: ObjectModel):
+    """A k-d tree of the model's dense surface samples (built once per model)."""
+    tree = _SURFACE_TREES.get(model)
+    if tree is None:
+        from scipy.spatial import cKDTree
+
+        tree = cKDTree(model.points)
+        _SURFACE_TREES[model] = tree
+    return tree
+
+
+def support_points(
+    reference_model: ObjectModel,
+    object_model: ObjectModel,
+    pose: Pose,
+    tolerance: float = CONTACT_TOLERANCE,
+) -> np.ndarray:
+    """(S, 3) surface samples of the posed object that touch the table or the reference.
+
+    Touching: within ``tolerance`` (m) of the table plane, or within `LEAN_TOLERANCE` of
+    the reference's surface samples (it holds up an object leaning on it or standing in
+    it; a settled pose rests a millimetre above its contact and samples lie a few apart).
+    Surface samples, not mesh vertices: a bottle's side touching a rim has no vertex there.
+    """
+    points = pose.apply(object_model.points[:_STABILITY_SAMPLES])
+    on_table = points[:, 2] <= tolerance
+    bounds = reference_model.bounds
+    near = np.all(
+        (points >= bounds[0] - LEAN_TOLERANCE) & (points <= bounds[1] + LEAN_TOLERANCE), axis=1
+    )
+    touching = on_table.copy()
+    if near.any():
+        gap, _ = _surface_tree(reference_model).query(
+            points[near], k=1, distance_upper_bound=LEAN_TOLERANCE
+        )
+        touching[np.flatnonzero(near)[np.isfinite(gap)]] = True
+    return points[touching]
+
+
 def is_stable(
     reference_model: ObjectModel,
     object_model: ObjectModel,
@@ -391,24 +483,13 @@ def is_stable(
 ) -> bool:
     """Whether the resting object stays put: its centre of mass is over its support.
 
-    The support points are the object's mesh vertices within ``tolerance`` (m) of the
-    table or of the reference's surface; the object is stable when the vertical line
-    through its centre of mass crosses their convex hull (seen from above), or when it
-    stands on the table within `LEAN_TOLERANCE` of the reference (leaning on it).  A tilted
-    object standing on one rim point in the open, or a pose that touches nothing, is not.
+    The support is `support_points` (table contacts and contacts with the reference, on
+    whatever side: an object leaning on the reference is held up by it); the object is
+    stable when the vertical line through its centre of mass crosses their convex hull
+    (seen from above).  A lid standing on its edge in the open, a shaker hanging over a
+    box's edge past its centre, or a pose that touches nothing, is not.
     """
-    vertices = pose.apply(object_model.mesh.vertices)
-    support = [vertices[vertices[:, 2] <= tolerance]]
-    bounds = reference_model.bounds
-    near = np.all((vertices >= bounds[0] - tolerance) & (vertices <= bounds[1] + tolerance), axis=1)
-    if near.any():
-        import trimesh
-
-        _, gap, _ = trimesh.proximity.closest_point(reference_model.mesh, vertices[near])
-        support.append(vertices[near][gap <= tolerance])
-    if len(support[0]) and distance(reference_model, Pose(), object_model, pose) <= LEAN_TOLERANCE:
-        return True  # foot on the table, leaning on the reference: propped up
-    points = np.concatenate(support)[:, :2]
+    points = support_points(reference_model, object_model, pose, tolerance)[:, :2]
     if len(points) < 3:
         return False
     centre = pose.apply(_centre_of_mass(object_model)[None])[0, :2]
@@ -704,6 +785,8 @@ def search_pose(
     require_support: bool = False,
     support_tolerance: float | None = None,
     require_stable: bool = False,
+    demo_tilts: Sequence[float] | None = None,
+    tilt_tolerance: float = TILT_TOLERANCE,
     progress: Progress | None = None,
     cancel: threading.Event | None = None,
     workers: int | None = None,
@@ -722,7 +805,8 @@ def search_pose(
     floats: each pose is then lowered straight down onto the reference or the table
     (`settle_pose`; rejected when that is farther than ``support_tolerance``) and reported
     with the loss of the settled pose; ``require_stable`` also rejects settled poses that
-    would tip over (`is_stable`).
+    would tip over (`is_stable`).  With ``demo_tilts`` only poses that tilt the object as
+    some demo tilted its object are kept.
 
     Parameters
     ----------
@@ -763,6 +847,18 @@ def search_pose(
     require_stable : bool
         With ``require_support``: also reject poses whose centre of mass is not over their
         support points (leaning on the reference counts as supported).
+    demo_tilts : sequence of float, optional
+        Each demo's object tilt from upright (degrees, `teachbot.scene.Scene.object_tilt`).
+        Given: a pose is kept only when its tilt is within ``tilt_tolerance`` of one of
+        them (rotations at other tilts are not even described), and the rotation sets
+        gain tilts that cover every demo's (the grid's: one rotation per uncovered group
+        of demo tilts; the upright pass: its yaws at each group's tilt instead of standing
+        and lying).  The descriptor sees the object's
+        orientation only faintly, so a metric may rank a lying bottle closest to demos of
+        bottles standing next to a box; the demos say how the object was held.  Assumes
+        objects are modelled upright, as the grid's identity rotation does.
+    tilt_tolerance : float
+        Degrees (see ``demo_tilts``).
     progress : callable(done, total), optional
         Called after each chunk of poses (from worker threads); ``done`` reaches ``total``.
     cancel : threading.Event, optional
@@ -785,7 +881,8 @@ def search_pose(
     ------
     InputError
         No demos, descriptors of the wrong length, a metric fitted for other descriptor
-        blocks, an empty grid, ``top`` < 1.
+        blocks, an empty grid, ``top`` < 1, demo tilts outside [0°, 180°] or not one per
+        demo, a negative ``tilt_tolerance``.
     """
     started = time.perf_counter()
     preset = get_preset(preset)
@@ -823,13 +920,28 @@ def search_pose(
     )
     if rots.ndim != 3 or rots.shape[1:] != (3, 3) or len(rots) == 0:
         raise InputError(f"rotations must be a count or an (R, 3, 3) array, got shape {rots.shape}")
+    tilts = None
+    upright_tilts: Sequence[float] = (0.0, 90.0)
+    if demo_tilts is not None:
+        tilts = check_tilts(demo_tilts)
+        if len(tilts) != len(demos):
+            raise InputError(f"{len(tilts)} demo tilts for {len(demos)} demos")
+        if not tilt_tolerance >= 0:
+            raise InputError(f"tilt_tolerance must be 0 or more, got {tilt_tolerance}")
+        # Poses at other tilts would be dropped anyway: do not describe them at all.
+        rots = rots[tilt_matches(rots, tilts, tilt_tolerance)]
+        extra = tilt_representatives(tilts, list(tilt_degrees(rots)), tilt_tolerance)
+        if extra:
+            rots = np.concatenate([rots, upright_rotations(1, extra)])
+        standard = [t for t in upright_tilts if np.min(np.abs(tilts - t)) <= tilt_tolerance]
+        upright_tilts = standard + tilt_representatives(tilts, standard, tilt_tolerance)
     if workers is None:
         workers = 1 if _kernel_is_parallel() else max(1, os.cpu_count() or 1)
 
     ref_points = reference_model.downsampled(leaf)
     obj_points = object_model.downsampled(leaf)
     if upright_yaws:
-        upright_rots = upright_rotations(upright_yaws)
+        upright_rots = upright_rotations(upright_yaws, upright_tilts)
         upright_trans = (
             Grid(used_grid.x, used_grid.y, used_grid.z, used_grid.step / 2).translations()
             if used_grid is not None
@@ -878,6 +990,9 @@ def search_pose(
         lowest = _lowest_offsets(object_model, rotation_set)[rotation_index]
         lowest = lowest + candidate_translations[:, 2]
         loss = np.where(lowest < -TABLE_TOLERANCE, np.inf, loss)
+        if tilts is not None:
+            matched = tilt_matches(rotation_set, tilts, tilt_tolerance)[rotation_index]
+            loss = np.where(matched, loss, np.inf)
         chosen, checks = _select_feasible(
             np.argsort(loss, kind="stable"),
             loss,

@@ -17,7 +17,14 @@ import numpy as np
 
 from teachbot.descriptor import DEFAULT_PRESET, Preset, describe
 from teachbot.errors import InputError, SceneFormatError
-from teachbot.geometry import DEFAULT_LEAF, ObjectModel, Pose, load_model, yaw_rotation
+from teachbot.geometry import (
+    DEFAULT_LEAF,
+    ObjectModel,
+    Pose,
+    load_model,
+    tilt_degrees,
+    yaw_rotation,
+)
 
 FORMAT = "teachbot-scene/1"
 
@@ -69,6 +76,10 @@ class Scene:
             yaw_rotation(self.reference.pose.yaw()), self.reference.pose.translation
         )
         return frame.inverse().compose(self.object.pose)
+
+    def object_tilt(self) -> float:
+        """The object's tilt from upright (degrees; `teachbot.geometry.tilt_degrees`)."""
+        return float(tilt_degrees(self.object.pose.rotation_matrix))
 
     def clouds(self, leaf: float = DEFAULT_LEAF) -> tuple[np.ndarray, np.ndarray]:
         """Downsampled (reference, object) clouds moved by their world poses."""

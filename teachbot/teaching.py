@@ -410,6 +410,10 @@ class TeachingSession:
         """(D′, K) descriptors of the demos under the session's preset."""
         return self.store.descriptors(self.demo_ids, self.preset, self.leaf)
 
+    def demo_tilts(self) -> list[float]:
+        """Each demo's object tilt from upright (degrees; `Scene.object_tilt`)."""
+        return [scene.object_tilt() for scene in self.store.scenes(self.demo_ids)]
+
     # ------------------------------------------------------------------ answering
 
     def _require(self, *states: str) -> None:
@@ -577,12 +581,14 @@ class TeachingSession:
         object_model: ObjectModel,
         progress=None,
         cancel=None,
+        match_tilt: bool = False,
         **search_options,
     ):
         """Search the object's pose with the decided metric (`teachbot.imitation.search_pose`).
 
-        The best candidate is stored as the session's result (state ``placed``); a cancelled
-        search that found nothing stores nothing.
+        ``match_tilt``: keep only poses tilted like a demo's object (`demo_tilts`).  The best
+        candidate is stored as the session's result (state ``placed``); a cancelled search
+        that found nothing stores nothing.
         """
         self._require("decided", "placed", "scored")
         try:
@@ -601,6 +607,7 @@ class TeachingSession:
             leaf=self.leaf,
             progress=progress,
             cancel=cancel,
+            demo_tilts=self.demo_tilts() if match_tilt else None,
             **search_options,
         )
         if result.poses:

@@ -14,7 +14,14 @@ from teachbot.cli.common import db_option, emit_json, info, json_option, seed_op
 from teachbot.descriptor import DEFAULT_PRESET, PRESETS, Preset, get_preset
 from teachbot.errors import InputError
 from teachbot.geometry import DEFAULT_LEAF, Pose, load_model
-from teachbot.imitation import DEFAULT_GRID, Grid, SearchResult, check_inputs, search_pose
+from teachbot.imitation import (
+    DEFAULT_GRID,
+    TILT_TOLERANCE,
+    Grid,
+    SearchResult,
+    check_inputs,
+    search_pose,
+)
 from teachbot.scene import Placement, Scene, load_scene, save_scene
 
 
@@ -173,7 +180,20 @@ def _relative_model(spec: str, out: Path) -> str:
 @click.option(
     "--require-stable",
     is_flag=True,
-    help="With --require-support: also reject poses that would tip over.",
+    help="Settle poses (as --require-support) and reject those that would tip over.",
+)
+@click.option(
+    "--match-tilt",
+    is_flag=True,
+    help="Keep only poses that tilt the object as a demo tilted its object (standing, "
+    "leaning, lying, upside down; objects modelled upright).",
+)
+@click.option(
+    "--tilt-tolerance",
+    type=float,
+    default=TILT_TOLERANCE,
+    show_default=True,
+    help="With --match-tilt: degrees a pose's tilt may differ from the closest demo's.",
 )
 @db_option
 @seed_option
@@ -196,6 +216,8 @@ def imitate(
     upright_yaws: int,
     require_support: bool,
     require_stable: bool,
+    match_tilt: bool,
+    tilt_tolerance: float,
     db_path: Path | None,
     seed: int,
     as_json: bool,
@@ -204,7 +226,8 @@ def imitate(
 
     Searches a grid of the object's poses (the reference fixed at the origin, upright),
     ranks them by the metric distance to the closest demo (paper eq. 2) and prints the
-    best collision-free ones.
+    best collision-free ones.  Past the paper: --match-tilt, --require-stable and
+    --upright 4 together place the objects the way the demos held theirs, at rest.
 
     \b
     Example:
@@ -219,6 +242,8 @@ def imitate(
         raise InputError(f"--rotations must be at least 1, got {rotations}")
     if upright_yaws < 0:
         raise InputError(f"--upright must be 0 or more, got {upright_yaws}")
+    if not tilt_tolerance >= 0:
+        raise InputError(f"--tilt-tolerance must be 0 or more, got {tilt_tolerance}")
     grid = _grid(grid_x, grid_y, grid_z, step)
     if grid is not None and len(grid.translations()) == 0:
         raise InputError("the search grid is empty")
@@ -247,6 +272,8 @@ def imitate(
             upright_yaws=upright_yaws,
             require_support=require_support or require_stable,
             require_stable=require_stable,
+            demo_tilts=[scene.object_tilt() for scene in demos] if match_tilt else None,
+            tilt_tolerance=tilt_tolerance,
             progress=progress,
             cancel=cancel,
         )

@@ -39,6 +39,11 @@ def open_store_with_progress(path: Path):
     return store
 
 
+# How `teachbot teach` searches a placement unless --paper-search: as the demos held their
+# objects, and at rest (README, "Placing new objects").
+PLACEMENT_OPTIONS = {"match_tilt": True, "require_support": True, "require_stable": True}
+
+
 def load_demo_files(paths: tuple[Path, ...]):
     """The scenes given with ``--demos`` (files or folders of ``.json`` files)."""
     from teachbot.tui.records import load_scene_files
@@ -68,6 +73,12 @@ def load_demo_files(paths: tuple[Path, ...]):
     metavar="URL",
     help="Use a running meshcat server (its zmq URL) instead of starting one.",
 )
+@click.option(
+    "--paper-search",
+    is_flag=True,
+    help="Place objects with the paper's pose search alone: no matching of the demos' "
+    "tilts, no settling or stability check.",
+)
 @click.argument("more_demos", nargs=-1, type=click.Path(path_type=Path), required=False)
 def teach(
     db_path: Path | None,
@@ -78,6 +89,7 @@ def teach(
     resume: bool,
     review: bool,
     meshcat_url: str | None,
+    paper_search: bool,
     more_demos: tuple[Path, ...],
 ) -> None:
     """Teach the robot a new spatial relation from a few demonstrations.
@@ -85,7 +97,9 @@ def teach(
     Pick built-in demos or load scene files, answer whether each neighbour the robot finds
     shows the same relation (y / n), see whether it keeps its prior metric or learns a local
     one, let it place two new objects, score the result and save.  Quitting mid-session
-    keeps every answer: the start screen (or --resume) continues it.
+    keeps every answer: the start screen (or --resume) continues it.  The placement keeps
+    the object tilted as the demos held theirs and at rest (settled, not tipping over);
+    --paper-search turns that off.
 
     \b
     Examples:
@@ -113,7 +127,12 @@ def teach(
     elif not no_viewer and getattr(viewer, "message", None):
         info(f"no 3-D view: {viewer.message}")
     options = TeachOptions(
-        demos=demos, relation=relation, teacher=teacher, resume=resume, review=review
+        demos=demos,
+        relation=relation,
+        teacher=teacher,
+        resume=resume,
+        review=review,
+        search_options={} if paper_search else dict(PLACEMENT_OPTIONS),
     )
     try:
         TeachApp(TeachBackend(store), viewer, options).run()

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from teachbot.cli import main
-from teachbot.geometry import Pose
+from teachbot.geometry import Pose, tilt_degrees
 from teachbot.scene import Placement, Scene, load_scene, save_scene
 from tests.imitation.helpers import COARSE, EuclideanMetric
 
@@ -87,12 +87,36 @@ def test_imitate_json_and_scene_file(demo, tmp_path, capsys, fake_prior):
     assert np.allclose(placed.object.pose.translation, best["translation"])
 
 
+def test_imitate_match_tilt_keeps_the_demo_tilt(tmp_path, capsys, fake_prior):
+    lying = np.array([np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0])  # 90° about x
+    demo = save_scene(
+        Scene(
+            "lying demo",
+            Placement("builtin:box", Pose()),
+            Placement("builtin:cylinder", Pose(np.array([0.25, 0.0, 0.03]), lying)),
+        ),
+        tmp_path / "lying.json",
+    )
+    args = ["imitate", "--demo", str(demo), "--reference", "builtin:box"]
+    args += ["--object", "builtin:cylinder", "--top", "3", "--json", *_grid_args()]
+    try:
+        main([*args, "--match-tilt", "--tilt-tolerance", "5"])
+    except SystemExit as exc:
+        assert exc.code in (0, None)
+    poses = json.loads(capsys.readouterr().out)["poses"]
+    assert len(poses) == 3
+    for pose in poses:
+        tilt = tilt_degrees(Pose(np.zeros(3), np.array(pose["rotation"])).rotation_matrix)
+        assert abs(tilt - 90.0) <= 5.0
+
+
 @pytest.mark.parametrize(
     "extra, message",
     [
         (["--preset", "paper-text"], "preset"),
         (["--grid-z", "0.2", "0.1"], "empty"),
         (["--top", "0"], "--top"),
+        (["--match-tilt", "--tilt-tolerance", "-5"], "--tilt-tolerance"),
     ],
 )
 def test_imitate_bad_options_exit_2(demo, capsys, fake_prior, extra, message):

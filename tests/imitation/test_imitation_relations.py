@@ -6,18 +6,18 @@ learned on the base scenes.  Every returned pose must be collision-free (re-chec
 with python-fcl directly); the dataset's own relation checks judge whether it realises the
 demonstrated relation.  The issue's target is at least 4 of 6.
 
-The search runs with its upright pass (``upright_yaws``: standing and lying rotations at
-four yaws on a grid of half the step, merged with the grid's poses by settled loss) and
-the support check.  It reaches 4 of 6: inside, inside and inclined, inclined, and on top
-over a corner (without the upright pass, 3: the 4 cm step has no pose over the small
-box's corner).  On top (plate on a bowl) and next to (bottle beside a cereal box) stay
-out of reach of the search: there feasible poses of other relations (the plate tilted on
-the rim, the bottle lying on its side) have a lower loss under this prior than any pose of
-the demonstrated relation, so a wider search finds them sooner, not the right one.  On
-the default 2 cm grid the same search reaches 3 of 6 and on a 3 cm grid 1 of 6
-(`benchmarks/pose_search.py --relations --step S`): the count depends on which poses the
-grid happens to hold, so this test pins the 4 cm grid and does not show that the search
-reaches 4 of 6 in general.
+The search runs as `teachbot imitate --match-tilt --require-stable --upright 4` does: only
+poses that tilt the object as some demo tilted its object, settled onto their support and
+kept only when they would not tip over, with the upright pass (the demos' tilts at four
+yaws on a grid of half the step).  It is checked on two grids, 4 cm and 3 cm, because the
+count used to depend on which poses a grid happened to hold.  The paper's search alone
+ranks first poses that no demo shows (a plate tilted on a bowl's rim, a bottle lying far
+from the box, a lid standing on its edge beside the drawer): the metric sees the object's
+orientation only faintly.  On top (a plate on a bowl) stays out of reach: the prior ranks a
+plate resting off-centre on the rim (loss 0.66-0.75), which the checks do not call "on
+top", above the generator's poses of the plate centred on the bowl (0.97 at best of 15).
+Counts per grid and variant:
+`python benchmarks/pose_search.py --relations [--step S]` (README).
 """
 
 from __future__ import annotations
@@ -33,8 +33,8 @@ from teachbot.imitation import Grid, search_pose  # noqa: E402
 from teachbot.scene import Placement, Scene  # noqa: E402
 from tests.imitation.helpers import EuclideanMetric, fcl_collide  # noqa: E402
 
-# A coarse grid (4 cm) keeps the six searches within the test budget.
-GRID_STEP = 0.04
+# Coarse grids keep the six searches within the test budget.
+GRID_STEPS = (0.04, 0.03)
 UPRIGHT_YAWS = 4
 REACHED = 4  # the issue asks for 4; see the module docstring
 
@@ -70,8 +70,9 @@ def test_demos_never_use_the_new_objects(dataset):
             assert {scene.reference.model, scene.object.model}.isdisjoint({ref, obj})
 
 
-@pytest.mark.timeout(240)
-def test_six_relations_with_new_objects(dataset, lmnn_prior):
+@pytest.mark.timeout(400)
+@pytest.mark.parametrize("step", GRID_STEPS)
+def test_six_relations_with_new_objects(dataset, lmnn_prior, step):
     X = dataset.descriptors()
     outcomes = []
     for relation, demos, ref_spec, obj_spec in relation_cases(dataset):
@@ -81,10 +82,12 @@ def test_six_relations_with_new_objects(dataset, lmnn_prior):
             lmnn_prior,
             reference,
             obj,
-            grid=Grid(step=GRID_STEP),
+            grid=Grid(step=step),
             top=1,
             upright_yaws=UPRIGHT_YAWS,
             require_support=True,
+            require_stable=True,
+            demo_tilts=[dataset.scenes[i].object_tilt() for i in demos],
         )
         assert result.poses, f"{relation}: no feasible pose"
         best = result.best

@@ -8,15 +8,28 @@ import numpy as np
 import pytest
 
 from teachbot.errors import InputError
-from teachbot.geometry import Pose, box_mesh, load_model
+from teachbot.geometry import (
+    ObjectModel,
+    Pose,
+    box_mesh,
+    cylinder_mesh,
+    distance,
+    load_model,
+    open_cup_mesh,
+    tilt_degrees,
+)
 from teachbot.imitation import (
     DEFAULT_GRID,
+    TILT_TOLERANCE,
     Grid,
     grid_for,
     is_feasible,
+    is_stable,
     loss_of_poses,
     search_pose,
     search_rotations,
+    settle_pose,
+    tilt_representatives,
     upright_rotations,
 )
 from tests.imitation.helpers import COARSE, fcl_collide
@@ -330,3 +343,104 @@ def test_upright_pass_adds_finer_poses_and_never_loses(box, cylinder, euclidean,
     assert upright.best.loss <= plain.best.loss
     for candidate in upright.poses:
         assert not fcl_collide(box.mesh, Pose(), cylinder.mesh, candidate.pose)
+
+
+def test_grid_axes_run_through_the_reference_origin():
+    axis = Grid(step=0.03).axis((-0.20, 0.20))
+    assert np.isclose(axis, 0.0).any()  # straight above the reference's centre
+    assert axis.min() >= -0.20 and axis.max() <= 0.20 and np.allclose(np.diff(axis), 0.03)
+    assert np.allclose(DEFAULT_GRID.axis(DEFAULT_GRID.x), np.linspace(-0.20, 0.20, 21))
+    assert DEFAULT_GRID.shape == (21, 21, 11)
+    assert np.allclose(Grid().axis((0.05, 0.12)), [0.05, 0.07, 0.09, 0.11])  # no 0: from lo
+
+
+def test_tilt_degrees_stand_lie_and_upside_down():
+    assert np.allclose(
+        tilt_degrees(upright_rotations(3, (0.0, 90.0, 180.0))), [0.0] * 3 + [90.0] * 3 + [180.0] * 3
+    )
+    assert float(tilt_degrees(np.eye(3))) == 0.0
+
+
+def test_tilt_representatives_cover_every_demo_tilt():
+    demos = np.array([13.0, 18.0, 25.0, 40.0, 41.0, 72.0])
+    covered = [0.0, 31.4]
+    chosen = covered + tilt_representatives(demos, covered)
+    assert all(min(abs(t - c) for c in chosen) <= TILT_TOLERANCE for t in demos)
+    assert tilt_representatives(np.array([1.0, 2.0]), [0.0]) == []
+
+
+def test_demo_tilts_keep_only_poses_tilted_like_a_demo(box, cylinder, euclidean, on_top_descriptor):
+    # Of four rotations (tilts 0°, 90°, 31°, 44°) none is upside down: one replaces them.
+    result = search_pose(
+        on_top_descriptor, euclidean, box, cylinder, grid=COARSE, rotations=4, demo_tilts=[180.0]
+    )
+    assert result.evaluated == len(COARSE.translations())
+    assert len(result.poses) == 5
+    for candidate in result.poses:
+        assert tilt_degrees(candidate.pose.rotation_matrix) >= 180.0 - TILT_TOLERANCE
+        assert not fcl_collide(box.mesh, Pose(), cylinder.mesh, candidate.pose)
+    standing = search_pose(
+        on_top_descriptor, euclidean, box, cylinder, grid=COARSE, rotations=4, demo_tilts=[2.0]
+    )
+    assert standing.evaluated == len(COARSE.translations())  # the identity alone
+    assert all(tilt_degrees(c.pose.rotation_matrix) <= 12.0 for c in standing.poses)
+
+
+@pytest.mark.parametrize(
+    "tilts, tolerance, message",
+    [
+        ([200.0], 10.0, "within"),
+        ([np.nan], 10.0, "finite"),
+        ([0.0, 0.0], 10.0, "2 demo tilts"),
+        ([], 10.0, "at least one"),
+        ([0.0], -1.0, "tilt_tolerance"),
+    ],
+)
+def test_bad_demo_tilts_raise(
+    box, cylinder, euclidean, on_top_descriptor, tilts, tolerance, message
+):
+    with pytest.raises(InputError, match=message):
+        search_pose(
+            on_top_descriptor,
+            euclidean,
+            box,
+            cylinder,
+            grid=COARSE,
+            rotations=2,
+            demo_tilts=tilts,
+            tilt_tolerance=tolerance,
+        )
+
+
+def _tilted_about_y(angle_degrees: float, foot: np.ndarray, radius: float) -> Pose:
+    """A cylinder tilted about y (its top toward −x), the low edge of its base at ``foot``."""
+    half = np.radians(angle_degrees) / 2
+    pose = Pose(np.zeros(3), np.array([np.cos(half), 0.0, -np.sin(half), 0.0]))
+    base_edge = pose.apply(np.array([[-radius, 0.0, 0.0]]))[0]
+    return Pose(foot - base_edge, pose.rotation)
+
+
+def test_stability_sees_a_stick_leaning_in_a_cup_and_a_lid_tipping_off_its_edge():
+    cup = ObjectModel.from_mesh("cup", open_cup_mesh(0.04, 0.10))
+    stick = ObjectModel.from_mesh("stick", cylinder_mesh(0.005, 0.16))
+    # Foot 2 mm above the cup's floor: lean it over until it comes within 1.5 mm of the rim.
+    foot = np.array([0.025, 0.0, 0.004 + 0.002])
+    low, high = 5.0, 60.0
+    for _ in range(30):
+        middle = (low + high) / 2
+        if distance(cup, Pose(), stick, _tilted_about_y(middle, foot, 0.005)) > 0.0015:
+            low = middle
+        else:
+            high = middle
+    leaning = _tilted_about_y(low, foot, 0.005)
+    assert 20.0 < low < 50.0
+    assert is_stable(cup, stick, leaning)  # foot on the cup's floor, side on its rim
+    alone = Pose(leaning.translation + np.array([0.5, 0.0, -0.004]), leaning.rotation)
+    assert not is_stable(cup, stick, alone)  # the same tilt on the table, touching nothing
+    lid = ObjectModel.from_mesh("lid", box_mesh([0.16, 0.12, 0.008]))
+    half = np.radians(70.0) / 2
+    on_edge = np.array([np.cos(half), np.sin(half), 0.0, 0.0])  # 70° about x: on one edge
+    standing = settle_pose(cup, lid, Pose(np.array([0.4, 0.0, 0.07]), on_edge), max_drop=0.02)
+    assert standing is not None and not is_stable(cup, lid, standing)
+    flat = settle_pose(cup, lid, Pose(np.array([0.4, 0.0, 0.01])), max_drop=0.02)
+    assert flat is not None and is_stable(cup, lid, flat)

@@ -13,7 +13,8 @@ import pytest
 from standin import run_main
 
 from teachbot.datasets import HELD_OUT_RELATIONS, default_dataset
-from teachbot.imitation import Grid
+from teachbot.geometry import tilt_degrees
+from teachbot.imitation import TILT_TOLERANCE, Grid
 from teachbot.store import Store
 from teachbot.teaching import TeachingSession
 
@@ -61,8 +62,13 @@ def test_default_database_session_review_and_retrain(tmp_path, capsys):
         assert decision.metric_id != prior_id and decision.metric.name == "lmnn"
         reference = dataset.scenes[held[3]].reference_model()
         obj = dataset.scenes[held[3]].object_model()
-        result = session.imitate(reference, obj, grid=Grid(step=0.05), rotations=3)
+        result = session.imitate(reference, obj, grid=Grid(step=0.05), rotations=3, match_tilt=True)
         assert result.poses and session.state == "placed"
+        tilts = session.demo_tilts()
+        assert tilts == [dataset.scenes[i].object_tilt() for i in demos]
+        for candidate in result.poses:  # tilted as one of the demos' objects is
+            tilt = float(tilt_degrees(candidate.pose.rotation_matrix))
+            assert min(abs(tilt - t) for t in tilts) <= TILT_TOLERANCE
         session.score(0.5)
         summary = session.finish()
         queries = len(session.queries)

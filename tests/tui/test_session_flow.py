@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 from tui_helpers import run_async, settle
+from tui_scenes import SEARCH_OPTIONS
 
+from teachbot.cli.teach import PLACEMENT_OPTIONS
+from teachbot.geometry import tilt_degrees
 from teachbot.store import Store
 from teachbot.tui.screens.decision import DecisionScreen
 from teachbot.tui.screens.placement import PlacementScreen
@@ -95,7 +98,8 @@ async def test_whole_session_learning_a_local_metric(make_app, db_path, tmp_path
 
     trimesh.creation.box(extents=(0.05, 0.05, 0.05)).export(tmp_path / "cube.stl")
     monkeypatch.chdir(tmp_path)
-    app = make_app()
+    # The placement as `teachbot teach` searches it: the demos' tilts, settled, at rest.
+    app = make_app(search_options={**SEARCH_OPTIONS, **PLACEMENT_OPTIONS})
     async with app.run_test(size=(80, 24)) as pilot:
         await start_first_demo_set(pilot)
         queries = len(app.session.queries)
@@ -112,6 +116,9 @@ async def test_whole_session_learning_a_local_metric(make_app, db_path, tmp_path
         await pilot.press(*"cube.stl")
         await press(pilot, "enter")
         assert app.screen.result.scene.object.model == "cube.stl"
+        placed = app.screen.result.scene.object.pose
+        demo_tilts = app.session.demo_tilts()
+        assert min(abs(float(tilt_degrees(placed.rotation_matrix)) - t) for t in demo_tilts) <= 10
         await press(pilot, "escape", "5")
         assert isinstance(app.screen, SummaryScreen)
         session_id = app.session.id

@@ -44,6 +44,11 @@ def test_options_reach_the_app(captured, db_path, tmp_path):
     assert app.options.relation == "high above" and app.options.teacher == "bo"
     assert app.viewer.url is None  # --no-viewer: the null viewer
     assert app.backend.path == db_path
+    assert app.options.search_options == {
+        "match_tilt": True,
+        "require_support": True,
+        "require_stable": True,
+    }
 
 
 def test_review_and_resume_flags(captured, db_path):
@@ -51,6 +56,8 @@ def test_review_and_resume_flags(captured, db_path):
     main(["teach", "--db", str(db_path), "--no-viewer", "--resume"])
     assert captured[0].options.review and not captured[0].options.resume
     assert captured[1].options.resume
+    main(["teach", "--db", str(db_path), "--no-viewer", "--review", "--paper-search"])
+    assert captured[2].options.search_options == {}
 
 
 @pytest.mark.parametrize(
