@@ -251,6 +251,12 @@ class ObjectModel:
         model.endModel()
         return model
 
+    @cached_property
+    def surface_tree(self):  # -> scipy.spatial.cKDTree of `points`; built once per model
+        from scipy.spatial import cKDTree
+
+        return cKDTree(self.points)
+
     @property
     def extents(self) -> np.ndarray:
         """Axis-aligned size of the mesh in its own frame (m)."""

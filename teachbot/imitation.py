@@ -432,19 +432,7 @@ def _centre_of_mass(model: ObjectModel) -> np.ndarray:
     return centre
 
 
-_SURFACE_TREES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 _STABILITY_SAMPLES = 4000  # object surface samples the stability test looks at
-
-
-def _surface_tree(model: ObjectModel):
-    """A k-d tree of the model's dense surface samples (built once per model)."""
-    tree = _SURFACE_TREES.get(model)
-    if tree is None:
-        from scipy.spatial import cKDTree
-
-        tree = cKDTree(model.points)
-        _SURFACE_TREES[model] = tree
-    return tree
 
 
 def support_points(
@@ -468,7 +456,7 @@ def support_points(
     )
     touching = on_table.copy()
     if near.any():
-        gap, _ = _surface_tree(reference_model).query(
+        gap, _ = reference_model.surface_tree.query(
             points[near], k=1, distance_upper_bound=LEAN_TOLERANCE
         )
         touching[np.flatnonzero(near)[np.isfinite(gap)]] = True

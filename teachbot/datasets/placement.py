@@ -11,7 +11,7 @@ from __future__ import annotations
 import fcl
 import numpy as np
 
-from teachbot.geometry import ObjectModel
+from teachbot.geometry import ObjectModel, tilt_degrees
 
 STEP = 0.005  # coarse search step (m): thinner than any wall of the household library
 BISECTIONS = 8  # 5 mm / 2^8 ≈ 0.02 mm
@@ -45,7 +45,7 @@ def small_rotation(rng: np.random.Generator, sigma_deg: float) -> np.ndarray:
 
 def tilt_of(rotation: np.ndarray) -> float:
     """Angle (degrees) between the object's own z axis and the world's up direction."""
-    return float(np.degrees(np.arccos(np.clip(rotation[2, 2], -1.0, 1.0))))
+    return float(tilt_degrees(rotation))
 
 
 class ContactSearch:

@@ -127,26 +127,8 @@ def _lean_gap(
     upper = points[np.linalg.norm(points - foot, axis=1) > FOOT]
     if len(upper) == 0:
         return float("inf")
-    distances, _ = _surface_tree(reference).query(upper, k=1, distance_upper_bound=2 * LEAN)
+    distances, _ = reference.model.surface_tree.query(upper, k=1, distance_upper_bound=2 * LEAN)
     return float(np.min(distances))
-
-
-_TREES: dict[int, tuple[object, object]] = {}
-_TREE_CACHE_SIZE = 64  # library models and a few imported ones; tilted views come and go
-
-
-def _surface_tree(info: ModelInfo):
-    """A k-d tree of the model's surface samples (cached for the most recent models)."""
-    from scipy.spatial import cKDTree
-
-    key = id(info.model)
-    cached = _TREES.get(key)
-    if cached is None or cached[0] is not info.model:
-        cached = (info.model, cKDTree(info.model.points))
-        while len(_TREES) >= _TREE_CACHE_SIZE:
-            _TREES.pop(next(iter(_TREES)))
-        _TREES[key] = cached
-    return cached[1]
 
 
 def relation_from_facts(facts: PlacementFacts) -> str | None:
