@@ -54,8 +54,8 @@ CONTACT_TOLERANCE = 0.003
 # Object surface samples this close (m) to the reference's samples touch it (`is_stable`).
 LEAN_TOLERANCE = 0.006
 # With demo tilts (`search_pose`): a pose's tilt from upright must be this close (degrees)
-# to some demo's.  The relations of the synthetic set keep their tilts at least ~15° apart
-# (upright ≤ 15°, leaning 12–85°, lying 60–120°); the demos' own spread fills the rest.
+# to some demo's.  The synthetic set's objects stand at 0–6°, lean at 13–72° and lie at
+# 84–95°: within 10° a lying lid (90°) stays apart from demos of leaning ones.
 TILT_TOLERANCE = 10.0
 
 
@@ -441,26 +441,27 @@ def support_points(
     pose: Pose,
     tolerance: float = CONTACT_TOLERANCE,
 ) -> np.ndarray:
-    """(S, 3) surface samples of the posed object that touch the table or the reference.
+    """(S, 3) points where the posed object touches the table or the reference.
 
-    Touching: within ``tolerance`` (m) of the table plane, or within `LEAN_TOLERANCE` of
-    the reference's surface samples (it holds up an object leaning on it or standing in
-    it; a settled pose rests a millimetre above its contact and samples lie a few apart).
-    Surface samples, not mesh vertices: a bottle's side touching a rim has no vertex there.
+    On the table: the object's surface samples within ``tolerance`` (m) of z = 0.  On the
+    reference: for each object sample within `LEAN_TOLERANCE` of the reference's surface
+    samples (a settled pose rests a millimetre above its first contact, a leaning one may
+    stand a few off its second, and samples lie a few apart), the nearest reference sample,
+    so that the support ends at the reference's edges however far the object overhangs
+    them.  Surface samples, not mesh vertices: a bottle's side on a rim has no vertex there.
     """
     points = pose.apply(object_model.points[:_STABILITY_SAMPLES])
-    on_table = points[:, 2] <= tolerance
+    contacts = [points[points[:, 2] <= tolerance]]
     bounds = reference_model.bounds
     near = np.all(
         (points >= bounds[0] - LEAN_TOLERANCE) & (points <= bounds[1] + LEAN_TOLERANCE), axis=1
     )
-    touching = on_table.copy()
     if near.any():
-        gap, _ = reference_model.surface_tree.query(
+        gap, index = reference_model.surface_tree.query(
             points[near], k=1, distance_upper_bound=LEAN_TOLERANCE
         )
-        touching[np.flatnonzero(near)[np.isfinite(gap)]] = True
-    return points[touching]
+        contacts.append(reference_model.points[np.unique(index[np.isfinite(gap)])])
+    return np.concatenate(contacts)
 
 
 def is_stable(
@@ -474,7 +475,7 @@ def is_stable(
     The support is `support_points` (table contacts and contacts with the reference, on
     whatever side: an object leaning on the reference is held up by it); the object is
     stable when the vertical line through its centre of mass crosses their convex hull
-    (seen from above).  A lid standing on its edge in the open, a shaker hanging over a
+    (seen from above).  A lid tilted onto one edge in the open, a shaker hanging over a
     box's edge past its centre, or a pose that touches nothing, is not.
     """
     points = support_points(reference_model, object_model, pose, tolerance)[:, :2]
@@ -841,10 +842,10 @@ def search_pose(
         them (rotations at other tilts are not even described), and the rotation sets
         gain tilts that cover every demo's (the grid's: one rotation per uncovered group
         of demo tilts; the upright pass: its yaws at each group's tilt instead of standing
-        and lying).  The descriptor sees the object's
-        orientation only faintly, so a metric may rank a lying bottle closest to demos of
-        bottles standing next to a box; the demos say how the object was held.  Assumes
-        objects are modelled upright, as the grid's identity rotation does.
+        and lying).  The descriptor sees the object's orientation only faintly, so a
+        metric may rank a lying bottle closest to demos of bottles standing next to a box;
+        the demos say how the object was held.  Assumes objects are modelled upright, as
+        the grid's identity rotation does.
     tilt_tolerance : float
         Degrees (see ``demo_tilts``).
     progress : callable(done, total), optional

@@ -444,3 +444,12 @@ def test_stability_sees_a_stick_leaning_in_a_cup_and_a_lid_tipping_off_its_edge(
     assert standing is not None and not is_stable(cup, lid, standing)
     flat = settle_pose(cup, lid, Pose(np.array([0.4, 0.0, 0.01])), max_drop=0.02)
     assert flat is not None and is_stable(cup, lid, flat)
+
+
+@pytest.mark.parametrize("past_the_edge, stays", [(-0.003, True), (0.003, False)])
+def test_stability_ends_support_at_the_reference_edge(box, cylinder, past_the_edge, stays):
+    # The cylinder stands on the box with its axis 3 mm inside / outside the box's +x edge.
+    x = box.bounds[1, 0] + past_the_edge
+    resting = settle_pose(box, cylinder, Pose(np.array([x, 0.0, box.bounds[1, 2] + 0.005])), 0.02)
+    assert resting is not None
+    assert is_stable(box, cylinder, resting) is stays
