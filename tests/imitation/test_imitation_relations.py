@@ -14,7 +14,7 @@ count used to depend on which poses a grid happened to hold.  The paper's search
 ranks first poses that no demo shows (a plate tilted on a bowl's rim, a bottle lying far
 from the box, a lid standing on its edge beside the drawer): the metric sees the object's
 orientation only faintly.  On top (a plate on a bowl) stays out of reach: the prior ranks a
-plate resting off-centre on the rim (loss 0.66-0.75), which the checks do not call "on
+plate resting off-centre on the rim (loss 0.64-0.74), which the checks do not call "on
 top", above the generator's poses of the plate centred on the bowl (0.97 at best of 15).
 Counts per grid and variant:
 `python benchmarks/pose_search.py --relations [--step S]` (README).
