@@ -191,11 +191,7 @@ def run_relations(out: Path, step: float | None = None, variants: list[str] | No
                 )
                 for c in result.poses
             ]
-            got = None
-            if best is not None:
-                got = classify_relation(
-                    Scene("result", Placement(ref_spec, Pose()), Placement(obj_spec, best.pose))
-                )
+            got = top5[0] if top5 else None  # the best pose's
             rows.append(
                 {
                     "relation": relation,

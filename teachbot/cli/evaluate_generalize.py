@@ -69,7 +69,7 @@ def generalize(
     in `teachbot teach`), and the mean average precision of ranking 75 candidate poses
     between two new objects; the demos then join the database and the prior is re-learned,
     six times up to 30 demos.  Averaged over random orders and relations.  --orders 5 takes
-    about two minutes on two cores, the default 50 about twenty.
+    about a minute on two cores, the default 50 about ten.
 
     \b
     Example:

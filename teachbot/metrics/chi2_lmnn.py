@@ -145,8 +145,9 @@ class Chi2LMNN(Metric):
         self.block_sizes_ = infer_block_sizes(X.shape[1], self.blocks)
         initial = self._initial_blocks(X.shape[1])
         with blas_single_thread():
-            base = chi2_distances(X, X)
-            if self.init is not None:
+            if self.init is None:
+                base = chi2_distances(X, X)
+            else:
                 mapped = X @ _assemble(initial, self.block_sizes_).T
                 base = chi2_distances(mapped, mapped)
             targets = find_targets(base, Y, self.k)
