@@ -15,7 +15,10 @@ States: ``asking`` → ``decided`` → ``placed`` → ``scored`` → ``finished`
   prior metric, otherwise a local metric of the prior's kind is learned on D* = D′ ∪ D_NN
   with the full Y* of `local_similarity` (no/no → 1 is used here only), starting from the
   prior and pulled towards it (`teachbot.metrics.local`).
-* ``imitate`` runs the pose search with the chosen metric; ``score`` records 0 / 0.5 / 1.
+* ``imitate`` runs the pose search with the chosen metric; ``score`` records 0 / 0.5 / 1,
+  and the scored placement becomes a scene labelled against the demos (`teachbot.placements`:
+  good → 1, wrong → 0, half → none); placing again after a good or wrong score searches with
+  a local metric re-learned on D* plus the scored placements (`placement_metric`).
 * ``finish``: the demos join D and Y grows by demo–demo 1, the teacher's answers and the
   valid implications of `implied_labels` (yes/yes → 1, yes/no → 0, never no/no → 1).
   The answers' labels are stored as the answers are given, but they only count in Y from
@@ -526,11 +529,20 @@ class TeachingSession:
     # ------------------------------------------------------------------ deciding
 
     def local_problem(self) -> tuple[list[int], np.ndarray, np.ndarray]:
-        """D* (scene ids: demos, then answered neighbours in asking order), X*, Y*."""
-        answered = [q for q in self._queries if q.answer is True or q.answer is False]
-        ids = self.demo_ids + [q.scene_id for q in answered]
+        """D* (scene ids: demos, answered neighbours in asking order, then the placements
+        scored good or wrong, `teachbot.placements`), X*, Y*.
+
+        A placement scored good counts as a neighbour answered yes, wrong as one answered no.
+        """
+        from teachbot.placements import placement_answers
+
+        answered = [
+            (q.scene_id, q.answer) for q in self._queries if q.answer is True or q.answer is False
+        ]
+        answered += placement_answers(self.store, self.id)
+        ids = self.demo_ids + [scene_id for scene_id, _ in answered]
         X = self.store.descriptors(ids, self.preset, self.leaf)
-        Y = local_similarity(len(self.demo_ids), [q.answer for q in answered])
+        Y = local_similarity(len(self.demo_ids), [answer for _, answer in answered])
         return ids, X, Y
 
     def decide(self, progress: Callable[[str], None] | None = None) -> Decision:
@@ -565,13 +577,39 @@ class TeachingSession:
         self._reload()
         return self.decision
 
-    def _learn_local_metric(self) -> int:
+    def _learn_local_metric(self, placements: int = 0) -> int:
         prior = self._metric(self._row["prior_metric_id"])
         _, X, Y = self.local_problem()
         local = _fit_local_metric(prior, X, Y)
+        note = f"local metric of session {self.id}"
+        if placements:
+            note += f" with {placements} scored placements"
         return self.store.add_metric(
-            local, preset=self.preset, note=f"local metric of session {self.id}"
+            local,
+            preset=self.preset,
+            note=note,
+            training={"session": self.id, "placements": placements} if placements else None,
         )
+
+    def placement_metric(self) -> tuple[int, Any]:
+        """(id, metric) the next placement is searched with.
+
+        The decided metric until a placement is scored good or wrong; after that, a local
+        metric learned on D* with the scored placements (`local_problem`), learned once per
+        number of scored placements and stored.  Baselines have nothing to learn and stay.
+        """
+        from teachbot.placements import placement_answers
+
+        decision = self.decision
+        placements = len(placement_answers(self.store, self.id))
+        if not placements or not getattr(decision.metric, "_needs_fit", True):
+            return decision.metric_id, decision.metric
+        training = json.dumps({"session": self.id, "placements": placements})
+        rows = self.store.query(
+            "SELECT id FROM metrics WHERE training = ? ORDER BY id DESC LIMIT 1", (training,)
+        )
+        metric_id = rows[0][0] if rows else self._learn_local_metric(placements)
+        return metric_id, self._metric(metric_id)
 
     # ------------------------------------------------------------------ imitating
 
@@ -597,10 +635,10 @@ class TeachingSession:
             raise RuntimeError(
                 f"the pose search (teachbot.imitation) is not available: {exc}"
             ) from None
-        decision = self.decision
+        metric_id, metric = self.placement_metric()
         result = search_pose(
             self.demo_descriptors(),
-            decision.metric,
+            metric,
             reference_model,
             object_model,
             preset=self.preset,
@@ -612,35 +650,75 @@ class TeachingSession:
         )
         if result.poses:
             best = result.poses[0]
-            with self.store.transaction() as db:
-                db.execute(
-                    "INSERT INTO results(session_id, metric_id, reference_model, object_model,"
-                    " pose, loss, collision_free, created) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
-                    (
-                        self.id,
-                        decision.metric_id,
-                        reference_model.name,
-                        object_model.name,
-                        json.dumps(best.pose.to_json()),
-                        float(best.loss),
-                        int(bool(best.collision_free)),
-                        now(),
-                    ),
-                )
-                db.execute("UPDATE sessions SET status = 'placed' WHERE id = ?", (self.id,))
-            self._reload()
+            self.record_placement(
+                reference_model.name,
+                object_model.name,
+                best.pose,
+                best.loss,
+                best.collision_free,
+                metric_id,
+            )
         return result
 
+    def record_placement(
+        self,
+        reference_spec: str,
+        object_spec: str,
+        pose: Any,
+        loss: float,
+        collision_free: bool | None,
+        metric_id: int | None,
+    ) -> int:
+        """Store a placement of the object relative to the upright reference (state ``placed``).
+
+        `imitate` stores its best pose with this; an experiment that ranks poses of its own
+        (``teachbot eval generalize --feedback``) stores its best one.  Returns the result id.
+        """
+        self._require("decided", "placed", "scored")
+        with self.store.transaction() as db:
+            result_id = db.execute(
+                "INSERT INTO results(session_id, metric_id, reference_model, object_model,"
+                " pose, loss, collision_free, created) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                (
+                    self.id,
+                    metric_id,
+                    reference_spec,
+                    object_spec,
+                    json.dumps(pose.to_json()),
+                    float(loss),
+                    None if collision_free is None else int(bool(collision_free)),
+                    now(),
+                ),
+            ).lastrowid
+            db.execute("UPDATE sessions SET status = 'placed' WHERE id = ?", (self.id,))
+        self._reload()
+        return result_id
+
     def score(self, value: float) -> None:
-        """The teacher's score of the latest result: 0, 0.5 or 1."""
+        """The teacher's score of the latest result: 0, 0.5 or 1.
+
+        The placement becomes a scene with labels to the demos (`teachbot.placements`:
+        good y = 1, wrong y = 0, half none), in the same transaction as the score.
+        """
+        from teachbot.placements import record_scored_placement
+
         self._require("placed", "scored")
         if isinstance(value, bool) or value not in SCORES:
             raise InputError(f"a score is 0, 0.5 or 1, got {value!r}")
         with self.store.transaction() as db:
-            db.execute(
-                "UPDATE results SET score = ?"
-                " WHERE id = (SELECT MAX(id) FROM results WHERE session_id = ?)",
-                (float(value), self.id),
+            result_id = db.execute(
+                "SELECT MAX(id) FROM results WHERE session_id = ?", (self.id,)
+            ).fetchone()[0]
+            db.execute("UPDATE results SET score = ? WHERE id = ?", (float(value), result_id))
+            record_scored_placement(
+                self.store,
+                self.id,
+                result_id,
+                float(value),
+                self.demo_ids,
+                self.relation,
+                self.preset,
+                self.leaf,
             )
             db.execute("UPDATE sessions SET status = 'scored' WHERE id = ?", (self.id,))
         self._reload()

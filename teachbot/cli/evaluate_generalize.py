@@ -35,9 +35,9 @@ def _metric_list(text: str) -> list[str]:
 @click.option(
     "--metrics",
     "metric_names",
-    default=_DEFAULT_METRICS,
-    show_default=True,
-    help="Comma-separated metric kinds to compare.",
+    default=None,
+    help=f"Comma-separated metric kinds to compare [default: {_DEFAULT_METRICS}; with"
+    " --feedback: the default prior's kind].",
 )
 @click.option(
     "--plot",
@@ -51,14 +51,21 @@ def _metric_list(text: str) -> list[str]:
     is_flag=True,
     help="Re-learn each prior from scratch (slow) instead of warm-started with a small budget.",
 )
+@click.option(
+    "--feedback",
+    is_flag=True,
+    help="Also run each metric with the oracle scoring every session's best candidate"
+    " (good when the relation check holds, else wrong); both curves, same orders.",
+)
 @seed_option
 @json_option
 def generalize(
     orders: int,
-    metric_names: str,
+    metric_names: str | None,
     plot: Path | None,
     workers: int | None,
     full_retrain: bool,
+    feedback: bool,
     seed: int,
     as_json: bool,
 ) -> None:
@@ -83,6 +90,10 @@ def generalize(
         raise InputError(f"--workers must be at least 1, got {workers}")
     if plot is not None and plot.suffix.lower() not in (".png", ".svg", ".pdf"):
         raise InputError(f"--plot must end in .png, .svg or .pdf, got {plot.name}")
+    if metric_names is None:
+        from teachbot.store.building import PRIOR_KIND
+
+        metric_names = PRIOR_KIND if feedback else _DEFAULT_METRICS
     kinds = _metric_list(metric_names)
 
     from rich.console import Console
@@ -100,6 +111,7 @@ def generalize(
             fast_retrain=not full_retrain,
             progress=lambda done, total: bar.update(task, completed=done, total=total),
             message=lambda text: bar.console.print(text, markup=False, highlight=False),
+            feedback=feedback,
         )
     payload = result.to_json()
     if plot is not None:
@@ -126,5 +138,8 @@ def _print_table(payload: dict) -> None:
         cells = [f"{m:.3f} ± {e:.3f}" for m, e in zip(data["map"], data["stderr"], strict=True)]
         table.add_row(data["name"], *cells)
     Console().print(table)
+    for kind, gain in payload.get("feedback_gain", {}).items():
+        steps = ", ".join(f"{g:+.3f}" for g in gain)
+        click.echo(f"  {kind}: mAP with feedback minus without, per step: {steps}", err=True)
     for relation, (reference, obj) in payload["objects"].items():
         click.echo(f"  {relation}: {reference} + {obj}", err=True)

@@ -79,6 +79,7 @@ class RelationTask:
     object_model: str
     candidate_descriptors: np.ndarray  # (75, K)
     correct: np.ndarray  # (75,) bool
+    candidate_poses: list = field(default_factory=list)  # (75,) Pose, for --feedback
 
 
 def _kind_counts(models: Sequence[str]) -> list[str]:
@@ -182,6 +183,7 @@ def build_tasks(
                     load_model(reference), load_model(obj), poses, preset, leaf
                 ),
                 correct=np.array([bool(ok) for _, ok in candidates]),
+                candidate_poses=poses,
             )
         )
     return tasks
@@ -241,6 +243,7 @@ class _Job:
     per_step: int
     neighbours: int
     fast_retrain: bool
+    feedback: bool = False  # the oracle scores each session's best candidate
 
 
 @dataclass
@@ -257,11 +260,13 @@ class StepRecord:
 
 def _run_order(job: _Job) -> tuple[list[StepRecord], dict[str, float]]:
     """One random order of demos for one metric kind, on a private copy of the database."""
+    from teachbot.evaluation.feedback import oracle_feedback, variant_name
     from teachbot.imitation import loss_of_descriptors
     from teachbot.store import Store
     from teachbot.teaching import TeachingSession
 
-    path = job.workdir / f"{job.kind}-{job.order}.sqlite"
+    name = variant_name(job.kind, job.feedback)
+    path = job.workdir / f"{name}-{job.order}.sqlite"
     shutil.copyfile(job.template, path)
     rng = np.random.default_rng([job.seed, job.order])  # the same orders for every metric
     orders = {t.relation: rng.permutation(len(t.scenes)) for t in job.tasks}
@@ -289,12 +294,22 @@ def _run_order(job: _Job) -> tuple[list[StepRecord], dict[str, float]]:
                 losses = loss_of_descriptors(
                     task.descriptors[chosen], decision.metric, task.candidate_descriptors
                 )
+                if job.feedback:
+                    oracle_feedback(
+                        session,
+                        decision.metric_id,
+                        task.reference_model,
+                        task.object_model,
+                        task.candidate_poses,
+                        losses,
+                        task.correct,
+                    )
                 session.finish()
                 seconds = time.perf_counter() - began
                 timing["sessions"] += seconds
                 records.append(
                     StepRecord(
-                        job.kind,
+                        name,
                         job.order,
                         step,
                         task.relation,
@@ -367,10 +382,7 @@ class GeneralizeResult:
         return np.array(out)
 
     def to_json(self) -> dict:
-        from teachbot.metrics import DISPLAY_NAMES
-
-        def display(kind: str) -> str:
-            return DISPLAY_NAMES.get(kind, kind) if isinstance(DISPLAY_NAMES, dict) else kind
+        display = _display_name
 
         per_metric = {}
         for kind in self.metrics:
@@ -414,7 +426,7 @@ class GeneralizeResult:
                 ],
                 "seconds": self.timings.get(kind, {}),
             }
-        return {
+        payload = {
             "experiment": "generalize",
             "orders": self.orders,
             "seed": self.seed,
@@ -424,6 +436,36 @@ class GeneralizeResult:
             "metrics": per_metric,
             "seconds": round(self.seconds, 2),
         }
+        if any(name.endswith("+feedback") for name in self.metrics):
+            payload["feedback_gain"] = feedback_gain(payload)
+        return payload
+
+
+def _display_name(name: str) -> str:
+    """``LMNN`` for ``lmnn``, ``LMNN + feedback`` for ``lmnn+feedback``."""
+    from teachbot.evaluation.feedback import FEEDBACK_SUFFIX, base_kind
+    from teachbot.metrics import DISPLAY_NAMES
+
+    kind = base_kind(name)
+    shown = DISPLAY_NAMES.get(kind, kind) if isinstance(DISPLAY_NAMES, dict) else kind
+    return f"{shown} + feedback" if name.endswith(FEEDBACK_SUFFIX) else shown
+
+
+def feedback_gain(payload: dict) -> dict[str, list[float]]:
+    """Per metric with both runs: mAP with feedback minus without, per step (JSON payload)."""
+    from teachbot.evaluation.feedback import FEEDBACK_SUFFIX
+
+    metrics = payload["metrics"]
+    return {
+        kind: [
+            round(a - b, 4)
+            for a, b in zip(
+                metrics[kind + FEEDBACK_SUFFIX]["map"], metrics[kind]["map"], strict=True
+            )
+        ]
+        for kind in metrics
+        if kind + FEEDBACK_SUFFIX in metrics
+    }
 
 
 def _base_database(path: Path, scenes, X, preset, leaf) -> None:
@@ -462,6 +504,7 @@ def run_generalize(
     fast_retrain: bool = True,
     progress: Progress = None,
     message: Callable[[str], None] | None = None,
+    feedback: bool = False,
 ) -> GeneralizeResult:
     """Run the generalization experiment.
 
@@ -477,6 +520,9 @@ def run_generalize(
     fast_retrain : re-learn the prior warm-started with a small budget (see `retrain_prior`).
     progress : ``progress(done, total)`` over (metric, order) jobs.
     message : ``message(text)`` for stage descriptions.
+    feedback : also run every metric with the oracle scoring each session's best candidate
+        (`teachbot.evaluation.feedback`), on the same orders; those runs are reported as
+        ``KIND+feedback``.
     """
     from teachbot.store.building import relation_similarity
 
@@ -510,6 +556,9 @@ def run_generalize(
     X_base = np.asarray(dataset.descriptors(preset=preset, leaf=leaf), dtype=float)[base]
     Y_base = relation_similarity([s.relation for s in base_scenes])
 
+    from teachbot.evaluation.feedback import variant_name
+
+    variants = (False, True) if feedback else (False,)
     workers = workers or max(1, os.cpu_count() or 1)
     timings: dict[str, dict[str, float]] = {}
     records: list[StepRecord] = []
@@ -524,11 +573,12 @@ def run_generalize(
             say(f"learning the {kind} prior on {len(base_scenes)} base scenes")
             template = workdir / f"{kind}.template.sqlite"
             _template(kind, template, base_db, X_base, Y_base, preset, seed)
-            timings[kind] = {
-                "prior": round(time.perf_counter() - began, 2),
-                "sessions": 0.0,
-                "retrain": 0.0,
-            }
+            for with_feedback in variants:
+                timings[variant_name(kind, with_feedback)] = {
+                    "prior": round(time.perf_counter() - began, 2),
+                    "sessions": 0.0,
+                    "retrain": 0.0,
+                }
             jobs += [
                 _Job(
                     kind,
@@ -543,7 +593,9 @@ def run_generalize(
                     per_step,
                     neighbours,
                     fast_retrain,
+                    with_feedback,
                 )
+                for with_feedback in variants
                 for o in range(orders)
             ]
         say(f"running {len(jobs)} (metric, order) runs on {workers} processes")
@@ -570,7 +622,7 @@ def run_generalize(
                         progress(done, len(jobs))
     records.sort(key=lambda r: (r.kind, r.order, r.step, r.relation))
     return GeneralizeResult(
-        metrics=list(metrics),
+        metrics=[variant_name(kind, f) for kind in metrics for f in variants],
         relations=[t.relation for t in tasks],
         objects={t.relation: (t.reference_model, t.object_model) for t in tasks},
         demos=[per_step * (s + 1) for s in range(steps)],
@@ -589,11 +641,9 @@ def plot_generalize(result: GeneralizeResult, path: str | Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from teachbot.metrics import DISPLAY_NAMES
-
     fig, ax = plt.subplots(figsize=(5.5, 3.8))
     for kind in result.metrics:
-        label = DISPLAY_NAMES.get(kind, kind) if isinstance(DISPLAY_NAMES, dict) else kind
+        label = _display_name(kind)
         ax.errorbar(
             result.demos,
             result.mean_ap(kind),

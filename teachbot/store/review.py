@@ -11,6 +11,30 @@ from typing import Any
 from teachbot.store.database import Store
 
 
+def placement_summary(store: Store, session_id: int) -> list[dict[str, Any]]:
+    """A session's scored placements (`teachbot.placements`): scene, score, labels added."""
+    out = []
+    for result_id, scene_id, score in store.query(
+        "SELECT id, scene_id, score FROM results WHERE session_id = ? AND scene_id IS NOT NULL"
+        " ORDER BY id",
+        (session_id,),
+    ):
+        labels = store.query(
+            "SELECT y, COUNT(*) FROM labels WHERE session_id = ? AND source = 'teacher'"
+            " AND (scene_a = ? OR scene_b = ?) GROUP BY y",
+            (session_id, scene_id, scene_id),
+        )
+        out.append(
+            {
+                "result_id": result_id,
+                "scene_id": scene_id,
+                "score": score,
+                "labels": {f"y={y}": count for y, count in labels},
+            }
+        )
+    return out
+
+
 def _answer_counts(store: Store, session_id: int) -> dict[str, int]:
     counts = dict(
         store.query(
@@ -121,4 +145,5 @@ def session_report(store: Store, session_id: int) -> dict[str, Any]:
         "results": results,
         "score": results[-1]["score"] if results else None,
         "labels": labels,
+        "placements": placement_summary(store, session_id),
     }

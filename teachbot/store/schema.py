@@ -18,7 +18,7 @@ from pathlib import Path
 from teachbot.errors import InputError
 
 APPLICATION_ID = 0x54424F54  # "TBOT"
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 SQLITE_MAGIC = b"SQLite format 3\x00"
 
 ANSWERS = ("yes", "no", "skipped")
@@ -176,6 +176,44 @@ def _migrate_to_v2(connection: sqlite3.Connection) -> None:
     connection.execute("ALTER TABLE metrics ADD COLUMN training TEXT")
 
 
+_V3 = """
+-- The scene a scored placement became (good: similar to the session's demos, wrong:
+-- dissimilar, half: stored without labels); see `teachbot.placements`.
+ALTER TABLE results ADD COLUMN scene_id INTEGER REFERENCES scenes(id);
+CREATE INDEX results_by_scene ON results(scene_id);
+-- The interactive experiment (paper §7.F): a teacher scores, blind and in random order,
+-- the placements each metric makes for one session's demos (`teachbot.study`).
+CREATE TABLE studies (
+    id              INTEGER PRIMARY KEY,
+    session_id      INTEGER NOT NULL REFERENCES sessions(id),
+    teacher         TEXT NOT NULL,
+    reference_model TEXT NOT NULL,
+    object_model    TEXT NOT NULL,
+    seed            INTEGER NOT NULL,
+    started         TEXT NOT NULL,
+    ended           TEXT
+);
+CREATE INDEX studies_by_session ON studies(session_id);
+CREATE TABLE study_placements (
+    study_id    INTEGER NOT NULL REFERENCES studies(id),
+    position    INTEGER NOT NULL,          -- the (random) order shown
+    method      TEXT NOT NULL,             -- metric kind, never shown before the report
+    pose        TEXT,                      -- JSON {"translation", "rotation"}; NULL: none found
+    loss        REAL,
+    score       REAL CHECK (score IN (0, 0.5, 1)),
+    human       INTEGER CHECK (human IN (0, 1)),  -- "could a person have made this?"
+    scored_at   TEXT,
+    PRIMARY KEY (study_id, position),
+    UNIQUE (study_id, method)
+);
+"""
+
+
+def _migrate_to_v3(connection: sqlite3.Connection) -> None:
+    for statement in _statements(_V3):
+        connection.execute(statement)
+
+
 # version -> (description, function bringing the schema from version - 1 to version)
 MIGRATIONS: dict[int, tuple[str, Callable[[sqlite3.Connection], None]]] = {
     1: (
@@ -183,6 +221,7 @@ MIGRATIONS: dict[int, tuple[str, Callable[[sqlite3.Connection], None]]] = {
         _migrate_to_v1,
     ),
     2: ("metrics.training: the scenes and labels a metric was trained on", _migrate_to_v2),
+    3: ("results.scene_id (scored placements as scenes); studies", _migrate_to_v3),
 }
 
 

@@ -99,8 +99,9 @@ def test_default_database_session_review_and_retrain(tmp_path, capsys):
     retrained = cli(capsys, "retrain", "--json", "--db", str(path))
     assert retrained["previous_prior"]["id"] == prior_id
     assert retrained["prior"]["id"] != prior_id and retrained["prior_changed"]
-    assert retrained["grew"] == {"scenes": 3, "labels": 3 + 3 * queries}
-    assert retrained["database"]["scenes"] == 549
+    # the 3 demos and the placement scored half (a scene without labels, issue 16)
+    assert retrained["grew"] == {"scenes": 3 + 1, "labels": 3 + 3 * queries}
+    assert retrained["database"]["scenes"] == 550
     assert 0 <= retrained["knn_success"]["before"] <= 1
     assert 0 <= retrained["knn_success"]["after"] <= 1
     with Store.open(path, create=False) as store:
