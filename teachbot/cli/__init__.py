@@ -26,6 +26,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "retrain": ("teachbot.cli.retrain", "retrain", "Re-learn the prior metric from every session."),
     "db": ("teachbot.cli.db", "db", "Manage the database (import another robot's)."),
     "eval": ("teachbot.cli.evaluate", "evaluate", "Reproduce the paper's experiments."),
+    "study": ("teachbot.cli.study", "study", "Score each metric's placement blind (Table II)."),
     "dataset": ("teachbot.cli.dataset", "dataset", "Generate, import and preview datasets."),
     "describe": ("teachbot.cli.describe", "describe", "Print the relation descriptor of scenes."),
 }

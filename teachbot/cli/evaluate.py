@@ -16,6 +16,7 @@ from teachbot.errors import InputError
 # Sub-commands living in modules of their own, imported when used (hidden if absent).
 _LAZY: dict[str, tuple[str, str]] = {
     "generalize": ("teachbot.cli.evaluate_generalize", "generalize"),
+    "interactive": ("teachbot.cli.evaluate_interactive", "interactive"),
 }
 
 

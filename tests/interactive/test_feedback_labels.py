@@ -12,7 +12,7 @@ from teachbot.store.merging import import_database
 from teachbot.store.retraining import retrain
 from teachbot.store.review import session_report
 from teachbot.teaching import TeachingSession
-from tests.feedback.conftest import RELATION
+from tests.interactive.conftest import RELATION
 
 
 def _session(store, setup) -> TeachingSession:
