@@ -149,3 +149,9 @@ def show_session(session_id: int, db_path, as_json: bool) -> None:
         console.print(
             "labels in Y: " + ", ".join(f"{n} {src}" for src, n in sorted(report["labels"].items()))
         )
+    for placed in report.get("placements", []):
+        labels = ", ".join(f"{n} {y}" for y, n in sorted(placed["labels"].items())) or "no labels"
+        console.print(
+            f"result {placed['result_id']} scored {placed['score']:g} is scene"
+            f" {placed['scene_id']} of the database ({labels} to the demos)"
+        )

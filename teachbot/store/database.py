@@ -566,7 +566,7 @@ class Store:
         with self._lock:
             cursor = self.connection.execute(
                 "SELECT id, metric_id, reference_model, object_model, pose, loss, collision_free,"
-                " score, created FROM results WHERE session_id = ? ORDER BY id",
+                " score, created, scene_id FROM results WHERE session_id = ? ORDER BY id",
                 (session_id,),
             )
             names = [d[0] for d in cursor.description]

@@ -101,9 +101,8 @@ def test_good_and_half_scores_and_rescoring(setup, database):
         session = _session(store, setup)
         good = int(np.flatnonzero(setup.correct)[0])
         _place(session, setup, good, GOOD)
-        scene_id = store.results(session.id)[-1].get("scene_id") or store.query(
-            "SELECT scene_id FROM results WHERE session_id = ?", (session.id,)
-        )[0][0]
+        scene_id = store.results(session.id)[-1]["scene_id"]
+        assert scene_id is not None
         assert store.scene(scene_id).relation == RELATION
         assert {y for _, _, y in _placement_labels(store, session.id)} == {1}
         assert len(_placement_labels(store, session.id)) == len(session.demo_ids)
