@@ -18,6 +18,7 @@ import trimesh
 from scipy.spatial.transform import Rotation
 
 from teachbot.errors import InputError, ModelLoadError
+from teachbot.pointcloud import PCD_SUFFIX, hull_mesh, read_pcd
 
 BUILTIN_PREFIX = "builtin:"
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".glb", ".gltf", ".dae", ".off")
@@ -231,6 +232,16 @@ class ObjectModel:
             raise ModelLoadError(f"{name}: the mesh has non-finite vertices")
         return cls(name=name, mesh=mesh, points=sample_surface(mesh, seed=seed))
 
+    @classmethod
+    def from_points(cls, name: str, points: np.ndarray) -> ObjectModel:
+        """A model whose surface is a point cloud: its points as given, its convex hull as mesh.
+
+        The descriptor uses the points; collision checks and placement use the hull, which
+        fills concave parts (a bowl's hollow) in.
+        """
+        points = np.asarray(points, dtype=float)
+        return cls(name=name, mesh=hull_mesh(points, name), points=points)
+
     def downsampled(self, leaf: float = DEFAULT_LEAF) -> np.ndarray:
         """Voxel-downsampled surface points for the descriptor (cached per leaf size)."""
         key = round(float(leaf), 9)
@@ -302,7 +313,8 @@ def load_model(spec: str | Path, base_dir: str | Path | None = None, seed: int =
     Parameters
     ----------
     spec : str or Path
-        ``builtin:NAME`` or a path to a mesh file (OBJ, STL, PLY, GLB, DAE, OFF).
+        ``builtin:NAME``, a path to a mesh file (OBJ, STL, PLY, GLB, DAE, OFF) or to a PCD
+        point cloud (`ObjectModel.from_points`: its points, and its convex hull as mesh).
     base_dir : path, optional
         Directory that relative paths are resolved against (a scene file's folder).
     seed : int
@@ -334,6 +346,8 @@ def load_model(spec: str | Path, base_dir: str | Path | None = None, seed: int =
         model = ObjectModel.from_mesh(
             spec_str, _builtin_mesh(spec_str[len(BUILTIN_PREFIX) :]), seed
         )
+    elif Path(key).suffix.lower() == PCD_SUFFIX:
+        model = ObjectModel.from_points(spec_str, read_pcd(key))
     else:
         model = ObjectModel.from_mesh(spec_str, _read_mesh(Path(key)), seed)
     with _MODEL_CACHE_LOCK:
@@ -355,7 +369,7 @@ def _read_mesh(path: Path) -> trimesh.Trimesh:
     if path.suffix.lower() not in MESH_SUFFIXES:
         raise ModelLoadError(
             f"{path}: unsupported mesh format '{path.suffix}' "
-            f"(use one of {', '.join(MESH_SUFFIXES)})"
+            f"(use one of {', '.join(MESH_SUFFIXES)}, or {PCD_SUFFIX} for a point cloud)"
         )
     try:
         loaded = trimesh.load(path, force="mesh", process=True)

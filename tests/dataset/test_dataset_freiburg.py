@@ -53,8 +53,9 @@ def test_import_reads_scenes_labels_and_splits(tmp_path):
     assert np.allclose(first.relative_pose().translation, [0.01, 0.02, 0.0305])
     turned = dataset["big_box_small_box_2"]
     assert turned.reference.pose.yaw() == pytest.approx(np.pi / 2)
-    # the relative pose is in the reference's frame: turned with it
-    assert np.allclose(turned.object.pose.translation[:2], [0.0, -0.03], atol=1e-6)
+    # as in the authors' code the base rotation turns the reference alone: the translation
+    # is in the gravity frame at the reference's origin, not turned with it
+    assert np.allclose(turned.object.pose.translation[:2], [-0.03, 0.0], atol=1e-9)
     for scene in dataset:
         assert scene.source == "freiburg"
         assert classify_relation(scene) == scene.relation
