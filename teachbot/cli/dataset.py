@@ -124,6 +124,22 @@ def generate(out: Path, seed: int, scenes: int, held_out: int, as_json: bool) ->
 @dataset.command("import-freiburg")
 @click.argument("directory", type=click.Path(file_okay=False, path_type=Path))
 @click.option(
+    "--poses",
+    "poses",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="The pose file, either format (default: DIRECTORY/scenes.txt, else the one *.txt "
+    "there in the authors' format).",
+)
+@click.option(
+    "--labels",
+    "labels",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="The label file, NAME<TAB>label lines (default: DIRECTORY/labels.tsv, else the one "
+    "*.tsv or *.txt there of such lines).",
+)
+@click.option(
     "--out",
     "out",
     type=click.Path(file_okay=False, path_type=Path),
@@ -131,25 +147,50 @@ def generate(out: Path, seed: int, scenes: int, held_out: int, as_json: bool) ->
     help="Also write the imported dataset to this folder in teachbot's layout.",
 )
 @json_option
-def import_freiburg_command(directory: Path, out: Path | None, as_json: bool) -> None:
+def import_freiburg_command(
+    directory: Path, poses: Path | None, labels: Path | None, out: Path | None, as_json: bool
+) -> None:
     """Import the Freiburg Spatial Relations dataset from DIRECTORY.
 
     \b
     DIRECTORY holds:
-      objects/NAME.obj           the object models (meshes in metres)
-      scenes.txt                 header, then rows  name;translation;rotation;base rotation
-      labels.tsv                 header, then rows  scene<TAB>label
-      cross_validation_splits/   split{i}_train.txt, split{i}_test.txt (optional)
-    See `teachbot.datasets.freiburg` for the exact encoding of a row.
+      objects/NAME.{obj,ply,stl,pcd}   the object models (metres; PCD = point cloud)
+      a pose file, one scene a line, in one of two formats:
+        the authors' (no header)   NAME: x, y, z; w, x, y, z ;[w, x, y, z ;]
+        scenes.txt (a header)      name;x,y,z;w,x,y,z;base w,x,y,z
+      labels.tsv                       scene<TAB>label (header optional)
+      cross_validation_splits/         split{i}_train.txt, split{i}_test.txt (optional)
+    NAME is REFERENCE_OBJECT_INDEX; the translation and rotation place the object, the
+    optional base rotation turns the reference into the gravity frame. A PCD model's mesh
+    (for collision checks and placement) is the convex hull of its points. See
+    `teachbot.datasets.freiburg` for the details.
+
+    \b
+    Example:
+      teachbot dataset import-freiburg data/freiburg --poses poses.txt --out data/fr --json
     """
-    from teachbot.datasets.freiburg import import_freiburg
+    from teachbot.datasets.freiburg import read_freiburg
     from teachbot.datasets.layout import write_dataset
 
     started = time.perf_counter()
-    result = import_freiburg(directory)
+    result = read_freiburg(directory, poses=poses, labels=labels)
     if out is not None:
-        write_dataset(result, out)
-    _report(_summary(result, time.perf_counter() - started), out, as_json)
+        write_dataset(result.dataset, out)
+    summary = _summary(result.dataset, time.perf_counter() - started)
+    summary.update(
+        poses=str(result.poses),
+        pose_format=result.pose_format,
+        labels=str(result.labels),
+        point_cloud_models=list(result.point_cloud_models),
+    )
+    _report(summary, out, as_json)
+    if not as_json:
+        info(f"  poses: {result.poses} ({result.pose_format} format), labels: {result.labels}")
+        if result.point_cloud_models:
+            info(
+                "  point-cloud models (their mesh for collision checks and placement is the "
+                "convex hull of their points): " + ", ".join(result.point_cloud_models)
+            )
 
 
 @dataset.command()

@@ -237,7 +237,7 @@ def _authors_row(line: str, where: str, objects: set[str]) -> PoseRow:
         if part not in objects:
             raise InputError(f"{where}: object {part!r} has no model in {OBJECTS_DIR}/")
     fields = rest.split(";")
-    if len(fields) < 2:
+    if len(fields) < 2 or not fields[1].strip():
         raise InputError(
             f"{where}: expected translation and rotation separated by ';', got {rest.strip()!r}"
         )
