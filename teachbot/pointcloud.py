@@ -143,6 +143,10 @@ def _ascii_records(text: bytes, dtype: np.dtype, points: int, path: Path) -> np.
     return flat.reshape(points, values_per_point)
 
 
+def _name(dtype: np.dtype, axis: str) -> str:
+    return next(n for n in dtype.names if n.split(":", 1)[1] == axis)
+
+
 def _column(dtype: np.dtype, axis: str) -> int:
     """Index of a field's first value in a flat row of all values."""
     index = 0
@@ -178,6 +182,9 @@ def read_pcd(path: str | Path) -> np.ndarray:
     if encoding == "ascii":
         rows = _ascii_records(data[offset:], dtype, points, path)
         xyz = rows[:, [_column(dtype, axis) for axis in "xyz"]]
+        if all(dtype[_name(dtype, axis)] == np.dtype("<f4") for axis in "xyz"):
+            with np.errstate(over="ignore"):  # out-of-range values are refused below
+                xyz = xyz.astype(np.float32).astype(float)  # F 4 fields hold float32, as in PCL
     elif encoding == "binary":
         needed = points * dtype.itemsize
         if len(data) - offset < needed:
@@ -186,8 +193,7 @@ def read_pcd(path: str | Path) -> np.ndarray:
                 f"{points} points of {dtype.itemsize} bytes need {needed})"
             )
         records = np.frombuffer(data, dtype=dtype, count=points, offset=offset)
-        names = {n.split(":", 1)[1]: n for n in dtype.names}
-        xyz = np.column_stack([records[names[axis]].astype(float) for axis in "xyz"])
+        xyz = np.column_stack([records[_name(dtype, axis)].astype(float) for axis in "xyz"])
     elif encoding == "binary_compressed":
         raise ModelLoadError(
             f"{path}: PCD 'binary_compressed' data is not supported; convert the file to "
