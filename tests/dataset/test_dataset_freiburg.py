@@ -62,6 +62,20 @@ def test_import_reads_scenes_labels_and_splits(tmp_path):
     assert dataset.descriptors().shape == (4, 39)
 
 
+def test_an_empty_base_rotation_is_none_and_poses_may_be_named(tmp_path):
+    # the dataset's own loader reads an empty fourth field as no base rotation
+    rows = [*ROWS[:3], "big_box_small_box_3;0.2,0,0.0005;1,0,0,0;"]
+    root = write_fixture(tmp_path / "freiburg", rows=rows)
+    beside = import_freiburg(root)["big_box_small_box_3"]
+    assert np.allclose(beside.reference.pose.rotation, [1, 0, 0, 0])
+    assert np.allclose(beside.object.pose.translation, [0.2, 0.0, 0.0005])
+    moved = tmp_path / "poses.csv"
+    (root / "scenes.txt").rename(moved)
+    with pytest.raises(InputError, match="no pose file"):
+        import_freiburg(root)
+    assert import_freiburg(root, poses=moved).names == [r.split(";")[0] for r in rows]
+
+
 def test_load_dataset_reads_a_freiburg_folder_too(tmp_path):
     root = write_fixture(tmp_path / "freiburg")
     assert load_dataset(root).names == import_freiburg(root).names
