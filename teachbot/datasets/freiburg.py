@@ -327,15 +327,23 @@ def find_pose_file(root: Path) -> Path:
     if (root / SCENES_FILE).is_file():
         return root / SCENES_FILE
     candidates = [p for p in sorted(root.glob("*.txt")) if is_authors_line(_first_line(p))]
+    return _only_one(
+        root,
+        candidates,
+        "pose file",
+        f"neither {SCENES_FILE} nor a *.txt whose first line reads 'NAME: x, y, z; w, x, y, z ;'",
+        "--poses",
+    )
+
+
+def _only_one(root: Path, candidates: list[Path], what: str, none: str, option: str) -> Path:
+    """The single candidate file, or an `InputError` saying there are none or several."""
     if len(candidates) == 1:
         return candidates[0]
     if not candidates:
-        raise InputError(
-            f"{root}: no pose file: neither {SCENES_FILE} nor a *.txt whose first line reads "
-            "'NAME: x, y, z; w, x, y, z ;' (name one with --poses FILE)"
-        )
+        raise InputError(f"{root}: no {what}: {none} (name one with {option} FILE)")
     names = ", ".join(p.name for p in candidates)
-    raise InputError(f"{root}: several pose files ({names}); choose one with --poses FILE")
+    raise InputError(f"{root}: several {what}s ({names}); choose one with {option} FILE")
 
 
 # --------------------------------------------------------------------------- labels
@@ -388,15 +396,13 @@ def find_label_file(root: Path, poses: Path, names: set[str]) -> Path:
         cells = _first_line(path).split("\t")
         if len(cells) == 2 and cells[0].strip() in names:
             candidates.append(path)
-    if len(candidates) == 1:
-        return candidates[0]
-    if not candidates:
-        raise InputError(
-            f"{root}: no labels: neither {LABELS_FILE} nor a file of NAME<TAB>label lines "
-            "naming the pose file's scenes (name one with --labels FILE)"
-        )
-    names_list = ", ".join(p.name for p in candidates)
-    raise InputError(f"{root}: several label files ({names_list}); choose one with --labels FILE")
+    return _only_one(
+        root,
+        candidates,
+        "label file",
+        f"neither {LABELS_FILE} nor a file of NAME<TAB>label lines naming the pose file's scenes",
+        "--labels",
+    )
 
 
 # --------------------------------------------------------------------------- import

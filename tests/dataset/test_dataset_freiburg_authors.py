@@ -171,7 +171,7 @@ def test_the_pose_file_is_found_or_named(tmp_path):
 def test_labels_from_labels_tsv_or_a_name_tab_label_file(tmp_path):
     root = write_authors_fixture(tmp_path / "fr")
     (root / "labels.txt").unlink()
-    with pytest.raises(InputError, match="no labels"):
+    with pytest.raises(InputError, match="no label file"):
         read_freiburg(root)
     (root / "labels.tsv").write_text(
         "scene\tlabel\n" + "".join(f"{n}\t{lab}\n" for n, lab in zip(NAMES, LABELS, strict=True))
