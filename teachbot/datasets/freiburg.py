@@ -186,7 +186,7 @@ def _read_lines(path: Path) -> list[str]:
     if size > MAX_FILE_BYTES:
         raise InputError(f"{path}: larger than {MAX_FILE_BYTES // 1024**2} MiB")
     try:
-        return path.read_text(encoding="utf-8").splitlines()
+        return path.read_text(encoding="utf-8-sig").splitlines()
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"{path}: cannot read ({exc})") from None
 
@@ -195,7 +195,7 @@ def _first_line(path: Path) -> str:
     """The first non-blank line of a text file (at most 4 KiB read), or ''."""
     try:
         with path.open("rb") as handle:
-            head = handle.read(4096).decode("utf-8", errors="replace")
+            head = handle.read(4096).decode("utf-8-sig", errors="replace")
     except OSError:
         return ""
     return next((line for line in head.splitlines() if line.strip()), "")

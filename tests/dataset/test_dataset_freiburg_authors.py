@@ -248,3 +248,16 @@ def test_cli_imports_the_authors_format_and_writes_nothing_on_error(tmp_path, ca
     assert "poses.txt:4:" in capsys.readouterr().err
     assert not (tmp_path / "out2").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["broken", "fr", "out"]
+
+
+def test_cli_takes_the_pose_and_label_files_by_name(tmp_path, capsys):
+    from teachbot.cli import main
+
+    root = write_objects(tmp_path / "fr")
+    poses, labels = tmp_path / "gravity poses.txt", tmp_path / "my labels.dat"
+    poses.write_bytes(b"\xef\xbb\xbf" + "\r\n".join(POSE_LINES).encode())  # BOM, CRLF
+    labels.write_text("".join(f"{n}\t{lab}\n" for n, lab in zip(NAMES, LABELS, strict=True)))
+    main(["dataset", "import-freiburg", str(root), "--poses", str(poses), "--labels", str(labels)])
+    err = capsys.readouterr().err
+    assert f"{len(NAMES)} scenes" in err and "authors format" in err
+    assert str(poses) in err and str(labels) in err
