@@ -185,7 +185,8 @@ def import_freiburg_command(
     )
     _report(summary, out, as_json)
     if not as_json:
-        info(f"  poses: {result.poses} ({result.pose_format} format), labels: {result.labels}")
+        kind = "the authors' format" if result.pose_format == "authors" else "a scenes.txt table"
+        info(f"  poses: {result.poses} ({kind}), labels: {result.labels}")
         if result.point_cloud_models:
             info(
                 "  point-cloud models (their mesh for collision checks and placement is the "

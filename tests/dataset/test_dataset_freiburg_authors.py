@@ -259,5 +259,5 @@ def test_cli_takes_the_pose_and_label_files_by_name(tmp_path, capsys):
     labels.write_text("".join(f"{n}\t{lab}\n" for n, lab in zip(NAMES, LABELS, strict=True)))
     main(["dataset", "import-freiburg", str(root), "--poses", str(poses), "--labels", str(labels)])
     err = capsys.readouterr().err
-    assert f"{len(NAMES)} scenes" in err and "authors format" in err
+    assert f"{len(NAMES)} scenes" in err and "(the authors' format)" in err
     assert str(poses) in err and str(labels) in err
