@@ -1,8 +1,8 @@
 """Point-cloud object models: a small reader for PCD files and a mesh built from a cloud.
 
 The Freiburg authors' object models are PCD point clouds (PCL's format).  `read_pcd` reads
-the ``ascii`` and ``binary`` encodings of PCD v0.5–0.7 (``binary_compressed`` is refused with a
-hint how to convert it) and returns the ``x y z`` columns; every header line is checked and
+the ``ascii``, ``binary`` and ``binary_compressed`` (LZF, field by field) encodings of PCD
+v0.5–0.7 and returns the ``x y z`` columns; every header line is checked and
 the sizes are bounded before anything is allocated.  Points whose coordinates are NaN are
 PCL's "invalid point" marker and are dropped; infinite or out-of-range coordinates are
 errors.  `hull_mesh` gives a cloud the triangle mesh that collision checks and placement need:
@@ -158,7 +158,11 @@ def _column(dtype: np.dtype, axis: str) -> int:
 
 
 def read_pcd(path: str | Path) -> np.ndarray:
-    """The ``x y z`` points of a PCD file (``DATA ascii`` or ``DATA binary``), shape (n, 3).
+    """The ``x y z`` points of a PCD file (``DATA ascii``, ``binary``, ``binary_compressed``).
+
+    Returns
+    -------
+    (n, 3) float64 array: the valid points (NaN points dropped).
 
     Raises
     ------
@@ -195,10 +199,7 @@ def read_pcd(path: str | Path) -> np.ndarray:
         records = np.frombuffer(data, dtype=dtype, count=points, offset=offset)
         xyz = np.column_stack([records[_name(dtype, axis)].astype(float) for axis in "xyz"])
     elif encoding == "binary_compressed":
-        raise ModelLoadError(
-            f"{path}: PCD 'binary_compressed' data is not supported; convert the file to "
-            "binary or ascii (e.g. pcl_convert_pcd_ascii_binary IN OUT 1)"
-        )
+        xyz = _compressed_xyz(data[offset:], dtype, points, path)
     else:
         raise ModelLoadError(f"{path}: unknown PCD DATA encoding {encoding!r}")
     xyz = xyz[~np.isnan(xyz).any(axis=1)]  # NaN marks PCL's invalid points
@@ -211,6 +212,80 @@ def read_pcd(path: str | Path) -> np.ndarray:
     if len(xyz) < 4:
         raise ModelLoadError(f"{path}: the PCD cloud has fewer than 4 valid points")
     return np.ascontiguousarray(xyz, dtype=float)
+
+
+def _compressed_xyz(data: bytes, dtype: np.dtype, points: int, path: Path) -> np.ndarray:
+    """x, y, z of ``binary_compressed`` data: two uint32 sizes, then LZF of the fields laid out
+    one after another (all points' first field, then all points' second, ...)."""
+    if len(data) < 8:
+        raise ModelLoadError(f"{path}: the PCD compressed data is truncated")
+    packed, unpacked = (int(v) for v in np.frombuffer(data, dtype="<u4", count=2))
+    if unpacked != points * dtype.itemsize:
+        raise ModelLoadError(
+            f"{path}: the PCD compressed data unpacks to {unpacked} bytes, "
+            f"{points} points of {dtype.itemsize} bytes need {points * dtype.itemsize}"
+        )
+    if packed > len(data) - 8:
+        raise ModelLoadError(f"{path}: the PCD compressed data is truncated")
+    raw = lzf_decompress(data[8 : 8 + packed], unpacked, path)
+    columns, start = {}, 0
+    for name in dtype.names:
+        field = dtype[name]
+        width = field.itemsize * points
+        columns[name.split(":", 1)[1]] = (start, field)
+        start += width
+    xyz = []
+    for axis in "xyz":
+        begin, field = columns[axis]
+        xyz.append(np.frombuffer(raw, dtype=field, count=points, offset=begin).astype(float))
+    return np.column_stack(xyz)
+
+
+def lzf_decompress(data: bytes, size: int, path: Path | str = "<data>") -> bytes:
+    """Undo LZF compression (liblzf's format, as PCL writes it) into exactly ``size`` bytes.
+
+    Raises
+    ------
+    ModelLoadError
+        The stream is malformed: a reference before the start, a run past ``size`` or past the
+        input's end, or the output is not ``size`` bytes long.
+    """
+    out = bytearray()
+    i, n = 0, len(data)
+    while i < n:
+        control = data[i]
+        i += 1
+        if control < 32:  # a literal run of control + 1 bytes
+            length = control + 1
+            if i + length > n or len(out) + length > size:
+                raise ModelLoadError(f"{path}: the PCD compressed data is corrupt (literal run)")
+            out += data[i : i + length]
+            i += length
+            continue
+        length = control >> 5
+        if length == 7:
+            if i >= n:
+                raise ModelLoadError(f"{path}: the PCD compressed data is corrupt (length)")
+            length += data[i]
+            i += 1
+        if i >= n:
+            raise ModelLoadError(f"{path}: the PCD compressed data is corrupt (offset)")
+        back = ((control & 0x1F) << 8) + data[i] + 1
+        i += 1
+        length += 2
+        start = len(out) - back
+        if start < 0 or len(out) + length > size:
+            raise ModelLoadError(f"{path}: the PCD compressed data is corrupt (back reference)")
+        if back >= length:
+            out += out[start : start + length]
+        else:  # the copy overlaps what it writes: repeat the last `back` bytes
+            pattern = bytes(out[start:])
+            out += (pattern * (length // back + 1))[:length]
+    if len(out) != size:
+        raise ModelLoadError(
+            f"{path}: the PCD compressed data unpacks to {len(out)} bytes, not {size}"
+        )
+    return bytes(out)
 
 
 def hull_mesh(points: np.ndarray, name: str = "point cloud") -> trimesh.Trimesh:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import struct
 
 import numpy as np
 import pytest
@@ -12,7 +13,7 @@ from teachbot.datasets.freiburg import read_freiburg
 from teachbot.descriptor import describe
 from teachbot.errors import ModelLoadError
 from teachbot.geometry import box_mesh, cylinder_mesh, load_model, sample_surface, voxel_downsample
-from teachbot.pointcloud import read_pcd
+from teachbot.pointcloud import lzf_decompress, read_pcd
 
 # x y z plus the kinds of extra fields PCL writes: a packed colour, a 3-float normal, padding
 FIELDS = [("x", "F", 4, 1), ("y", "F", 4, 1), ("z", "F", 4, 1), ("rgb", "F", 4, 1)]
@@ -45,6 +46,10 @@ def write_pcd(path, points, encoding="ascii", fields=FIELDS, header_extra="", po
             records[f"{i}"] = 7
     if encoding == "binary":
         path.write_bytes(header.encode() + records.tobytes())
+    elif encoding == "binary_compressed":  # PCL's layout: one field after another, then LZF
+        raw = b"".join(records[f"{i}"].tobytes() for i in range(len(fields)))
+        packed = lzf_compress(raw)
+        path.write_bytes(header.encode() + struct.pack("<II", len(packed), len(raw)) + packed)
     else:
         rows = []
         for record in records:
@@ -54,7 +59,62 @@ def write_pcd(path, points, encoding="ascii", fields=FIELDS, header_extra="", po
     return path
 
 
-@pytest.mark.parametrize("encoding", ["ascii", "binary"])
+def lzf_compress(raw: bytes) -> bytes:
+    """A greedy LZF compressor (liblzf's format) for writing test files."""
+    out, literal, table, i = bytearray(), bytearray(), {}, 0
+
+    def flush():
+        while literal:
+            chunk = literal[:32]
+            out.append(len(chunk) - 1)
+            out.extend(chunk)
+            del literal[:32]
+
+    while i < len(raw):
+        key = raw[i : i + 3]
+        j = table.get(key)
+        table[key] = i
+        if j is not None and len(key) == 3 and i - j <= 8192:
+            length = 3
+            while i + length < len(raw) and length < 264 and raw[j + length] == raw[i + length]:
+                length += 1
+            flush()
+            back, code = i - j - 1, length - 2
+            if code < 7:
+                out.append((code << 5) | (back >> 8))
+            else:
+                out += bytes([(7 << 5) | (back >> 8), code - 7])
+            out.append(back & 0xFF)
+            i += length
+        else:
+            literal.append(raw[i])
+            i += 1
+    flush()
+    return bytes(out)
+
+
+def test_lzf_round_trip_and_corrupt_streams():
+    rng = np.random.default_rng(0)
+    for raw in (
+        rng.bytes(5_000),
+        bytes(3_000),
+        b"abc" * 700 + rng.bytes(100) + b"xy" * 400,
+        cloud(300).tobytes(),
+    ):
+        packed = lzf_compress(raw)
+        assert lzf_decompress(packed, len(raw)) == raw
+    assert len(lzf_compress(bytes(3_000))) < 60  # back references (overlapping) were used
+    with pytest.raises(ModelLoadError, match="back reference"):
+        lzf_decompress(bytes([0x20, 0x05]), 10)  # a reference before the start
+    with pytest.raises(ModelLoadError, match="literal run"):
+        lzf_decompress(bytes([0x05, 1, 2]), 10)  # a run past the input's end
+    with pytest.raises(ModelLoadError, match="not 10"):
+        lzf_decompress(bytes([0x01, 1, 2]), 10)
+    with pytest.raises(ModelLoadError, match="back reference"):
+        lzf_decompress(bytes([0x00, 7, 0xE0, 0xFF, 0x00]), 100)  # a run past `size`
+
+
+@pytest.mark.parametrize("encoding", ["ascii", "binary", "binary_compressed"])
 def test_read_pcd_returns_the_points(tmp_path, encoding):
     points = cloud()
     read = read_pcd(write_pcd(tmp_path / "box.pcd", points, encoding))
@@ -66,7 +126,7 @@ def test_read_pcd_drops_nan_points_and_reads_doubles(tmp_path):
     points = cloud(200).astype(np.float64)
     points[[3, 50], 1] = np.nan
     fields = [("x", "F", 8, 1), ("y", "F", 8, 1), ("z", "F", 8, 1)]
-    for encoding in ("ascii", "binary"):
+    for encoding in ("ascii", "binary", "binary_compressed"):
         path = write_pcd(tmp_path / f"{encoding}.pcd", points, encoding, fields)
         read = read_pcd(path)
         assert len(read) == 198
@@ -96,7 +156,7 @@ def broken_files(tmp_path):
         "truncated.pcd": (good[:-10], "truncated"),
         "compressed.pcd": (
             good.replace(b"DATA binary", b"DATA binary_compressed"),
-            "not supported",
+            "compressed data unpacks to",
         ),
         "points.pcd": (text.replace("POINTS 50", "POINTS 49"), "differs from WIDTH"),
         "huge.pcd": (
