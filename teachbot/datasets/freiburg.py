@@ -247,14 +247,25 @@ def _authors_row(line: str, where: str, objects: set[str]) -> PoseRow:
             f"{where}: unexpected text after the base rotation field: {extra[0].strip()!r}"
         )
     base = _authors_base(fields[2], where) if len(fields) > 2 else None
+    return _pose_row(name, (reference, obj), fields[0], fields[1], base, where)
+
+
+def _pose_row(
+    name: str,
+    objects: tuple[str, str],
+    translation: str,
+    rotation: str,
+    base: np.ndarray | None,
+    where: str,
+) -> PoseRow:
+    """A row from its checked parts and the text of its translation and rotation."""
     return PoseRow(
         name,
-        reference,
-        obj,
-        _translation(fields[0], where),
-        _quaternion(fields[1], where, "rotation"),
+        *objects,
+        _translation(translation, where),
+        _quaternion(rotation, where, "rotation"),
         base,
-        0,
+        0,  # the caller knows the line number
     )
 
 
@@ -273,15 +284,7 @@ def _table_row(line: str, where: str, objects: set[str]) -> PoseRow:
     except ValueError as exc:
         raise InputError(f"{where}: {exc}") from None
     base = _quaternion(fields[3], where, "base rotation") if fields[3].strip() else None
-    return PoseRow(
-        name,
-        reference,
-        obj,
-        _translation(fields[1], where),
-        _quaternion(fields[2], where, "rotation"),
-        base,
-        0,
-    )
+    return _pose_row(name, (reference, obj), fields[1], fields[2], base, where)
 
 
 def read_pose_file(path: str | Path, objects: set[str]) -> tuple[list[PoseRow], str]:
