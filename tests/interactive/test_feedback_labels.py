@@ -16,7 +16,9 @@ from tests.interactive.conftest import RELATION
 
 
 def _session(store, setup) -> TeachingSession:
-    session = TeachingSession.start(store, RELATION, "oracle", setup.demos, descriptors=setup.demo_X)
+    session = TeachingSession.start(
+        store, RELATION, "oracle", setup.demos, descriptors=setup.demo_X
+    )
     while (query := session.current) is not None:
         session.answer(query.scene.relation == RELATION)
     session.decide()
@@ -160,8 +162,6 @@ def test_import_carries_placements_and_they_delete_by_session(setup, database, t
         assert placement_answers(store, sid) == [(scene_id, False)]
         assert delete_session_placements(store, sid) == 1
         assert _placement_labels(store, sid) == []
-        assert store.query("SELECT scene_id FROM results WHERE session_id = ?", (sid,)) == [
-            (None,)
-        ]
+        assert store.query("SELECT scene_id FROM results WHERE session_id = ?", (sid,)) == [(None,)]
         with pytest.raises(Exception, match="no scene"):
             store.scene(scene_id)

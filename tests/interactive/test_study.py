@@ -118,9 +118,7 @@ def test_order_is_random_per_study_and_scores_aggregate(setup, database):
         assert len(orders) > 1  # not one fixed order
         report = {row["kind"]: row for row in study_report(store)["methods"]}
         for method, values in scores.items():
-            assert {k: report[method][k] for k in ("mean", "sem", "n")} == score_statistics(
-                values
-            )
+            assert {k: report[method][k] for k in ("mean", "sem", "n")} == score_statistics(values)
 
 
 def test_bad_scores_are_refused(setup, database):
