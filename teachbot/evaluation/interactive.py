@@ -44,6 +44,7 @@ class InteractiveOptions:
     demos : demos per set.
     seed : seeds the orders, the candidates' object choice and the learned metrics.
     grid_step : pose-search grid step (m); ``None``: the default grid.
+    relations : held-out relations to run (default: all five).
     """
 
     methods: tuple[str, ...] = PAPER_METHODS
@@ -53,9 +54,19 @@ class InteractiveOptions:
     grid_step: float | None = None
     preset: str = DEFAULT_PRESET
     leaf: float = DEFAULT_LEAF
+    relations: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
+        from teachbot.datasets import HELD_OUT_RELATIONS
         from teachbot.metrics import METRIC_NAMES
+
+        if self.relations is not None and (
+            not self.relations or not set(self.relations) <= set(HELD_OUT_RELATIONS)
+        ):
+            raise InputError(
+                f"relations must be held-out ones ({', '.join(HELD_OUT_RELATIONS)}),"
+                f" got {self.relations!r}"
+            )
 
         if not isinstance(self.orders, int) or not 1 <= self.orders <= 100:
             raise InputError(f"--orders must be between 1 and 100, got {self.orders!r}")
@@ -220,11 +231,12 @@ def run_interactive(
     Y = relation_similarity([dataset.scenes[i].relation for i in base])
     say(f"fitting {len(options.methods)} metrics on {len(base)} base scenes")
     metrics = fit_methods(options.methods, X[base], Y, options.seed, say)
-    result = InteractiveResult(options, list(HELD_OUT_RELATIONS))
-    total = len(HELD_OUT_RELATIONS) * options.orders * len(options.methods)
+    relations = list(options.relations or HELD_OUT_RELATIONS)
+    result = InteractiveResult(options, relations)
+    total = len(relations) * options.orders * len(options.methods)
     done = 0
     grid = _grid(options.grid_step)
-    for relation in HELD_OUT_RELATIONS:
+    for relation in relations:
         index = [
             i
             for i, (scene, held) in enumerate(zip(dataset.scenes, dataset.held_out, strict=True))
