@@ -192,6 +192,12 @@ class TeachBackend:
                 f"placed {model_name(result['object_model'])} by"
                 f" {model_name(result['reference_model'])}: loss {result['loss']:.3f}, {score}"
             )
+        placed = report.get("placements", [])
+        if placed:
+            labels = sum(sum(p["labels"].values()) for p in placed)
+            lines.append(
+                f"{len(placed)} scored placements kept as scenes, {labels} labels to the demos"
+            )
         return lines
 
     def session_queries(self, session_id: int) -> list[tuple[str, str, str, str, str]]:

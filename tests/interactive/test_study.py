@@ -130,3 +130,17 @@ def test_bad_scores_are_refused(setup, database):
         with pytest.raises(InputError):
             study.score(1.0, human="yes")
         assert study.current.position == 0
+
+
+def test_study_command_refuses_bad_input_and_reports_nothing_yet(database, capsys):
+    for argv in (
+        ["study", "--db", str(database), "--metrics", "nope"],
+        ["study", "--db", str(database)],  # no session has finished its queries
+    ):
+        with pytest.raises(SystemExit) as exit_info:
+            main(argv)
+        assert exit_info.value.code == 2
+        assert len(capsys.readouterr().err.strip().splitlines()) == 1
+    main(["study", "report", "--json", "--db", str(database)])
+    payload = json.loads(capsys.readouterr().out)
+    assert payload == {"judge": "people", "studies": 0, "methods": [], "human": None}
