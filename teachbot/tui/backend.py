@@ -195,8 +195,10 @@ class TeachBackend:
         placed = report.get("placements", [])
         if placed:
             labels = sum(sum(p["labels"].values()) for p in placed)
+            plural = "s" if len(placed) != 1 else ""
             lines.append(
-                f"{len(placed)} scored placements kept as scenes, {labels} labels to the demos"
+                f"{len(placed)} scored placement{plural} kept as scene{plural},"
+                f" {labels} labels to the demos"
             )
         return lines
 

@@ -75,7 +75,9 @@ async def test_whole_session_keeping_the_prior(make_app, db_path):
         teacher = store.query(
             "SELECT COUNT(*) FROM labels WHERE session_id = ? AND source = 'teacher'", (session_id,)
         )[0][0]
-        assert teacher == 3 * queries + 3  # demo–neighbour answers and demo–demo pairs
+        # demo–neighbour answers, demo–demo pairs, and the placement scored good against
+        # each demo (issue 16)
+        assert teacher == 3 * queries + 3 + 3
 
     # The review screen (teachbot teach --review) lists it.
     app = make_app(review=True)
