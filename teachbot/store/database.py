@@ -5,6 +5,10 @@ One file in WAL mode with foreign keys on.  Every write happens inside `Store.tr
 was after the last committed transaction, and a second process (a reader such as
 ``teachbot sessions list``, or another writer) waits on the busy timeout instead of failing.
 
+Or a PostgreSQL server shared by a fleet (`teachbot.store.server`): the same SQL runs there
+through the dialect layer (`teachbot.store.dialect`), whose ``BEGIN IMMEDIATE`` takes an
+advisory lock, so writers take turns as on a file while readers never wait.
+
 The database D of the paper is every scene that is not a demonstration of an unfinished
 session: the base dataset plus the demos of finished sessions (`Store.scene_ids`).
 """
@@ -28,6 +32,8 @@ from teachbot.errors import InputError
 from teachbot.geometry import BUILTIN_PREFIX, DEFAULT_LEAF
 from teachbot.scene import Placement, Scene, scene_from_json
 from teachbot.store import schema
+from teachbot.store.dialect import ServerConnection
+from teachbot.store.location import ServerLocation, parse_location
 from teachbot.store.schema import LABEL_SOURCES, now
 
 BUSY_TIMEOUT_MS = 30_000
@@ -114,7 +120,7 @@ class Store:
     # ------------------------------------------------------------------ opening
 
     @classmethod
-    def open(cls, path: str | Path, create: bool = True, progress=None) -> Store:
+    def open(cls, path: str | Path | ServerLocation, create: bool = True, progress=None) -> Store:
         """Open a database, creating the default one when the file does not exist.
 
         Parameters
@@ -132,7 +138,14 @@ class Store:
         InputError
             Missing file (``create=False``), or a file that is not a teachbot database, is
             corrupt, or has a newer schema.  Such a file is left byte-for-byte unchanged.
+
+        A PostgreSQL URL (``postgresql://user@host/dbname``, or a `ServerLocation`) opens
+        the knowledge base on that server instead (`teachbot.store.server`); an empty
+        server database is built like a missing file.
         """
+        location = parse_location(path)
+        if isinstance(location, ServerLocation):
+            return cls._open_server(location, create, progress)
         path = Path(path)
         if path.is_dir():
             raise InputError(f"{path} is a folder, not a database file")
@@ -164,14 +177,47 @@ class Store:
         return cls(connection, path)
 
     @classmethod
-    def create_empty(cls, path: str | Path) -> Store:
+    def _open_server(cls, location: ServerLocation, create: bool, progress) -> Store:
+        from teachbot.store import server
+
+        connection = server.connect(location)
+        try:
+            if server.inspect(connection, location) == "empty":
+                if not create:
+                    raise InputError(f"no teachbot database at {location} (it is empty)")
+                server.build_default(connection, location, progress)
+                server.inspect(connection, location)
+            server.migrate(connection)
+        except BaseException:
+            connection.close()
+            raise
+        return cls(connection, str(location))
+
+    @classmethod
+    def create_empty(cls, path: str | Path | ServerLocation) -> Store:
         """Create a new database with the current schema and nothing in it.
 
         Raises
         ------
         InputError
-            If ``path`` already exists.
+            If ``path`` already exists (a server database: is not empty).
         """
+        location = parse_location(path)
+        if isinstance(location, ServerLocation):
+            from teachbot.store import server
+
+            connection = server.connect(location)
+            try:
+                with server.build_lock(connection, location) as empty:
+                    if not empty:
+                        raise InputError(f"{location} is not empty")
+                    store = cls(connection, str(location))
+                    with store.transaction():
+                        server.create_schema(connection)
+            except BaseException:
+                connection.close()
+                raise
+            return store
         path = Path(path)
         if path.exists():
             raise InputError(f"{path} already exists")
@@ -248,7 +294,53 @@ class Store:
 
     @property
     def schema_version(self) -> int:
+        if self.is_server:
+            from teachbot.store import server
+
+            with self._lock:
+                return server.header_version(self.connection)
         return self.query("PRAGMA user_version")[0][0]
+
+    @property
+    def is_server(self) -> bool:
+        """Whether this knowledge base is on a PostgreSQL server (else an SQLite file)."""
+        return isinstance(self.connection, ServerConnection)
+
+    @contextmanager
+    def exclusive(self, purpose: str) -> Iterator[None]:
+        """Hold a lock named ``purpose`` across processes and robots, or refuse at once.
+
+        Guards work longer than one transaction (``teachbot retrain``): a file takes an
+        ``flock`` on ``FILE.PURPOSE-lock`` beside it, a server an advisory lock; both are
+        released when the holder exits or dies.
+
+        Raises
+        ------
+        InputError
+            Another process holds it.
+        """
+        busy = InputError(f"another {purpose} is running on {self.path}; nothing was changed")
+        if self.is_server:
+            from teachbot.store.server import SessionLock
+
+            with self._lock:
+                lock = SessionLock(self.connection, purpose)
+                if not lock.acquire(wait=False):
+                    raise busy
+            try:
+                yield
+            finally:
+                with self._lock:
+                    lock.release()
+            return
+        import fcntl
+
+        with open(Path(f"{self.path}.{purpose}-lock"), "a+") as handle:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                raise busy from None
+            yield
 
     # ------------------------------------------------------------------ objects and scenes
 
@@ -363,8 +455,9 @@ class Store:
         X = np.asarray(X, dtype="<f8")
         with self.transaction() as db:
             db.executemany(
-                "INSERT OR REPLACE INTO descriptors(scene_id, preset, leaf, preset_json, vector)"
-                " VALUES (?, ?, ?, ?, ?)",
+                "INSERT INTO descriptors(scene_id, preset, leaf, preset_json, vector)"
+                " VALUES (?, ?, ?, ?, ?) ON CONFLICT(scene_id, preset, leaf) DO UPDATE SET"
+                " preset_json = excluded.preset_json, vector = excluded.vector",
                 [
                     (int(i), name, float(leaf), definition, x.tobytes())
                     for i, x in zip(scene_ids, X, strict=True)
