@@ -10,21 +10,39 @@ from typing import Any
 
 import click
 
+from teachbot.store.location import Location, is_server_url, parse_location
+
 DEFAULT_DB = Path("sessions") / "teachbot.sqlite"
 
 
-def default_db_path() -> Path:
-    """``$TEACHBOT_DB`` if set, else ``sessions/teachbot.sqlite`` under the working folder."""
-    return Path(os.environ.get("TEACHBOT_DB") or DEFAULT_DB)
+def default_db_path() -> Location:
+    """``$TEACHBOT_DB`` if set, else ``sessions/teachbot.sqlite`` under the working folder.
+
+    A PostgreSQL URL gives a `ServerLocation` (it prints without its password).
+    """
+    return parse_location(os.environ.get("TEACHBOT_DB") or DEFAULT_DB)
+
+
+class DatabaseType(click.ParamType):
+    """A database file path, or a ``postgresql://`` URL (kept out of error messages)."""
+
+    name = "PATH|URL"
+    _file = click.Path(dir_okay=False, path_type=Path)
+
+    def convert(self, value, param, ctx) -> Location:
+        if isinstance(value, str) and is_server_url(value):
+            return parse_location(value)
+        return self._file.convert(value, param, ctx)
 
 
 db_option = click.option(
     "--db",
     "db_path",
-    type=click.Path(dir_okay=False, path_type=Path),
+    type=DatabaseType(),
     default=None,
-    help="Database file [default: $TEACHBOT_DB, else sessions/teachbot.sqlite; "
-    "created with the built-in prior on first use].",
+    help="Database file, or a PostgreSQL server as postgresql://USER@HOST/DBNAME "
+    "[default: $TEACHBOT_DB, else sessions/teachbot.sqlite; created with the built-in prior "
+    "on first use].",
 )
 json_option = click.option(
     "--json", "as_json", is_flag=True, help="Print JSON alone on stdout (messages go to stderr)."

@@ -15,11 +15,12 @@ session: the base dataset plus the demos of finished sessions (`Store.scene_ids`
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import sqlite3
 import threading
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -89,6 +90,20 @@ def scene_content_hash(scene: Scene) -> str:
         for part, placement in (("reference", scene.reference), ("object", scene.object))
     }
     return hashlib.sha256(json.dumps(content, sort_keys=True).encode()).hexdigest()
+
+
+def holding(purpose: str) -> Callable:
+    """Decorator: ``function(store, ...)`` runs holding ``store.exclusive(purpose)``."""
+
+    def decorate(function: Callable) -> Callable:
+        @functools.wraps(function)
+        def run(store: Store, *args, **kwargs):
+            with store.exclusive(purpose):
+                return function(store, *args, **kwargs)
+
+        return run
+
+    return decorate
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from teachbot.errors import InputError
-from teachbot.store.database import Store
+from teachbot.store.database import Store, holding
 
 RETRAIN_METHODS = ("lmnn", "chi2-lmnn", "gb-lmnn")
 K_NEIGHBOURS = 5
@@ -76,6 +76,7 @@ def database_counts(store: Store) -> dict[str, Any]:
     }
 
 
+@holding("retrain")  # two retrains at once would store two new priors
 def retrain(
     store: Store,
     method: str = "lmnn",
