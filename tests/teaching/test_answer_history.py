@@ -25,9 +25,9 @@ def expected_labels(session, answers):
 
 
 @pytest.mark.parametrize("seed", range(6))
-def test_random_history_matches_the_model(tmp_path, seed):
+def test_random_history_matches_the_model(db_location, seed):
     rng = np.random.default_rng(seed)
-    store, _ = make_store(tmp_path / "db.sqlite", np.arange(20.0), ["a"] * 10 + ["b"] * 10)
+    store, _ = make_store(db_location, np.arange(20.0), ["a"] * 10 + ["b"] * 10)
     with store:
         demos = [block_scene("d0"), block_scene("d1")]
         session = TeachingSession.start(

@@ -11,8 +11,8 @@ from teachbot.teaching import TeachingSession
 
 
 @pytest.fixture
-def answered(tmp_path):
-    store, _ = make_store(tmp_path / "db.sqlite", np.arange(20.0), ["a"] * 10 + ["b"] * 10)
+def answered(db_location):
+    store, _ = make_store(db_location, np.arange(20.0), ["a"] * 10 + ["b"] * 10)
     session = TeachingSession.start(
         store,
         "new",

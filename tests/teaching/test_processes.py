@@ -20,9 +20,9 @@ WORKER = Path(__file__).with_name("answer_worker.py")
 
 
 @pytest.fixture
-def session_db(tmp_path):
+def session_db(db_location):
     """A database with one session of 2 demos × Q = 8 (12 distinct neighbours), asking."""
-    path = tmp_path / "db.sqlite"
+    path = db_location
     store, _ = make_store(path, np.arange(30.0), ["a"] * 15 + ["b"] * 15)
     with store:
         demos = [block_scene("d0"), block_scene("d1")]

@@ -23,8 +23,8 @@ RELATIONS = ["left"] * 10 + ["right"] * 10
 
 
 @pytest.fixture
-def store(tmp_path):
-    store, _ = make_store(tmp_path / "db.sqlite", POSITIONS, RELATIONS)
+def store(db_location):
+    store, _ = make_store(db_location, POSITIONS, RELATIONS)
     yield store
     store.close()
 
@@ -90,9 +90,9 @@ def answer_all(session, answers):
         session.answer(yes)
 
 
-def test_exactly_77_percent_keeps_the_prior(tmp_path):
+def test_exactly_77_percent_keeps_the_prior(db_location):
     # One demo, Q = 100 neighbours: 77 yes and 23 no is ε_NN = 0.77 exactly.
-    store, _ = make_store(tmp_path / "db.sqlite", np.arange(120.0), ["r"] * 120)
+    store, _ = make_store(db_location, np.arange(120.0), ["r"] * 120)
     with store:
         session = start(store, [0.0], neighbours=100)
         answer_all(session, [True] * 77 + [False] * 23)
@@ -102,8 +102,8 @@ def test_exactly_77_percent_keeps_the_prior(tmp_path):
         assert session.state == "decided"
 
 
-def test_below_77_percent_learns_a_local_metric_on_d_star(tmp_path):
-    store, _ = make_store(tmp_path / "db.sqlite", np.arange(120.0), ["r"] * 120)
+def test_below_77_percent_learns_a_local_metric_on_d_star(db_location):
+    store, _ = make_store(db_location, np.arange(120.0), ["r"] * 120)
     with store:
         session = start(store, [0.0], neighbours=100)
         answer_all(session, [True] * 76 + [False] * 23)
@@ -255,7 +255,7 @@ def test_changing_an_answer_after_the_decision_reopens_asking(store):
     assert not session.decide().use_prior
 
 
-def test_resume_from_another_connection(store, tmp_path):
+def test_resume_from_another_connection(store):
     session = start(store, [4.1])
     answer_all(session, [True, False, True])
     with Store.open(store.path, create=False) as other:
