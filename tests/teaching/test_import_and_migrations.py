@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import json
-import shutil
 import sqlite3
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +13,7 @@ from standin import run_main as run
 
 from teachbot.errors import InputError
 from teachbot.store import APPLICATION_ID, SCHEMA_VERSION, Store, schema
+from teachbot.store.copying import content_digest
 from teachbot.store.merging import import_database
 from teachbot.store.retraining import retrain
 from teachbot.teaching import TeachingSession
@@ -30,13 +31,23 @@ def finished_session(store, relation, demo_positions, answers):
 
 
 @pytest.fixture
-def two_databases(tmp_path):
-    here, _ = make_store(tmp_path / "here.sqlite", np.arange(12.0), ["a"] * 6 + ["b"] * 6)
-    here.close()
-    shutil.copy(tmp_path / "here.sqlite", tmp_path / "there.sqlite")
+def two_databases(tmp_path, new_db_location):
+    """Here (a file or a server database) and there (a file): the same base, and there a
+    finished session more."""
+    here = new_db_location("here")
+    for location in (here, tmp_path / "there.sqlite"):
+        make_store(location, np.arange(12.0), ["a"] * 6 + ["b"] * 6)[0].close()
     with Store.open(tmp_path / "there.sqlite", create=False) as there:
         finished_session(there, "stacked", [2.2, 3.1], [True, False, True, False, True])
-    return tmp_path / "here.sqlite", tmp_path / "there.sqlite"
+    return here, tmp_path / "there.sqlite"
+
+
+def fingerprint(location):
+    """A file's bytes, or a server database's content digest."""
+    if isinstance(location, Path):
+        return location.read_bytes()
+    with Store.open(location, create=False) as store:
+        return content_digest(store)
 
 
 def test_import_merges_and_recognises_duplicates(two_databases, capsys):
@@ -78,14 +89,15 @@ def test_import_refuses_bad_files_and_itself(two_databases, tmp_path, capsys):
     with sqlite3.connect(foreign) as connection:
         connection.execute("CREATE TABLE t(x)")
     connection.close()
-    before_here, before_foreign = here.read_bytes(), foreign.read_bytes()
+    before_here, before_foreign = fingerprint(here), foreign.read_bytes()
     code, out, err = run(capsys, "db", "import", str(foreign), "--db", str(here))
     assert code == 2 and out == "" and "not a teachbot database" in err
     assert len(err.strip().splitlines()) == 1
     assert foreign.read_bytes() == before_foreign
-    with Store.open(here, create=False) as store, pytest.raises(InputError, match="itself"):
-        import_database(store, here)
-    assert here.read_bytes() == before_here
+    if isinstance(here, Path):
+        with Store.open(here, create=False) as store, pytest.raises(InputError, match="itself"):
+            import_database(store, here)
+    assert fingerprint(here) == before_here
 
 
 def make_v1(path):
@@ -122,8 +134,9 @@ def test_importing_an_old_schema_leaves_it_unchanged(two_databases, tmp_path):
 
 
 def test_retrain_stores_a_new_prior_and_keeps_the_old(two_databases):
-    _, there = two_databases
-    with Store.open(there, create=False) as store:
+    here, there = two_databases
+    with Store.open(here, create=False) as store:
+        import_database(store, there)
         old = store.prior_metric_id()
         report = retrain(store, "lmnn", seed=1)
         assert store.prior_metric_id() == report["prior"]["id"] != old
