@@ -5,8 +5,8 @@ API (``connection.execute(sql, params)`` returning a cursor with ``fetchone``, `
 ``description`` and ``lastrowid``; ``executemany``).  `ServerConnection` offers that API
 over a psycopg 3 connection and translates the few SQLite-isms the code uses:
 
-* ``?`` placeholders become ``%s`` (a literal ``%`` becomes ``%%``); quoted literals are
-  left alone.  Values always travel as parameters, never spliced into the text.
+* ``?`` placeholders become ``%s`` and every ``%`` becomes ``%%`` (psycopg reads ``%``
+  even inside quoted literals, where a ``?`` is left alone).  Values always travel as parameters, never spliced into the text.
 * ``x IS ?`` becomes ``x IS NOT DISTINCT FROM %s`` (SQLite's null-safe equality).
 * ``INSERT OR IGNORE`` becomes ``INSERT … ON CONFLICT DO NOTHING``.
 * An ``INSERT`` into a table with an ``id`` column gets ``RETURNING id``, which fills
@@ -51,7 +51,9 @@ _DDL_TYPES = (
 def _placeholders(sql: str) -> str:
     def replace(match: re.Match) -> str:
         token = match.group(0)
-        return {"?": "%s", "%": "%%"}.get(token, token)
+        if token == "?":
+            return "%s"
+        return token.replace("%", "%%")  # psycopg reads % even inside a quoted literal
 
     return _TOKENS.sub(replace, sql)
 

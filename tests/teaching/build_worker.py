@@ -1,6 +1,6 @@
 """Ensure a database exists with a slow stand-in builder that logs each build.
 
-usage: python build_worker.py DB LOG
+usage: python build_worker.py DB LOG   (DB: a file, or a PostgreSQL URL)
 """
 
 from __future__ import annotations
@@ -14,7 +14,9 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 from standin import line_descriptors, make_store
 
+from teachbot.store import Store, server
 from teachbot.store.building import ensure_default_database
+from teachbot.store.location import is_server_url
 
 
 def slow_builder(path: Path, progress) -> None:
@@ -27,5 +29,9 @@ def slow_builder(path: Path, progress) -> None:
 
 if __name__ == "__main__":
     assert line_descriptors  # imported for the builtin model registration side effect
-    ensure_default_database(Path(sys.argv[1]), builder=slow_builder)
+    if is_server_url(sys.argv[1]):  # the first use of an empty server database
+        server.default_builder = slow_builder
+        Store.open(sys.argv[1]).close()
+    else:
+        ensure_default_database(Path(sys.argv[1]), builder=slow_builder)
     print("ok", flush=True)
