@@ -130,9 +130,9 @@ def test_unreachable_meshcat_server_is_reported(tmp_path, capsys):
 
 
 @pytest.fixture
-def saved_session(tmp_path) -> tuple[Path, int]:
+def saved_session(db_location) -> tuple[Path, int]:
     """A database with four scenes and one session: a demo, two answered neighbours, and a
-    placement result."""
+    placement result (on each back end)."""
     from teachbot.metrics import baseline
     from teachbot.store import Store
     from teachbot.store.building import populate
@@ -147,7 +147,7 @@ def saved_session(tmp_path) -> tuple[Path, int]:
         scene("cup_by_bowl", "builtin:bowl", "builtin:open_cup", [0.14, 0.0, 0.0], "next to"),
     ]
     demo = scene("cup_in_bowl", "builtin:bowl", "builtin:open_cup", [0.0, 0.0, 0.004], "inside")
-    path = tmp_path / "teachbot.sqlite"
+    path = db_location  # a file, and a PostgreSQL server database (tests/conftest.py)
     store = Store.create_empty(path)
     X = np.array([s.descriptor() for s in database])
     populate(store, database, X, baseline("euclidean").fit(X, np.eye(len(X))))
