@@ -62,7 +62,8 @@ class TeachBackend:
 
     def __init__(self, store: Any, demo_sets: Callable[[], list[DemoSet]] | None = None) -> None:
         self.store = store
-        self.path = Path(store.path)
+        # a server's masked URL stays as it is (a Path would fold its //)
+        self.path = store.path if getattr(store, "is_server", False) else Path(store.path)
         self._demo_sets = demo_sets or builtin_demo_sets
         self._summaries: dict[Any, SceneSummary] = {}
 
