@@ -11,12 +11,14 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from urllib.parse import urlsplit, urlunsplit
 
 import numpy as np
 import pytest
 from standin import block_scene, line_descriptors, make_store, run_main
 
 from teachbot.errors import InputError
+from tests.conftest import PG_ENV
 from teachbot.store import SCHEMA_VERSION, Store, server
 from teachbot.store.copying import content_digest
 from teachbot.store.dialect import translate
@@ -162,9 +164,11 @@ def test_no_password_in_outputs_or_the_database(new_db_location, tmp_path, capsy
     if not isinstance(location, ServerLocation):
         pytest.skip("a file has no password")
     # the test server trusts local logins, so the password is accepted and ignored
-    parts = location.url.split("://", 1)
-    user, _, rest = parts[1].partition("@")
-    with_password = f"{parts[0]}://{user.partition(':')[0]}:s3cret-pw@{rest}"
+    parts = urlsplit(location.url)
+    if not parts.hostname or not parts.port:
+        pytest.skip(f"{PG_ENV} is not of the form postgresql://USER@HOST:PORT/DB")
+    netloc = f"{parts.username or 'postgres'}:s3cret-pw@{parts.hostname}:{parts.port}"
+    with_password = urlunsplit(parts._replace(netloc=netloc))
     make_store(with_password, np.arange(12.0), ["a"] * 6 + ["b"] * 6)[0].close()
     outputs = []
     for args in (
@@ -176,18 +180,12 @@ def test_no_password_in_outputs_or_the_database(new_db_location, tmp_path, capsy
         code, out, err = run_main(capsys, *args, "--db", with_password)
         assert code == 0, err
         outputs.append(out + err)
-    wrong_port = with_password.replace(urlport(with_password), "1")
+    wrong_port = with_password.replace(f":{parts.port}/", ":1/")
     code, out, err = run_main(capsys, "sessions", "list", "--db", wrong_port)
     assert code == 2 and len(err.strip().splitlines()) == 1 and "cannot connect" in err
     outputs.append(out + err)
     assert not [o for o in outputs if "s3cret-pw" in o]
     assert b"s3cret-pw" not in (tmp_path / "copy.sqlite").read_bytes()
-
-
-def urlport(url: str) -> str:
-    from urllib.parse import urlsplit
-
-    return f":{urlsplit(url).port}"
 
 
 # ---------------------------------------------------------------- retraining
