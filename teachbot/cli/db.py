@@ -45,9 +45,12 @@ def import_command(other: Path, db_path, as_json: bool) -> None:
     if not location.exists():
         with open_file_read_only(other) as source:
             counts = copy_database(source, location)
-        report = {
-            kind: {"imported": counts[kind], "duplicates": 0} for kind in KINDS
-        } | {"copied": True, "rows": counts, "source": str(other), "database": str(location)}
+        report = {kind: {"imported": counts[kind], "duplicates": 0} for kind in KINDS} | {
+            "copied": True,
+            "rows": counts,
+            "source": str(other),
+            "database": str(location),
+        }
         if as_json:
             emit_json(report)
             return

@@ -174,9 +174,7 @@ def _copy_to_server(source: Store, location: ServerLocation) -> dict[str, int]:
     try:
         with server.build_lock(connection, location) as empty:
             if not empty:
-                raise InputError(
-                    f"{location} already holds a knowledge base; nothing was changed"
-                )
+                raise InputError(f"{location} already holds a knowledge base; nothing was changed")
             target = Store(connection, str(location))
             with target.transaction():
                 server.create_schema(connection)

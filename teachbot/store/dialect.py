@@ -6,7 +6,8 @@ API (``connection.execute(sql, params)`` returning a cursor with ``fetchone``, `
 over a psycopg 3 connection and translates the few SQLite-isms the code uses:
 
 * ``?`` placeholders become ``%s`` and every ``%`` becomes ``%%`` (psycopg reads ``%``
-  even inside quoted literals, where a ``?`` is left alone).  Values always travel as parameters, never spliced into the text.
+  even inside quoted literals, where a ``?`` is left alone).  Values always travel as
+  parameters, never spliced into the text.
 * ``x IS ?`` becomes ``x IS NOT DISTINCT FROM %s`` (SQLite's null-safe equality).
 * ``INSERT OR IGNORE`` becomes ``INSERT … ON CONFLICT DO NOTHING``.
 * An ``INSERT`` into a table with an ``id`` column gets ``RETURNING id``, which fills

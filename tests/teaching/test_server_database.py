@@ -18,13 +18,13 @@ import pytest
 from standin import block_scene, line_descriptors, make_store, run_main
 
 from teachbot.errors import InputError
-from tests.conftest import PG_ENV
 from teachbot.store import SCHEMA_VERSION, Store, server
 from teachbot.store.copying import content_digest
 from teachbot.store.dialect import translate
 from teachbot.store.location import ServerLocation, mask_url, parse_location
 from teachbot.store.retraining import retrain
 from teachbot.teaching import TeachingSession
+from tests.conftest import PG_ENV
 
 BUILD_WORKER = Path(__file__).with_name("build_worker.py")
 CRAFTED = [
@@ -136,7 +136,9 @@ def test_dialect_translation():
         "SELECT a FROM t WHERE b = %s AND c LIKE '%%?%%'"
     )
     assert translate("SELECT '%' FROM t", parameters=False) == "SELECT '%' FROM t"
-    assert translate("DELETE FROM t WHERE s IS ?") == "DELETE FROM t WHERE s IS NOT DISTINCT FROM %s"
+    assert translate("DELETE FROM t WHERE s IS ?") == (
+        "DELETE FROM t WHERE s IS NOT DISTINCT FROM %s"
+    )
     assert translate("INSERT OR IGNORE INTO d(a) VALUES (?)") == (
         "INSERT INTO d(a) VALUES (%s) ON CONFLICT DO NOTHING"
     )
@@ -239,7 +241,7 @@ def test_a_newer_schema_is_refused_with_one_line(server_location, capsys):
         connection.execute(f"UPDATE teachbot_header SET user_version = {SCHEMA_VERSION + 1}")
     with pytest.raises(InputError, match="upgrade teachbot; nothing was changed"):
         Store.open(server_location)
-    code, out, err = run_main(capsys, "sessions", "list", "--db", str(server_location))
+    code, _, err = run_main(capsys, "sessions", "list", "--db", str(server_location))
     assert code == 2 and len(err.strip().splitlines()) == 1
     assert f"schema version {SCHEMA_VERSION + 1}, newer than this teachbot" in err
     with raw_connection(server_location) as connection:
