@@ -44,17 +44,12 @@ def backend(request) -> str:
 
 
 @pytest.fixture
-def new_db_location(backend, tmp_path):
-    """``new_db_location(name)``: a location where no database is yet, on this back end.
-
-    A file path in ``tmp_path``, or a new empty database on the test server (dropped at
-    the end of the test, with any connections left to it).
-    """
+def new_server_location():
+    """``new_server_location(name)``: a new empty database on the test server (skipped
+    without one), dropped at the end of the test with any connections left to it."""
     created: list[str] = []
 
     def make(name: str = "db"):
-        if backend == "sqlite":
-            return tmp_path / f"{name}.sqlite"
         import psycopg
 
         from teachbot.store.location import ServerLocation
@@ -72,6 +67,19 @@ def new_db_location(backend, tmp_path):
         with psycopg.connect(_admin_url(), autocommit=True) as admin:
             for database in created:
                 admin.execute(f'DROP DATABASE IF EXISTS "{database}" WITH (FORCE)')
+
+
+@pytest.fixture
+def new_db_location(backend, tmp_path, new_server_location):
+    """``new_db_location(name)``: a location where no database is yet, on this back end:
+    a file path in ``tmp_path``, or a new empty database on the test server."""
+
+    def make(name: str = "db"):
+        if backend == "sqlite":
+            return tmp_path / f"{name}.sqlite"
+        return new_server_location(name)
+
+    return make
 
 
 @pytest.fixture

@@ -161,10 +161,8 @@ def test_urls_print_without_passwords():
         parse_location("postgresql://robot:s3cret@lab")
 
 
-def test_no_password_in_outputs_or_the_database(new_db_location, tmp_path, capsys):
-    location = new_db_location("secret")
-    if not isinstance(location, ServerLocation):
-        pytest.skip("a file has no password")
+def test_no_password_in_outputs_or_the_database(new_server_location, tmp_path, capsys):
+    location = new_server_location("secret")
     # the test server trusts local logins, so the password is accepted and ignored
     parts = urlsplit(location.url)
     if not parts.hostname or not parts.port:
@@ -208,10 +206,9 @@ def test_two_retrains_at_once_make_one_new_prior(db_location):
 
 
 @pytest.fixture
-def server_location(new_db_location, backend):
-    if backend != "postgresql":
-        pytest.skip("a PostgreSQL database's checks (files: test_database_files.py)")
-    return new_db_location("server")
+def server_location(new_server_location):
+    """(A file's checks: test_database_files.py.)"""
+    return new_server_location("server")
 
 
 def raw_connection(location):
