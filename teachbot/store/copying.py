@@ -172,13 +172,7 @@ def _copy_to_server(source: Store, location: ServerLocation) -> dict[str, int]:
 
     connection = server.connect(location)
     try:
-        with server.build_lock(connection, location) as empty:
-            if not empty:
-                raise InputError(f"{location} already holds a knowledge base; nothing was changed")
-            target = Store(connection, str(location))
-            with target.transaction():
-                server.create_schema(connection)
-                return copy_rows(source, target)
+        return server.initialise(connection, location, lambda target: copy_rows(source, target))
     finally:
         connection.close()
 

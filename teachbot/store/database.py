@@ -223,16 +223,11 @@ class Store:
 
             connection = server.connect(location)
             try:
-                with server.build_lock(connection, location) as empty:
-                    if not empty:
-                        raise InputError(f"{location} is not empty")
-                    store = cls(connection, str(location))
-                    with store.transaction():
-                        server.create_schema(connection)
+                server.initialise(connection, location)
             except BaseException:
                 connection.close()
                 raise
-            return store
+            return cls(connection, str(location))
         path = Path(path)
         if path.exists():
             raise InputError(f"{path} already exists")

@@ -227,12 +227,39 @@ def build_lock(connection: ServerConnection, location: ServerLocation) -> Iterat
         lock.release()
 
 
+class NotEmpty(InputError):
+    """The database to create a knowledge base in holds one (or other tables) already."""
+
+
+def initialise(connection: ServerConnection, location: ServerLocation, fill=None) -> Any:
+    """Create the schema in the empty database and run ``fill(store)`` in one transaction.
+
+    Under the ``build`` lock (`build_lock`): a failure or a killed client leaves the
+    database empty.  Returns what ``fill`` returns.
+
+    Raises
+    ------
+    NotEmpty
+        The database is not empty; nothing was changed.
+    """
+    from teachbot.store.database import Store
+
+    with build_lock(connection, location) as empty:
+        if not empty:
+            raise NotEmpty(f"{location} already holds a knowledge base; nothing was changed")
+        store = Store(connection, str(location))
+        with store.transaction():
+            create_schema(connection)
+            return None if fill is None else fill(store)
+
+
 def build_default(connection: ServerConnection, location: ServerLocation, progress: Progress):
     """First use of an empty database: build the default knowledge base into it.
 
     The default database is built as for a file (`building.build_default_database`, or
     `default_builder`) into a temporary SQLite file, then copied in verbatim with the
-    schema in one transaction: a killed build leaves the database empty.
+    schema in one transaction (`initialise`).  Of several clients starting at once, the
+    others wait on the build lock and then find it built.
     """
     from teachbot.store.copying import copy_rows
     from teachbot.store.database import Store
@@ -240,16 +267,17 @@ def build_default(connection: ServerConnection, location: ServerLocation, progre
     builder = default_builder
     if builder is None:
         from teachbot.store.building import build_default_database as builder
-    with build_lock(connection, location) as empty:
-        if not empty:
-            return
+
+    def fill(target) -> None:
         if progress is not None:
             progress(f"creating the default database in {location} (first use)")
         with tempfile.TemporaryDirectory(prefix="teachbot-build-") as folder:
             built = Path(folder) / "default.sqlite"
             builder(built, progress)
             with Store.open(built, create=False) as source:
-                target = Store(connection, str(location))
-                with target.transaction():
-                    create_schema(connection)
-                    copy_rows(source, target)
+                copy_rows(source, target)
+
+    try:
+        initialise(connection, location, fill)
+    except NotEmpty:
+        return
