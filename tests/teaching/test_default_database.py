@@ -15,11 +15,11 @@ from teachbot.store.building import ensure_default_database
 WORKER = Path(__file__).with_name("build_worker.py")
 
 
-def test_two_processes_build_only_once(tmp_path):
-    path, log = tmp_path / "sessions" / "teachbot.sqlite", tmp_path / "builds.log"
+def two_builders_at_once(location, log: Path) -> int:
+    """Two processes open ``location`` (missing or empty) at once; how many built it."""
     processes = [
         subprocess.Popen(
-            [sys.executable, str(WORKER), str(path), str(log)],
+            [sys.executable, str(WORKER), str(location), str(log)],
             text=True,
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
@@ -29,7 +29,13 @@ def test_two_processes_build_only_once(tmp_path):
     for process in processes:
         out, err = process.communicate(timeout=120)
         assert process.returncode == 0 and out.strip() == "ok", err
-    assert len(log.read_text().split()) == 1
+    return len(log.read_text().split())
+
+
+def test_two_processes_build_only_once(tmp_path):
+    path, log = tmp_path / "sessions" / "teachbot.sqlite", tmp_path / "builds.log"
+    builds = two_builders_at_once(path, log)
+    assert builds == 1
     assert sorted(p.name for p in path.parent.iterdir()) == ["teachbot.sqlite"]
     with Store.open(path, create=False) as store:
         assert len(store.scene_ids()) == 3

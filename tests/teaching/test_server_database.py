@@ -8,14 +8,12 @@ the first use of an empty server, two retrains at once, and no password in any o
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
-from pathlib import Path
 from urllib.parse import urlsplit, urlunsplit
 
 import numpy as np
 import pytest
 from standin import block_scene, line_descriptors, make_store, run_main
+from test_default_database import two_builders_at_once
 
 from teachbot.errors import InputError
 from teachbot.store import SCHEMA_VERSION, Store, server
@@ -26,7 +24,6 @@ from teachbot.store.retraining import retrain
 from teachbot.teaching import TeachingSession
 from tests.conftest import PG_ENV
 
-BUILD_WORKER = Path(__file__).with_name("build_worker.py")
 CRAFTED = [
     "x'); DROP TABLE labels; --",
     'Robert"); DELETE FROM sessions WHERE ("1" = "1',
@@ -279,19 +276,6 @@ def test_a_failed_first_use_leaves_the_server_empty(server_location, monkeypatch
 
 
 def test_two_robots_starting_at_once_build_once(server_location, tmp_path):
-    log = tmp_path / "builds.log"
-    processes = [
-        subprocess.Popen(
-            [sys.executable, str(BUILD_WORKER), str(server_location), str(log)],
-            text=True,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-        )
-        for _ in range(2)
-    ]
-    for process in processes:
-        out, err = process.communicate(timeout=120)
-        assert process.returncode == 0 and out.strip() == "ok", err
-    assert len(log.read_text().split()) == 1
+    assert two_builders_at_once(server_location, tmp_path / "builds.log") == 1
     with Store.open(server_location, create=False) as store:
         assert len(store.scene_ids()) == 3
