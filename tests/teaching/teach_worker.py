@@ -5,7 +5,8 @@ usage: python teach_worker.py DB TEACHER DEMO_POSITION PAUSE_SECONDS
 Starts a session of relation ``near-TEACHER`` with one demo at DEMO_POSITION on the line of
 `standin.make_store` scenes, answers every query as an oracle would (yes when the neighbour
 has the relation of the scene nearest the demo), printing ``session ID`` first and
-``answered N`` after each answer is committed, then finishes the session (``finished``).
+``answered N SECONDS`` after each answer is committed (how long the answer took), then
+finishes the session (``finished``).
 """
 
 from __future__ import annotations
@@ -47,8 +48,9 @@ def main() -> None:
         )
         print(f"session {session.id}", flush=True)
         while (query := session.current) is not None:
+            began = time.perf_counter()
             session.answer(is_yes(query.scene_id))
-            print(f"answered {query.index}", flush=True)
+            print(f"answered {query.index} {time.perf_counter() - began:.3f}", flush=True)
             time.sleep(pause)
         session.finish()
         print("finished", flush=True)

@@ -52,15 +52,20 @@ def test_three_teachers_at_once_one_killed_resumes(db_location):
     workers[KILLED].wait(timeout=30)
     assert workers[KILLED].returncode == -signal.SIGKILL
 
+    answer_seconds = []
     for name, process in workers.items():
         if name == KILLED:
             continue
-        out, err = process.communicate(timeout=120)
-        assert process.returncode == 0, err
+        out = process.stdout.read()  # (what readline has buffered too, unlike communicate)
+        process.wait(timeout=120)
+        assert process.returncode == 0, process.stderr.read()
         assert out.splitlines()[-1] == "finished"
+        answer_seconds += [float(line.split()[2]) for line in out.splitlines()[:-1]]
     elapsed = time.perf_counter() - began
-    # 8 answers with 50 ms pauses each: sessions that had to wait on each other for more
-    # than a moment would take far longer than this (start-up of three Pythons included).
+    # Each answer is committed in its own short transaction while the other teachers answer
+    # too: none waits on another session for more than a moment (generous bounds, for a
+    # loaded 2-core machine; start-up of three Pythons included in the total).
+    assert len(answer_seconds) == 16 and max(answer_seconds) < 5, answer_seconds
     assert elapsed < 60, elapsed
 
     with Store.open(db_location, create=False) as store:
