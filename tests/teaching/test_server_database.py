@@ -279,3 +279,22 @@ def test_two_robots_starting_at_once_build_once(server_location, tmp_path):
     assert two_builders_at_once(server_location, tmp_path / "builds.log") == 1
     with Store.open(server_location, create=False) as store:
         assert len(store.scene_ids()) == 3
+
+
+def test_an_old_server_schema_is_migrated(server_location):
+    connection = server.connect(server_location)
+    try:  # a version-1 knowledge base, as an older teachbot made it
+        connection.execute("BEGIN IMMEDIATE")
+        server._apply(connection, 1)
+        connection.execute("COMMIT")
+    finally:
+        connection.close()
+    with Store.open(server_location, create=False) as store:
+        assert store.schema_version == SCHEMA_VERSION == 2
+        versions = store.query("SELECT version FROM migrations ORDER BY version")
+        assert versions == [(1,), (2,)]
+        columns = store.query(
+            "SELECT column_name FROM information_schema.columns"
+            " WHERE table_schema = current_schema() AND table_name = 'metrics'"
+        )
+        assert ("training",) in columns
