@@ -79,8 +79,8 @@ def connect(location: ServerLocation) -> ServerConnection:
             application_name="teachbot",
         )
     except psycopg.Error as exc:
-        reason = str(exc).strip().splitlines()[-1] if str(exc).strip() else type(exc).__name__
-        raise InputError(f"cannot connect to {location}: {reason}") from None
+        reason = " ".join(line.strip() for line in str(exc).splitlines() if line.strip())
+        raise InputError(f"cannot connect to {location}: {reason or type(exc).__name__}") from None
     except Exception as exc:  # a malformed URL
         raise InputError(f"cannot connect to {location}: {type(exc).__name__}") from None
     try:
