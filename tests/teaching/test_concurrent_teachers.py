@@ -42,7 +42,10 @@ def test_three_teachers_at_once_one_killed_resumes(db_location):
     with store:  # the oracles know the base scenes only
         oracles = {name: oracle(store, position) for name, position in TEACHERS.items()}
     began = time.perf_counter()
-    workers = {name: start_worker(db_location, name, pause=0.05) for name in TEACHERS}
+    # The one to be killed pauses longer, so that it is still mid-session when the kill
+    # lands however slowly this process reads its lines.
+    pauses = {name: 1.0 if name == KILLED else 0.05 for name in TEACHERS}
+    workers = {name: start_worker(db_location, name, pauses[name]) for name in TEACHERS}
     session_ids = {name: int(read_line(p).split()[1]) for name, p in workers.items()}
 
     seen = []
