@@ -91,33 +91,74 @@ def _load_base(dataset_dir: Path | None, seed: int):
     type=int,
     default=5,
     show_default=True,
-    help="Training scenes retrieved per test scene (success: a majority similar).",
+    help="Scenes retrieved per test scene (success: a majority similar).",
+)
+@click.option(
+    "--protocol",
+    type=click.Choice(["random", "new-objects"]),
+    default="random",
+    show_default=True,
+    help="random: the dataset's train/test splits (Table I); new-objects: object-disjoint "
+    "partitions (test scenes use only objects no training scene uses).",
+)
+@click.option(
+    "--partitions",
+    "partition_count",
+    type=click.IntRange(1, 1000),
+    default=15,
+    show_default=True,
+    help="Object-disjoint partitions (with --protocol new-objects), seeded by --seed.",
 )
 @seed_option
 @json_option
-def knn(dataset_dir: Path | None, split_count: int, k: int, seed: int, as_json: bool) -> None:
+def knn(
+    dataset_dir: Path | None,
+    split_count: int,
+    k: int,
+    protocol: str,
+    partition_count: int,
+    seed: int,
+    as_json: bool,
+) -> None:
     """The paper's Table I: k-NN retrieval success of nine distances.
 
     Each metric is fitted on a split's training scenes only; a test scene is a success
     when at least 3 of its 5 nearest training scenes are similar to it.
 
+    With --protocol new-objects, each partition splits the object models in two at random;
+    the metrics are fitted on the scenes whose two objects are both in one half, and each
+    scene whose two objects are both in the other half retrieves its 5 nearest among those
+    scenes (itself excluded): how well the metrics carry over to objects never seen.
+
     \b
     Example:
       teachbot eval knn
       teachbot eval knn --splits 5 --json
+      teachbot eval knn --protocol new-objects --partitions 15 --json
     """
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from teachbot.evaluation.knn import dataset_splits, knn_experiment
+    from teachbot.evaluation.knn import (
+        dataset_splits,
+        knn_experiment,
+        object_partitions,
+        scene_models,
+    )
 
     if split_count < 1:
         raise InputError(f"--splits must be at least 1, got {split_count}")
     if k < 1:
         raise InputError(f"--k must be at least 1, got {k}")
     base, X = _load_base(dataset_dir, seed)
-    splits = dataset_splits(base)
-    if len(splits) < split_count:
-        raise InputError(f"the dataset has {len(splits)} splits, --splits asks for {split_count}")
+    if protocol == "new-objects":
+        splits = object_partitions(scene_models(base), partition_count, seed=seed, k=k)
+        split_count = len(splits)
+    else:
+        splits = dataset_splits(base)
+        if len(splits) < split_count:
+            raise InputError(
+                f"the dataset has {len(splits)} splits, --splits asks for {split_count}"
+            )
     columns = (
         TextColumn("{task.description}"),
         BarColumn(),
@@ -131,9 +172,17 @@ def knn(dataset_dir: Path | None, split_count: int, k: int, seed: int, as_json: 
             bar.update(task, completed=done, total=total, description=label)
 
         start = time.perf_counter()
-        result = knn_experiment(X, base.similarity(), splits[:split_count], k=k, progress=progress)
+        result = knn_experiment(
+            X,
+            base.similarity(),
+            splits[:split_count],
+            k=k,
+            progress=progress,
+            retrieve_from="test" if protocol == "new-objects" else "train",
+        )
+    unit = "partitions" if protocol == "new-objects" else "splits"
     info(
-        f"{len(result.methods)} methods × {result.splits} splits in "
+        f"{len(result.methods)} methods × {result.splits} {unit} in "
         f"{time.perf_counter() - start:.1f} s"
     )
     if as_json:
@@ -147,8 +196,12 @@ def _print_table(result: Any) -> None:
     from rich.table import Table
 
     best = result.best()
+    if result.protocol == "new-objects":
+        title = f"{result.k}-NN retrieval among new objects, {result.splits} partitions"
+    else:
+        title = f"{result.k}-NN retrieval, {result.splits} splits"
     table = Table(
-        title=f"{result.k}-NN retrieval, {result.splits} splits",
+        title=title,
         caption=f"success: ≥ {result.k // 2 + 1} of {result.k} similar",
     )
     table.add_column("Method")

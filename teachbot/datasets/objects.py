@@ -239,6 +239,18 @@ def object_kind(name: str) -> str | None:
     return None if item is None else item.kind
 
 
+INSTANCE_SEPARATOR = "@"  # builtin:FAMILY@SXxSYxSZ names an instance of a family
+
+
+def model_family(spec: str) -> str:
+    """The model family of a model spec: ``builtin:cup@0.91x0.91x1.12`` and ``builtin:cup``
+    are both ``cup``; a mesh file path is its own family."""
+    spec = str(spec)
+    if not spec.startswith("builtin:"):
+        return spec
+    return spec.removeprefix("builtin:").split(INSTANCE_SEPARATOR, 1)[0]
+
+
 def model_spec(name: str) -> str:
     """The ``builtin:NAME`` spec of a library model."""
     return f"builtin:{name}"

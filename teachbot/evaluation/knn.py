@@ -1,10 +1,16 @@
-"""The paper's nearest-neighbour experiment (§7.C, Table I).
+"""The paper's nearest-neighbour experiment (§7.C, Table I), and its new-objects variant.
 
 For every split, each metric is fitted on the training scenes only (Y: the similarity
 labels among them) and every test scene retrieves its k nearest training scenes; the test
 scene is a success when at least ⌊k/2⌋ + 1 of them (3 of 5) are similar to it.  The result
 per metric is the mean and standard deviation of the success rate over the splits, and the
 mean fit time.
+
+The new-objects protocol (`object_partitions`) asks whether a metric carries over to
+objects it never saw: a partition splits the object models in two at random, the metric is
+fitted on the scenes whose two models are both in one half, and each scene whose two
+models are both in the other half retrieves its k nearest among those scenes (itself
+excluded).  A metric that learned the objects rather than the relations fails it.
 """
 
 from __future__ import annotations
@@ -67,12 +73,18 @@ class KnnResult:
     k: int
     splits: int
     methods: list[MethodResult]
+    protocol: str = "random"
 
     def best(self) -> MethodResult:
         return max(self.methods, key=lambda m: m.mean)
 
     def to_json(self) -> dict[str, Any]:
-        return {"k": self.k, "splits": self.splits, "methods": [m.to_json() for m in self.methods]}
+        out: dict[str, Any] = {"k": self.k, "splits": self.splits}
+        if self.protocol != "random":
+            out["protocol"] = self.protocol
+            out["partitions"] = self.splits
+        out["methods"] = [m.to_json() for m in self.methods]
+        return out
 
 
 def success_rate(distances: np.ndarray, similar: np.ndarray, k: int = 5) -> float:
@@ -96,6 +108,7 @@ def knn_experiment(
     k: int = 5,
     params: dict[str, dict[str, Any]] | None = None,
     progress: Progress | None = None,
+    retrieve_from: str = "train",
 ) -> KnnResult:
     """Table I: every method on every split.
 
@@ -108,7 +121,11 @@ def knn_experiment(
     k : neighbours retrieved per test scene
     params : per-kind parameters overriding `DEFAULT_PARAMS`
     progress : called as ``progress(done, total, label)`` after each fit
+    retrieve_from : ``"train"``: each test scene's neighbours are training scenes (Table I);
+        ``"test"``: they are the other test scenes (the new-objects protocol)
     """
+    if retrieve_from not in ("train", "test"):
+        raise InputError(f"retrieve_from must be 'train' or 'test', got {retrieve_from!r}")
     if not splits:
         raise InputError("the dataset has no train/test splits")
     unknown = [m for m in methods if m not in METRIC_NAMES]
@@ -121,10 +138,11 @@ def knn_experiment(
     total, done = len(splits) * len(methods), 0
     for number, (train, test) in enumerate(splits):
         train, test = np.asarray(train), np.asarray(test)
-        if len(train) < k or len(test) == 0:
+        pool = train if retrieve_from == "train" else test
+        if len(train) < k or len(test) == 0 or len(pool) - (pool is test) < k:
             raise InputError(f"split {number} has too few scenes for k = {k}")
         Y = similarity[np.ix_(train, train)]
-        similar = similarity[np.ix_(test, train)]
+        similar = similarity[np.ix_(test, pool)]
         fitted: dict[str, tuple[Any, float]] = {}
         for result in results:
             metric = make_metric(result.kind, **settings[result.kind])
@@ -141,11 +159,15 @@ def knn_experiment(
             seconds = time.perf_counter() - start
             fitted[result.kind] = (metric, seconds)
             result.fit_seconds.append(seconds + extra)
-            result.scores.append(success_rate(metric.pairwise(X[test], X[train]), similar, k))
+            distances = np.array(metric.pairwise(X[test], X[pool]), dtype=float)
+            if pool is test:
+                np.fill_diagonal(distances, np.inf)  # a scene is not its own neighbour
+            result.scores.append(success_rate(distances, similar, k))
             done += 1
             if progress is not None:
                 progress(done, total, f"split {number + 1}/{len(splits)}: {result.name}")
-    return KnnResult(k=k, splits=len(splits), methods=results)
+    protocol = "random" if retrieve_from == "train" else "new-objects"
+    return KnnResult(k=k, splits=len(splits), methods=results, protocol=protocol)
 
 
 def _same_linear_start(lmnn: Any, gb: Any) -> bool:
@@ -168,3 +190,69 @@ def dataset_splits(dataset: Any, count: int | None = None) -> list[tuple[np.ndar
         except KeyError as exc:
             raise InputError(f"split names an unknown scene {exc}") from None
     return splits
+
+
+def scene_models(dataset: Any) -> list[tuple[str, str]]:
+    """The (reference, object) model family of every scene of ``dataset``.
+
+    A family is the model a scene's object is an instance of (`datasets.objects.model_family`:
+    ``builtin:cup@…`` and ``builtin:cup`` are both ``cup``); a mesh file is its own family.
+    """
+    from teachbot.datasets.objects import model_family
+
+    return [
+        (model_family(scene.reference.model), model_family(scene.object.model))
+        for scene in dataset.scenes
+    ]
+
+
+def object_partitions(
+    models: Sequence[tuple[str, str]], count: int = 15, seed: int = 0, k: int = 5
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Object-disjoint (train, test) partitions of scenes.
+
+    Partition ``p`` shuffles the distinct models with ``numpy.random.default_rng([seed, p])``
+    and gives the first half to training: the training scenes are those whose reference and
+    object are both in that half, the test scenes those whose two models are both in the
+    other half; scenes that mix the halves are left out.
+
+    Parameters
+    ----------
+    models : (reference model, object model) per scene (`scene_models`)
+    count : number of partitions
+    seed : seed of the partitions (validation partitions use a seed of their own)
+    k : neighbours retrieved; each side needs more than k scenes
+
+    Returns
+    -------
+    list of (train indices, test indices)
+
+    Raises
+    ------
+    InputError
+        Fewer than four models, or a partition leaves too few scenes on a side.
+    """
+    if count < 1:
+        raise InputError(f"partitions must be at least 1, got {count}")
+    names = sorted({name for pair in models for name in pair})
+    if len(names) < 4:
+        raise InputError(
+            f"the new-objects protocol needs at least 4 object models, got {len(names)}"
+        )
+    index = {name: i for i, name in enumerate(names)}
+    pairs = np.array([(index[a], index[b]) for a, b in models], dtype=int).reshape(-1, 2)
+    partitions = []
+    for number in range(count):
+        order = np.random.default_rng([seed, number]).permutation(len(names))
+        first = np.zeros(len(names), dtype=bool)
+        first[order[: len(names) // 2]] = True
+        side = first[pairs]
+        train = np.flatnonzero(side.all(axis=1))
+        test = np.flatnonzero((~side).all(axis=1))
+        if len(train) <= k or len(test) <= k:
+            raise InputError(
+                f"partition {number + 1} leaves {len(train)} training and {len(test)} test "
+                f"scenes: too few for k = {k} (the dataset needs more scenes or more objects)"
+            )
+        partitions.append((train, test))
+    return partitions
