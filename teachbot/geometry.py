@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import importlib
 import threading
+from collections import OrderedDict
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -274,11 +275,25 @@ _BUILTIN_FACTORIES: dict[str, Callable[[], trimesh.Trimesh]] = {}
 _BUILTIN_PLUGINS = ("teachbot.datasets.objects",)
 _MODEL_CACHE: dict[tuple[str, int], ObjectModel] = {}
 _MODEL_CACHE_LOCK = threading.Lock()
+# Parametric built-ins (``builtin:FAMILY@PARAMS``, instances of a family): resolved by the
+# plugins' resolvers and cached in a bounded LRU, since a dataset may hold thousands.
+INSTANCE_SEPARATOR = "@"
+_BUILTIN_RESOLVERS: list[Callable[[str, int], ObjectModel | None]] = []
+_INSTANCE_CACHE: OrderedDict[tuple[str, int], ObjectModel] = OrderedDict()
+INSTANCE_CACHE_SIZE = 512
 
 
 def register_builtin(name: str, factory: Callable[[], trimesh.Trimesh]) -> None:
     """Make ``builtin:NAME`` resolve to the mesh that ``factory()`` builds."""
     _BUILTIN_FACTORIES[name] = factory
+
+
+def register_builtin_resolver(resolver: Callable[[str, int], ObjectModel | None]) -> None:
+    """Resolve parametric names ``builtin:FAMILY@PARAMS``: ``resolver(name, seed)`` returns
+    the model, or ``None`` when the name is not its own (it raises `ModelLoadError` for a
+    name of its own with bad parameters)."""
+    if resolver not in _BUILTIN_RESOLVERS:
+        _BUILTIN_RESOLVERS.append(resolver)
 
 
 def builtin_names() -> list[str]:
@@ -326,18 +341,37 @@ def load_model(spec: str | Path, base_dir: str | Path | None = None, seed: int =
         if base_dir is not None and not path.is_absolute():
             path = Path(base_dir) / path
         key = str(path.resolve())
+    instance = spec_str.startswith(BUILTIN_PREFIX) and INSTANCE_SEPARATOR in spec_str
+    cache = _INSTANCE_CACHE if instance else _MODEL_CACHE
     with _MODEL_CACHE_LOCK:
-        cached = _MODEL_CACHE.get((key, seed))
+        cached = cache.get((key, seed))
+        if cached is not None and instance:
+            _INSTANCE_CACHE.move_to_end((key, seed))
     if cached is not None:
         return cached
-    if spec_str.startswith(BUILTIN_PREFIX):
+    if instance:
+        model = _builtin_instance(spec_str[len(BUILTIN_PREFIX) :], seed)
+    elif spec_str.startswith(BUILTIN_PREFIX):
         model = ObjectModel.from_mesh(
             spec_str, _builtin_mesh(spec_str[len(BUILTIN_PREFIX) :]), seed
         )
     else:
         model = ObjectModel.from_mesh(spec_str, _read_mesh(Path(key)), seed)
     with _MODEL_CACHE_LOCK:
-        return _MODEL_CACHE.setdefault((key, seed), model)
+        model = cache.setdefault((key, seed), model)
+        if instance:
+            while len(_INSTANCE_CACHE) > INSTANCE_CACHE_SIZE:
+                _INSTANCE_CACHE.popitem(last=False)
+        return model
+
+
+def _builtin_instance(name: str, seed: int) -> ObjectModel:
+    _load_builtin_plugins()
+    for resolver in _BUILTIN_RESOLVERS:
+        model = resolver(name, seed)
+        if model is not None:
+            return model
+    raise ModelLoadError(f"unknown built-in model '{name}' (no family resolves it)")
 
 
 def _builtin_mesh(name: str) -> trimesh.Trimesh:

@@ -7,6 +7,7 @@ household library and for imported meshes alike.  Results are cached per model.
 from __future__ import annotations
 
 import threading
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -84,7 +85,10 @@ class ModelInfo:
         return float(polygons.signed_distances(self.top_polygon, centre[None])[0])
 
 
-_CACHE: dict[int, ModelInfo] = {}
+# Bounded: a generated dataset draws thousands of object instances, each analysed once or
+# twice; the library's few dozen models are cheap to analyse again when evicted.
+_CACHE: OrderedDict[int, ModelInfo] = OrderedDict()
+_CACHE_SIZE = 1024
 _LOCK = threading.Lock()
 
 
@@ -95,10 +99,39 @@ def model_info(model: ObjectModel) -> ModelInfo:
         cached = _CACHE.get(key)
     if cached is not None and cached.model is model:
         return cached
-    info = _analyse(model)
+    source = getattr(model, "instance_of", None)  # (family model, scale) of an instance
+    info = _analyse(model) if source is None else _scaled(model_info(source[0]), model, source[1])
     with _LOCK:
         _CACHE[key] = info
+        _CACHE.move_to_end(key)
+        while len(_CACHE) > _CACHE_SIZE:
+            _CACHE.popitem(last=False)
     return info
+
+
+def _scaled(info: ModelInfo, model: ObjectModel, scale: tuple[float, float, float]) -> ModelInfo:
+    """The info of ``model``, the model of ``info`` scaled by ``scale`` about its origin."""
+    s = np.asarray(scale, dtype=float)
+    cavity = info.cavity
+    if cavity is not None:
+        floor, rim = cavity.floor * s[2], cavity.rim * s[2]
+        if rim - floor >= MIN_CAVITY_DEPTH:
+            cavity = Cavity(floor, rim, cavity.low * s[:2], cavity.opening * s[:2])
+        else:
+            cavity = None
+    top_polygon = info.top_polygon * s[:2]
+    flat_top = info.flat_top and polygons.area(top_polygon) > 4e-4
+    return ModelInfo(
+        model=model,
+        vertices=np.asarray(model.mesh.vertices, dtype=float),
+        centroid=info.centroid * s,
+        footprint=info.footprint * s[:2],
+        top=info.top * s[2],
+        top_polygon=top_polygon,
+        flat_top=flat_top,
+        corners=info.corners * s[:2] if flat_top else np.zeros((0, 2)),
+        cavity=cavity,
+    )
 
 
 def _first_hits(mesh, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:

@@ -14,14 +14,18 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
+from teachbot.errors import ModelLoadError
 from teachbot.geometry import (
+    ObjectModel,
     bowl_mesh,
     box_mesh,
     cylinder_mesh,
+    load_model,
     open_box_mesh,
     open_cup_mesh,
     plate_mesh,
     register_builtin,
+    register_builtin_resolver,
     revolved_mesh,
 )
 
@@ -235,11 +239,110 @@ def object_kind(name: str) -> str | None:
     name : str
         A library name, with or without the ``builtin:`` prefix.
     """
-    item = LIBRARY.get(name.removeprefix("builtin:"))
+    item = LIBRARY.get(model_family(name if name.startswith("builtin:") else f"builtin:{name}"))
     return None if item is None else item.kind
 
 
-INSTANCE_SEPARATOR = "@"  # builtin:FAMILY@SXxSYxSZ names an instance of a family
+# --------------------------------------------------------------------------- families
+#
+# Every library model is also a family: ``builtin:NAME@SXxSYxSZ`` is NAME scaled by SX, SY
+# (footprint) and SZ (height) about its own origin (the footprint's centre on the table),
+# so it still stands on z = 0.  The dataset generator draws such instances, so that two
+# scenes rarely share an identical object and a metric cannot learn objects by heart.
+
+INSTANCE_SEPARATOR = "@"
+SCALE_LIMITS = (0.25, 4.0)  # accepted scale factors of an instance name
+_ROUND = frozenset(
+    {
+        "plate",
+        "small_plate",
+        "pot_lid",
+        "cup",
+        "glass",
+        "mug",
+        "bowl_small",
+        "bowl_large",
+        "pot",
+        "soda_can",
+        "food_can",
+        "tuna_can",
+        "salt_shaker",
+        "pepper_shaker",
+        "cleaner_bottle",
+        "oil_bottle",
+        "marker",
+        "spoon",
+    }
+)
+# Per kind: log-uniform ranges of the footprint and height scale factors of an instance.
+# Boxes vary their proportions freely (a tea box becomes a cereal box or a flat carton);
+# the others keep their character (a plate stays flat, a bottle slim).
+_SCALES: dict[str, tuple[tuple[float, float], tuple[float, float]]] = {
+    BOX: ((0.6, 1.6), (0.55, 1.7)),
+    FLAT: ((0.75, 1.35), (0.7, 1.4)),
+    CONTAINER: ((0.8, 1.25), (0.75, 1.35)),
+    CYLINDER: ((0.75, 1.3), (0.7, 1.5)),
+    BOTTLE: ((0.85, 1.2), (0.8, 1.2)),
+    UTENSIL: ((0.85, 1.15), (0.8, 1.25)),
+}
+
+
+def instance_spec(name: str, scale: tuple[float, float, float]) -> str:
+    """The ``builtin:NAME@SXxSYxSZ`` spec of an instance of family ``name``."""
+    sx, sy, sz = (float(v) for v in scale)
+    return f"builtin:{name}{INSTANCE_SEPARATOR}{sx:.3f}x{sy:.3f}x{sz:.3f}"
+
+
+def draw_instance(name: str, rng: np.random.Generator) -> str:
+    """A random instance of family ``name`` (its spec), with the kind's proportions."""
+    footprint, height = _SCALES[LIBRARY[name].kind]
+
+    def draw(bounds: tuple[float, float]) -> float:
+        return float(np.exp(rng.uniform(np.log(bounds[0]), np.log(bounds[1]))))
+
+    sx = draw(footprint)
+    sy = sx if name in _ROUND else draw(footprint)
+    return instance_spec(name, (sx, sy, draw(height)))
+
+
+def instance_scale(spec: str) -> tuple[float, float, float] | None:
+    """The (SX, SY, SZ) of an instance spec, ``None`` for a plain model.
+
+    Raises
+    ------
+    ModelLoadError
+        A malformed instance name or a scale outside `SCALE_LIMITS`.
+    """
+    body = str(spec).removeprefix("builtin:")
+    if INSTANCE_SEPARATOR not in body:
+        return None
+    name, _, params = body.partition(INSTANCE_SEPARATOR)
+    parts = params.split("x")
+    try:
+        scale = tuple(float(v) for v in parts)
+    except ValueError:
+        scale = ()
+    if name not in LIBRARY or len(scale) != 3:
+        raise ModelLoadError(f"builtin:{body}: not an instance name (FAMILY@SXxSYxSZ)")
+    low, high = SCALE_LIMITS
+    if not all(np.isfinite(v) and low <= v <= high for v in scale):
+        raise ModelLoadError(f"builtin:{body}: scale factors must lie in [{low}, {high}]")
+    return scale  # type: ignore[return-value]
+
+
+def _resolve_instance(body: str, seed: int) -> ObjectModel | None:
+    """The model of ``FAMILY@SXxSYxSZ`` (`teachbot.geometry.register_builtin_resolver`): the
+    family's mesh and surface samples scaled (cheap: no new sampling).  The model keeps
+    ``instance_of = (family model, scale)``, from which its analysis is scaled too."""
+    name = body.partition(INSTANCE_SEPARATOR)[0]
+    if name not in LIBRARY:
+        return None
+    scale = np.asarray(instance_scale(body), dtype=float)
+    family = load_model(model_spec(name), seed=seed)
+    mesh = trimesh.Trimesh(family.mesh.vertices * scale, family.mesh.faces, process=False)
+    model = ObjectModel(name=f"builtin:{body}", mesh=mesh, points=family.points * scale)
+    model.instance_of = (family, tuple(scale))  # read by `teachbot.datasets.analysis`
+    return model
 
 
 def model_family(spec: str) -> str:
@@ -258,3 +361,4 @@ def model_spec(name: str) -> str:
 
 for _item in _LIBRARY:
     register_builtin(_item.name, _item.build)
+register_builtin_resolver(_resolve_instance)

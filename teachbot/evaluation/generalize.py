@@ -107,11 +107,12 @@ def choose_new_objects(
     (reference spec, object spec, candidates from `datasets.candidate_poses`)
     """
     from teachbot.datasets import HOUSEHOLD_OBJECTS, candidate_poses
-    from teachbot.datasets.objects import object_kind
+    from teachbot.datasets.objects import model_family, object_kind
     from teachbot.geometry import load_model
 
-    used = {s.reference.model.removeprefix("builtin:") for s in scenes}
-    used |= {s.object.model.removeprefix("builtin:") for s in scenes}
+    # Families: a demo's instance builtin:cup@… uses the cup.
+    used = {model_family(s.reference.model) for s in scenes}
+    used |= {model_family(s.object.model) for s in scenes}
     unused = [name for name in HOUSEHOLD_OBJECTS if name not in used]
 
     def ranked(kinds: list[str]) -> list[str]:

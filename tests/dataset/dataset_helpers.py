@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import trimesh
 from scipy.spatial import ConvexHull
 
 from teachbot.geometry import distance, yaw_rotation
@@ -42,22 +43,34 @@ class Measured:
 def measure(scene) -> Measured:
     ref_model, obj_model = scene.reference_model(), scene.object_model()
     origin = scene.reference.pose.translation
-    to_frame = yaw_rotation(scene.reference.pose.yaw()).T
+    to_frame = yaw_rotation(_heading(scene.reference.pose.rotation_matrix)).T
 
     def frame(points):
         return (points - origin) @ to_frame.T
 
     obj_points = frame(scene.object.pose.apply(obj_model.points))
     axis = scene.object.pose.rotation_matrix[:, 2]
+    ref = frame(scene.reference.pose.apply(ref_model.mesh.vertices))
+    # The reference as it lies in the scene (on its side or upside down in some scenes).
+    posed_ref = trimesh.Trimesh(ref, ref_model.mesh.faces, process=False)
     return Measured(
-        ref=frame(scene.reference.pose.apply(ref_model.mesh.vertices)),
+        ref=ref,
         obj=frame(scene.object.pose.apply(obj_model.mesh.vertices)),
         obj_points=obj_points,
         centroid=obj_points.mean(axis=0),
         tilt=float(np.degrees(np.arccos(np.clip(axis[2], -1, 1)))),
         gap=distance(ref_model, scene.reference.pose, obj_model, scene.object.pose),
-        depth_below_rim=_drop_depth(ref_model.mesh),
+        depth_below_rim=_drop_depth(posed_ref),
     )
+
+
+def _heading(rotation: np.ndarray) -> float:
+    """The yaw of the reference's first horizontal axis: the frame in which a box-shaped
+    reference is axis-aligned, upright or lying on its side."""
+    for axis in rotation.T:
+        if np.hypot(axis[0], axis[1]) > 0.7:
+            return float(np.arctan2(axis[1], axis[0]))
+    raise AssertionError("the reference has no horizontal axis")
 
 
 def _drop_depth(mesh) -> float:

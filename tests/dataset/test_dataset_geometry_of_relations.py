@@ -98,7 +98,9 @@ def test_next_to_far(dataset):
 def test_over_the_edge(dataset):
     for m in scenes_of(dataset, "over_the_edge"):
         assert_resting_on_top(m)
-        lo, hi = m.ref[:, :2].min(axis=0), m.ref[:, :2].max(axis=0)
+        # The top face's extent (a lying bottle's cap or a drawer's handle is lower down).
+        top = m.ref[m.ref[:, 2] >= m.rim - 0.002]
+        lo, hi = top[:, :2].min(axis=0), top[:, :2].max(axis=0)
         out = np.any((m.obj_points[:, :2] < lo) | (m.obj_points[:, :2] > hi), axis=1)
         assert out.mean() > 0.08  # a good part of it hangs beyond the top face
 

@@ -95,3 +95,40 @@ def test_builtin_names_resolve_without_importing_the_library_first():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert int(out.stdout) > 0
+
+
+def test_instances_scale_their_family_and_keep_its_kind():
+    from teachbot.datasets.objects import draw_instance, instance_spec, model_family
+
+    spec = instance_spec("cereal_box", (0.5, 1.25, 2.0))
+    model, family = load_model(spec), load_model("builtin:cereal_box")
+    assert model.extents == pytest.approx(family.extents * [0.5, 1.25, 2.0])
+    assert model.bounds[0][2] == pytest.approx(0.0, abs=1e-9)  # still on the table
+    assert object_kind(spec) == "box" and model_family(spec) == "cereal_box"
+    assert load_model(spec) is model  # cached
+    info = model_info(model)
+    assert info.top == pytest.approx(model_info(family).top * 2.0)
+    rng = np.random.default_rng(0)
+    cups = [draw_instance("cup", rng) for _ in range(20)]
+    assert len(set(cups)) == 20
+    for cup in cups:  # round things stay round, and containers stay open
+        extents = load_model(cup).extents
+        assert extents[0] == pytest.approx(extents[1], rel=1e-3)
+        assert model_info(load_model(cup)).cavity is not None
+
+
+@pytest.mark.parametrize(
+    "spec", ["builtin:cup@9x1x1", "builtin:cup@1x1", "builtin:cup@axbxc", "builtin:cup@nanx1x1"]
+)
+def test_bad_instance_names_are_refused(spec):
+    from teachbot.errors import ModelLoadError
+
+    with pytest.raises(ModelLoadError):
+        load_model(spec)
+
+
+def test_unknown_family_is_refused():
+    from teachbot.errors import ModelLoadError
+
+    with pytest.raises(ModelLoadError, match="unknown"):
+        load_model("builtin:teapot@1x1x1")

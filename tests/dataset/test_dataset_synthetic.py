@@ -9,8 +9,14 @@ import numpy as np
 import pytest
 
 from teachbot.datasets import BASE_RELATIONS, HELD_OUT_RELATIONS, classify_relation
-from teachbot.datasets.synthetic import GENERALIZATION_PAIRS, generate_dataset, generate_scenes
-from teachbot.geometry import in_collision, min_height
+from teachbot.datasets.objects import HOUSEHOLD_OBJECTS, model_family
+from teachbot.datasets.synthetic import (
+    FIXED_OBJECTS,
+    GENERALIZATION_PAIRS,
+    generate_dataset,
+    generate_scenes,
+)
+from teachbot.geometry import in_collision, load_model, min_height
 
 
 def test_counts_and_names(dataset):
@@ -26,9 +32,37 @@ def test_counts_and_names(dataset):
     assert dataset["on_top_0001"].relation == "on_top"
 
 
-def test_at_least_20_object_models_in_base_scenes(dataset):
-    models = {p.model for s in dataset.base() for p in (s.reference, s.object)}
-    assert len(models) >= 20
+def test_at_least_20_object_families_in_base_scenes(dataset):
+    families = {model_family(p.model) for s in dataset.base() for p in (s.reference, s.object)}
+    assert len(families) >= 20 and families <= set(HOUSEHOLD_OBJECTS)
+
+
+def test_scenes_rarely_share_an_identical_object(dataset):
+    specs = [p.model for s in dataset for p in (s.reference, s.object)]
+    assert all("@" in spec for spec in specs)  # instances of the families, not the models
+    assert len(set(specs)) >= 0.95 * len(specs)
+    # ... with proportions that vary: the tea boxes range from flat to tall
+    teas = {spec for spec in specs if model_family(spec) == "tea_box"}
+    aspects = [load_model(spec).extents[2] / load_model(spec).extents[0] for spec in teas]
+    assert len(teas) >= 10 and max(aspects) > 2 * min(aspects)
+
+
+def test_about_one_reference_in_four_is_not_upright(dataset):
+    def upright(scene):
+        return scene.reference.pose.rotation_matrix[2, 2] > np.cos(np.radians(20))
+
+    lying = [s for s in dataset if not upright(s)]
+    assert 0.18 <= len(lying) / len(dataset) <= 0.33
+    assert len({s.relation for s in lying}) >= 6
+    assert {s.relation for s in lying}.isdisjoint({"inside", "inside_inclined"})
+
+
+def test_fixed_objects_option_keeps_the_library_models_upright():
+    scenes = generate_scenes("next_to", 4, seed=2, variety=FIXED_OBJECTS)
+    for scene in scenes:
+        assert scene.reference.model.removeprefix("builtin:") in HOUSEHOLD_OBJECTS
+        assert scene.object.model.removeprefix("builtin:") in HOUSEHOLD_OBJECTS
+        assert scene.reference.pose.rotation_matrix[2, 2] == pytest.approx(1.0)
 
 
 def test_every_relation_uses_several_pairs(dataset):
@@ -103,5 +137,10 @@ def test_splits_are_seeded_75_25_partitions_of_the_base_scenes(dataset):
 
 def test_generalization_pairs_are_unseen_in_their_relation(dataset):
     for relation, (ref, obj) in GENERALIZATION_PAIRS.items():
-        used = {p.model for s in dataset if s.relation == relation for p in (s.reference, s.object)}
-        assert f"builtin:{ref}" not in used and f"builtin:{obj}" not in used
+        used = {
+            model_family(p.model)
+            for s in dataset
+            if s.relation == relation
+            for p in (s.reference, s.object)
+        }
+        assert ref not in used and obj not in used
