@@ -23,6 +23,7 @@ class ImitationCase:
 def imitation_cases(dataset) -> list[ImitationCase]:
     """One `ImitationCase` per base relation of ``dataset`` (a `teachbot.datasets.Dataset`)."""
     from teachbot.datasets import BASE_RELATIONS
+    from teachbot.datasets.objects import model_family
     from teachbot.datasets.synthetic import relation_pairs
 
     base = [i for i, held in enumerate(dataset.held_out) if not held]
@@ -31,14 +32,14 @@ def imitation_cases(dataset) -> list[ImitationCase]:
         index = [i for i in base if dataset.scenes[i].relation == relation]
 
         def models(i: int) -> set[str]:
-            return {dataset.scenes[i].reference.model, dataset.scenes[i].object.model}
+            # Families: a demo with an instance builtin:cup@… uses the cup.
+            scene = dataset.scenes[i]
+            return {model_family(scene.reference.model), model_family(scene.object.model)}
 
         def uses(pair: tuple[str, str], index: list[int] = index) -> int:
-            specs = {f"builtin:{pair[0]}", f"builtin:{pair[1]}"}
-            return sum(bool(models(i) & specs) for i in index)
+            return sum(bool(models(i) & set(pair)) for i in index)
 
         ref, obj = min(relation_pairs(relation), key=lambda pair: (uses(pair), pair))
-        specs = {f"builtin:{ref}", f"builtin:{obj}"}
-        demos = [i for i in index if not models(i) & specs]
+        demos = [i for i in index if not models(i) & {ref, obj}]
         cases.append(ImitationCase(relation, demos, f"builtin:{ref}", f"builtin:{obj}"))
     return cases

@@ -173,10 +173,12 @@ def knn_experiment(
 def _same_linear_start(lmnn: Any, gb: Any) -> bool:
     """Whether GB-LMNN would fit exactly this LMNN as its starting map."""
     a, b = lmnn.get_params(), gb.get_params()
+    defaults = type(lmnn)().get_params()
     return (
         all(a[key] == b[key] for key in ("k", "margin", "push_weight", "blocks"))
         and a["max_iter"] == b["lmnn_max_iter"]
-        and all(a[key] == type(lmnn)().get_params()[key] for key in ("max_outer", "slack"))
+        and a.get("prior_strength", 0.0) == b.get("lmnn_prior_strength", 0.0)
+        and all(a[key] == defaults[key] for key in ("max_outer", "slack"))
     )
 
 

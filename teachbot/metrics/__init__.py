@@ -43,13 +43,29 @@ DISPLAY_NAMES: dict[str, str] = {
 }
 LEARNED: dict[str, type[Metric]] = {"lmnn": LMNN, "chi2-lmnn": Chi2LMNN, "gb-lmnn": GBLMNN}
 
+#: The settings `make_metric` gives the learned kinds (the classes keep plain defaults).
+#: Chosen for metrics that carry over to new objects: by 5-NN success on object-disjoint
+#: VALIDATION partitions (a dataset of another seed, partitions of their own seed; never
+#: the partitions `teachbot eval knn --protocol new-objects` reports), with
+#: ``benchmarks/knn_new_objects_tuning.py``.  The pull towards the start (the scaled
+#: identity; ``prior_strength``) is what bought most: LMNN fitted freely on ~130 scenes
+#: lost to Euclidean on new objects.
+TUNED_PARAMS: dict[str, dict[str, Any]] = {
+    "lmnn": {"k": 5, "prior_strength": 10.0, "push_weight": 0.5},
+    "chi2-lmnn": {"k": 5, "prior_strength": 1.0},
+    "gb-lmnn": {"k": 5, "lmnn_prior_strength": 10.0, "push_weight": 0.5},
+}
+
 
 def make_metric(name: str, **params: Any) -> Metric:
-    """A new, unfitted metric of kind ``name`` (one of `METRIC_NAMES`) with ``params``."""
+    """A new, unfitted metric of kind ``name`` (one of `METRIC_NAMES`) with ``params``.
+
+    Learned kinds start from `TUNED_PARAMS`, which ``params`` override.
+    """
     if name in BASELINE_NAMES:
         return baseline(name, **params)
     if name in LEARNED:
-        return LEARNED[name](**params)
+        return LEARNED[name](**{**TUNED_PARAMS.get(name, {}), **params})
     raise InputError(f"unknown metric '{name}' (known: {', '.join(METRIC_NAMES)})")
 
 
@@ -60,6 +76,7 @@ __all__ = [
     "LEARNED",
     "LMNN",
     "METRIC_NAMES",
+    "TUNED_PARAMS",
     "Baseline",
     "Chi2LMNN",
     "Metric",

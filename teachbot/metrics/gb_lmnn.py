@@ -53,6 +53,10 @@ class GBLMNN(Metric):
     linear : LMNN, optional
         An `LMNN` already fitted on the same X and Y (with the same k, margin and
         push_weight) to start from instead of fitting one; only used by ``fit``.
+    lmnn_prior_strength : float
+        s ≥ 0 of the linear start fitted without ``init``: its pull towards where it
+        starts (`LMNN`'s ``prior_strength``).  With ``init``, ``prior_strength`` pulls
+        the start towards the prior's map instead.
 
     Attributes
     ----------
@@ -81,6 +85,7 @@ class GBLMNN(Metric):
         linear: LMNN | None = None,
         init: GBLMNN | None = None,
         prior_strength: float = 0.0,
+        lmnn_prior_strength: float = 0.0,
     ) -> None:
         self.k = k
         self.margin = margin
@@ -96,6 +101,7 @@ class GBLMNN(Metric):
         self.linear = linear
         self.init = init
         self.prior_strength = prior_strength
+        self.lmnn_prior_strength = lmnn_prior_strength
 
     def _check_params(self) -> None:
         for label in ("n_estimators", "max_depth", "min_samples_leaf", "refresh"):
@@ -107,6 +113,7 @@ class GBLMNN(Metric):
         if not (isinstance(self.learning_rate, int | float) and self.learning_rate > 0):
             raise InputError(f"learning_rate must be positive, got {self.learning_rate!r}")
         check_prior_strength(self.prior_strength)
+        check_prior_strength(self.lmnn_prior_strength)
 
     def fit(self, X: Any, Y: Any) -> Self:
         """Fit LMNN, then boost trees on its loss.  Returns ``self``."""
@@ -127,7 +134,9 @@ class GBLMNN(Metric):
                 max_iter=self.lmnn_max_iter,
                 blocks=self.blocks,
                 init=None if init is None else init.L_,
-                prior_strength=self.prior_strength if init is not None else 0.0,
+                prior_strength=(
+                    self.prior_strength if init is not None else self.lmnn_prior_strength
+                ),
             ).fit(X, Y)
         elif getattr(linear, "L_", None) is None or linear.L_.shape[1] != X.shape[1]:
             raise InputError("linear must be an LMNN fitted on descriptors of this size")

@@ -62,12 +62,17 @@ def lmnn_prior(dataset):
 
 
 def test_demos_never_use_the_new_objects(dataset):
+    from teachbot.datasets.objects import model_family
+
     for relation, demos, ref, obj in relation_cases(dataset):
         assert len(demos) >= 5, relation
+        new = {model_family(ref), model_family(obj)}
         for i in demos:
             scene = dataset.scenes[i]
             assert scene.relation == relation
-            assert {scene.reference.model, scene.object.model}.isdisjoint({ref, obj})
+            # families: no demo uses any instance of the new objects either
+            used = {model_family(scene.reference.model), model_family(scene.object.model)}
+            assert used.isdisjoint(new)
 
 
 @pytest.mark.timeout(400)
