@@ -5,7 +5,9 @@ scenes and other object instances) split into object-disjoint partitions with a 
 seed of its own; `teachbot eval knn --protocol new-objects` reports on seed 0's dataset and
 partitions, which this script never looks at.  Each setting's mean 5-NN success (retrieved
 among the held-apart objects' scenes) is printed and written to
-``benchmarks/results/knn_new_objects_tuning.json``.
+``benchmarks/results/NAME.json``.  A candidate's parameters override
+`teachbot.metrics.TUNED_PARAMS` (``{}`` is the tuned setting itself; the rounds that chose
+those settings ran before they existed, over the classes' plain defaults).
 
     python benchmarks/knn_new_objects_tuning.py [--partitions 8] [--only lmnn]
 """

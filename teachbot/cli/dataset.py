@@ -26,6 +26,8 @@ def _progress_bar(description: str):
 
 
 def _summary(dataset, seconds: float) -> dict:
+    from teachbot.datasets.objects import model_family
+
     models = {p.model for s in dataset.scenes for p in (s.reference, s.object)}
     return {
         "scenes": len(dataset),
@@ -33,6 +35,7 @@ def _summary(dataset, seconds: float) -> dict:
         "relations": dataset.counts(held_out=False),
         "held_out": dataset.counts(held_out=True),
         "objects": len(models),
+        "object_families": len({model_family(m) for m in models}),
         "splits": len(dataset.splits),
         "seconds": round(seconds, 2),
     }
@@ -45,8 +48,9 @@ def _report(summary: dict, out: Path | None, as_json: bool) -> None:
     where = f" in {out}" if out is not None else ""
     info(
         f"{summary['scenes']} scenes ({summary['base_scenes']} base, "
-        f"{summary['scenes'] - summary['base_scenes']} held out) from {summary['objects']} object "
-        f"models, {summary['splits']} splits{where} ({summary['seconds']:.1f} s)"
+        f"{summary['scenes'] - summary['base_scenes']} held out) with {summary['objects']} "
+        f"objects of {summary['object_families']} families, {summary['splits']} splits{where} "
+        f"({summary['seconds']:.1f} s)"
     )
     for title, counts in (
         ("base relations", summary["relations"]),
