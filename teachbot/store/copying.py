@@ -42,6 +42,8 @@ TABLE_KEYS: dict[str, str] = {
     "queries": "session_id, position",
     "answer_log": "id",
     "results": "id",
+    "studies": "id",
+    "study_placements": "study_id, position",
 }
 BATCH = 5_000
 

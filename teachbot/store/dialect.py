@@ -28,7 +28,7 @@ from typing import Any
 
 # Tables whose rows have an ``id`` the code reads back through ``lastrowid``.
 TABLES_WITH_ID = frozenset(
-    {"objects", "metrics", "sessions", "scenes", "labels", "answer_log", "results"}
+    {"objects", "metrics", "sessions", "scenes", "labels", "answer_log", "results", "studies"}
 )
 
 _TOKENS = re.compile(r"'(?:[^']|'')*'|\?|%")
