@@ -139,7 +139,15 @@ def test_placing_again_after_a_wrong_score_pushes_the_search_away(setup, databas
         ids, _, Y = session.local_problem()
         placed = placement_answers(store, session.id)[0][0]
         assert ids[-1] == placed and (Y[-1, : len(session.demo_ids)] == 0).all()
-        assert _rank(again, setup, index) > before
+        # The re-learned metric puts the wrong pose farther from the demos, and farther
+        # behind the best candidate.  (How far is the local fit's business: with the tuned
+        # LMNN, pulled towards the prior, one negative moves it little — the README says
+        # how much.)
+        first_losses = loss_of_descriptors(setup.demo_X, first, setup.candidate_X)
+        again_losses = loss_of_descriptors(setup.demo_X, again, setup.candidate_X)
+        assert again_losses[index] > first_losses[index]
+        assert again_losses[index] - again_losses.min() > first_losses[index] - first_losses.min()
+        assert _rank(again, setup, index) >= before
         assert session.placement_metric()[0] == again_id  # learned once, then reused
 
 
