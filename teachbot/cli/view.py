@@ -75,6 +75,13 @@ def _wait(viewer: Viewer) -> None:
     help="Write the view as one self-contained HTML page and exit.",
 )
 @click.option(
+    "--png",
+    "png_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Draw the scenes into a PNG picture (no browser, no display needed) and exit.",
+)
+@click.option(
     "--meshcat",
     "meshcat_url",
     default=None,
@@ -86,6 +93,7 @@ def _wait(viewer: Viewer) -> None:
 def view(
     scenes: tuple[Path, ...],
     html_path: Path | None,
+    png_path: Path | None,
     meshcat_url: str | None,
     session_id: int | None,
     db_path: Path | None,
@@ -93,12 +101,14 @@ def view(
     """Show SCENE files (side by side) or a saved session in the browser.
 
     Reference objects are blue, moving objects red.  Prints the URL to open and keeps the
-    view up until Ctrl-C; with --html, writes a snapshot page instead and exits.
+    view up until Ctrl-C; with --html, writes a snapshot page instead and exits; with
+    --png, draws the same scenes into a picture file (the pictures of `teachbot teach`).
 
     \b
     Examples:
       teachbot view examples/cylinder_on_box.json examples/cup_beside_box.json
       teachbot view --session 3 --html session3.html
+      teachbot view examples/cylinder_on_box.json --png out.png
     """
     if scenes and session_id is not None:
         raise InputError("give scene files or --session ID, not both")
@@ -114,6 +124,15 @@ def view(
         for scene in shown:  # a missing or broken mesh is bad input: report it before starting
             scene.reference_model()
             scene.object_model()
+
+    if png_path is not None:
+        if html_path is not None or meshcat_url is not None:
+            raise InputError("--png draws a picture without the 3-D view: no --html or --meshcat")
+        from teachbot.viewer.picture import write_png
+
+        write_png(shown, png_path, captions, columns=min(len(shown), MAX_COLUMNS))
+        info(f"wrote {png_path} ({len(shown)} scene{'s' if len(shown) != 1 else ''})")
+        return
 
     viewer = open_viewer(url=meshcat_url, notify=lambda message: info(f"viewer: {message}"))
     if not viewer.available:

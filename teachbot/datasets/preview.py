@@ -28,7 +28,8 @@ def _shaded_faces(mesh, pose, colour: str, alpha: float) -> tuple[np.ndarray, np
     return triangles, rgba
 
 
-def _draw_scene(ax, scene) -> None:
+def draw_scene(ax, scene) -> None:
+    """Draw ``scene`` (both meshes, lit, over a grey table plane) on a 3-D matplotlib axes."""
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     # One collection for both meshes, so matplotlib depth-sorts their faces together; the
@@ -99,7 +100,7 @@ def contact_sheet(dataset: Dataset, out: str | Path, per_relation: int = 4, seed
             ax = figure.add_subplot(
                 len(rows), per_relation, r * per_relation + c + 1, projection="3d"
             )
-            _draw_scene(ax, scene)
+            draw_scene(ax, scene)
             ref = Path(scene.reference.model.removeprefix("builtin:")).stem
             obj = Path(scene.object.model.removeprefix("builtin:")).stem
             ax.set_title(f"{scene.name}\n{obj} → {ref}", fontsize=8)

@@ -19,7 +19,9 @@ from textual.worker import Worker
 
 from teachbot.errors import InputError
 from teachbot.scene import Scene
+from teachbot.tui import pictures  # noqa: F401  (asks the terminal before Textual starts)
 from teachbot.tui.backend import TeachBackend
+from teachbot.viewer.picture import PictureCache
 
 T = TypeVar("T")
 
@@ -69,6 +71,7 @@ class TeachApp(App[None]):
         super().__init__()
         self.backend = backend
         self.viewer = viewer
+        self.pictures = PictureCache()  # every scene's picture, drawn once per size
         self.options = options or TeachOptions()
         self.session: Any = None
         self._viewer_lock = threading.Lock()

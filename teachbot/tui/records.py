@@ -14,6 +14,7 @@ from teachbot.descriptor import DEFAULT_PRESET, get_preset
 from teachbot.errors import InputError
 from teachbot.geometry import BUILTIN_PREFIX
 from teachbot.scene import Scene, load_scene
+from teachbot.viewer.wording import describe_in_words
 
 
 @dataclass(frozen=True)
@@ -29,6 +30,12 @@ class SceneSummary:
         The object's position relative to the gravity-aligned reference frame (m).
     histograms : dict
         ``theta`` / ``phi`` / ``distance`` → the descriptor's histogram values.
+    tilt : str
+        The object's tilt in words (``standing``, ``leaning 30°``, ``lying``, ``upside down``).
+    contact : str
+        The gap between the surfaces in words (``resting on the box``, ``4 cm from the box``).
+    scene : Scene or None
+        The scene itself, for its picture.
     """
 
     name: str
@@ -36,6 +43,9 @@ class SceneSummary:
     object: str
     offset: tuple[float, float, float]
     histograms: dict[str, list[float]] = field(default_factory=dict)
+    tilt: str = ""
+    contact: str = ""
+    scene: Scene | None = None
 
 
 @dataclass(frozen=True)
@@ -97,13 +107,32 @@ def summarize_scene(
         block: [float(v) for v in values[sl]] for block, sl in get_preset(preset).blocks.items()
     }
     x, y, z = (float(v) for v in scene.relative_pose().translation)
+    reference = model_name(scene.reference.model)
+    words = describe_in_words(scene, reference)
     return SceneSummary(
         name=scene.name,
-        reference=model_name(scene.reference.model),
+        reference=reference,
         object=model_name(scene.object.model),
         offset=(x, y, z),
         histograms=histograms,
+        tilt=words.tilt,
+        contact=words.contact,
+        scene=scene,
     )
+
+
+def middle_ellipsis(text: str, width: int) -> str:
+    """``text`` shortened to ``width`` characters by an ellipsis in the middle (``ab…yz``)."""
+    if width <= 0:
+        return ""
+    if len(text) <= width:
+        return text
+    if width == 1:
+        return "…"
+    keep = width - 1
+    head = (keep + 1) // 2
+    tail = keep - head
+    return text[:head] + "…" + (text[-tail:] if tail else "")
 
 
 def load_scene_files(text: str) -> list[Scene]:

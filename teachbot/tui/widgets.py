@@ -8,13 +8,15 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from rich.text import Text
 from textual.app import ComposeResult
 from textual.containers import Horizontal, Vertical
-from textual.widgets import DataTable, Label, ProgressBar, Sparkline
+from textual.widgets import DataTable, Label, ProgressBar, Static
 
-from teachbot.tui.records import SceneSummary
+from teachbot.tui.pictures import ScenePicture
+from teachbot.tui.records import SceneSummary, middle_ellipsis
 
-_HISTOGRAM_LABELS = {"theta": "θ", "phi": "φ", "distance": "d"}
+_CARD_LINES = ("objects", "reference", "words")
 ANSWER_TEXT = {True: "yes", False: "no", None: "·", "skipped": "skipped"}
 
 
@@ -25,8 +27,37 @@ def answer_text(answer: object) -> str:
     return "skipped"
 
 
+class FitLabel(Static):
+    """One line of plain text that never wraps: too long, it is shortened in the middle (…).
+
+    Names are shown as text, never as markup (they come from people and files).
+    """
+
+    DEFAULT_CSS = "FitLabel { height: 1; width: 1fr; }"
+
+    def __init__(self, text: str = "", *, style: str = "", **kwargs) -> None:
+        super().__init__("", **kwargs)
+        self._text = text
+        self._style = style
+
+    @property
+    def text(self) -> str:
+        """The whole text (what is shown may be shortened)."""
+        return self._text
+
+    def set_text(self, text: str, style: str | None = None) -> None:
+        self._text = text
+        if style is not None:
+            self._style = style
+        self.refresh()
+
+    def render(self) -> Text:
+        width = self.content_size.width or len(self._text)
+        return Text(middle_ellipsis(self._text, width), style=self._style, no_wrap=True)
+
+
 class SceneCard(Vertical):
-    """A compact text summary of one scene: objects, relative position, histograms.
+    """One scene for the teacher: its picture, its objects and, in words, how they relate.
 
     Parameters
     ----------
@@ -41,34 +72,37 @@ class SceneCard(Vertical):
         self._title = title
 
     def compose(self) -> ComposeResult:
-        yield Label(self._title, classes="card-title")
-        yield Label("", classes="card-objects")
-        yield Label("", classes="card-offset")
-        for block, symbol in _HISTOGRAM_LABELS.items():
-            with Horizontal(classes="histogram-row"):
-                yield Label(symbol, classes="histogram-label")
-                yield Sparkline([], classes=f"histogram histogram-{block}")
+        yield FitLabel(self._title, style="bold", classes="card-title")
+        yield ScenePicture(classes="card-picture")
+        yield FitLabel("", classes="card-objects")
+        yield FitLabel("", classes="card-reference")
+        yield FitLabel("", classes="card-words")
 
     def show(self, summary: SceneSummary | None, title: str | None = None) -> None:
         """Display ``summary`` (or clear the card when it is ``None``)."""
         if title is not None:
             self._title = title
-        self.query_one(".card-title", Label).update(self._title)
-        objects = self.query_one(".card-objects", Label)
-        offset = self.query_one(".card-offset", Label)
+        self.query_one(".card-title", FitLabel).set_text(self._title)
+        lines = [self.query_one(f".card-{part}", FitLabel) for part in _CARD_LINES]
+        picture = self.query_one(ScenePicture)
         if summary is None:
-            objects.update("")
-            offset.update("")
-            for block in _HISTOGRAM_LABELS:
-                self.query_one(f".histogram-{block}", Sparkline).data = []
+            for line in lines:
+                line.set_text("")
+            picture.show(None)
             return
-        objects.update(f"{summary.reference} ← {summary.object}  [dim]{summary.name}[/]")
-        x, y, z = summary.offset
-        offset.update(f"at x {x:+.2f}  y {y:+.2f}  z {z:+.2f} m")
-        for block in _HISTOGRAM_LABELS:
-            self.query_one(f".histogram-{block}", Sparkline).data = list(
-                summary.histograms.get(block, [])
-            )
+        texts = (
+            f"red: {summary.object} — {summary.tilt}",
+            f"blue: {summary.reference} — the reference",
+            summary.contact,
+        )
+        for line, text in zip(lines, texts, strict=True):
+            line.set_text(text)
+        picture.show(summary.scene)
+
+    @property
+    def words(self) -> str:
+        """The card's text lines, as shown in full (for tests and screen readers)."""
+        return "\n".join(label.text for label in self.query(FitLabel))
 
 
 class QueryProgress(Vertical):

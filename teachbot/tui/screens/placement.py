@@ -68,7 +68,9 @@ class PlacementScreen(Screen[None]):
             with Horizontal(classes="progress-row"):
                 yield ProgressBar(total=None, show_eta=True, id="search-bar")
                 yield Label("", id="search-count")
-            yield SceneCard("result", id="result-card")
+            with Horizontal(id="placement-cards"):
+                yield SceneCard("demo 1", id="demo-card")
+                yield SceneCard("placement", id="result-card")
             yield Static("", id="score-prompt")
         yield Footer()
 
@@ -79,7 +81,8 @@ class PlacementScreen(Screen[None]):
             "(tab moves between the choices)"
         )
         self.query_one("#search-bar", ProgressBar).display = False
-        self.query_one("#result-card", SceneCard).display = False
+        self._show_demo()
+        self.query_one("#result-card", SceneCard).show(None, "placement: not searched yet")
         self.set_focus(None)  # keys go to the screen: p places, tab reaches the choices
         self._status("Choose the objects (or type mesh files, then enter), then [b]p[/b] places.")
         self._stored = self.app.backend.unscored_result_line(session)
@@ -90,6 +93,14 @@ class PlacementScreen(Screen[None]):
             self.query_one("#score-prompt", Static).update(
                 "Does it show the relation?  [b]1[/b] good  [b]5[/b] half right  [b]0[/b] wrong"
             )
+
+    def _show_demo(self) -> None:
+        session, backend = self.app.session, self.app.backend
+        if not session.demos:
+            return
+        summary = backend.stored_summary(session.demos[0], session.demo_ids[0], session.preset)
+        title = f"demo 1 of {len(session.demos)} (what '{session.relation}' looks like)"
+        self.query_one("#demo-card", SceneCard).show(summary, title)
 
     def _status(self, text: str) -> None:
         self.query_one("#placement-status", Static).update(text)
@@ -115,7 +126,7 @@ class PlacementScreen(Screen[None]):
         bar.update(total=None, progress=0)
         self.query_one("#search-count", Label).update("")
         self.query_one("#score-prompt", Static).update("")
-        self.query_one("#result-card", SceneCard).display = False
+        self.query_one("#result-card", SceneCard).show(None, "placement: searching…")
         self._status(
             f"Searching where the {backend.display_name(object_spec)} goes… [b]esc[/b] cancels"
         )
@@ -180,8 +191,7 @@ class PlacementScreen(Screen[None]):
             f"{len(search.poses)} feasible kept.  [b]p[/b] search again"
         )
         card = self.query_one("#result-card", SceneCard)
-        card.display = True
-        card.show(placed.summary, "result")
+        card.show(placed.summary, "placement (best pose)")
         self.query_one("#score-prompt", Static).update(
             "Does it show the relation?  [b]1[/b] good  [b]5[/b] half right  [b]0[/b] wrong"
         )

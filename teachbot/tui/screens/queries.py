@@ -68,25 +68,11 @@ class QueriesScreen(Screen[None]):
         answered = session.counts["total"] - session.counts["unanswered"]
         position = (current.index + 1) if current is not None else len(queries)
         self.query_one(QueryProgress).show(position, len(queries), answered, eps_text(session))
-        demo_card = self.query_one("#demo-card", SceneCard)
-        neighbour_card = self.query_one("#neighbour-card", SceneCard)
         question = self.query_one("#question", Static)
         relation = session.relation
         if current is not None:
-            demo = session.demos[current.demo_index]
-            demo_title = f"demo {current.demo_index + 1} of {len(session.demos)}"
-            neighbour_title = f"neighbour {current.rank + 1} of demo {current.demo_index + 1}"
-            backend = self.app.backend
-            demo_id = session.demo_ids[current.demo_index]
-            demo_card.show(backend.stored_summary(demo, demo_id, session.preset), demo_title)
-            neighbour_card.show(
-                backend.stored_summary(current.scene, current.scene_id, session.preset),
-                neighbour_title,
-            )
+            self.show_query(current)
             question.update(f"Does the [b]neighbour[/b] show [b]'{relation}'[/b] like the demo?")
-            self.app.show_in_viewer(
-                lambda viewer: viewer.show_pair(demo, current.scene, demo_title, neighbour_title)
-            )
         else:
             question.update(
                 f"All {len(queries)} queries answered.  [b]enter[/b] decide  "
@@ -97,7 +83,43 @@ class QueriesScreen(Screen[None]):
             for q in queries
             if q.answer is not None
         ]
-        self.query_one(AnswerTable).show(rows, keep_cursor=keep_cursor)
+        table = self.query_one(AnswerTable)
+        table.show(rows, keep_cursor=keep_cursor)
+        number = table.selected_query() if table.has_focus else None
+        if number is not None:  # changing an answer: keep showing the picked query
+            self.show_query(queries[number - 1], picked=True)
+            question.update(
+                f"Query {number}: does the [b]neighbour[/b] show [b]'{relation}'[/b]?"
+                "  [b]y[/b] / [b]n[/b] change  [b]esc[/b] back"
+            )
+
+    def show_query(self, query: Any, picked: bool = False) -> None:
+        """Show ``query``'s demo and neighbour in the cards (and in the 3-D view)."""
+        session, backend = self.session, self.app.backend
+        demo = session.demos[query.demo_index]
+        demo_title = f"demo {query.demo_index + 1} of {len(session.demos)}"
+        neighbour_title = f"neighbour {query.rank + 1} of demo {query.demo_index + 1}"
+        if picked:
+            neighbour_title = f"query {query.index + 1}: {neighbour_title}"
+        demo_id = session.demo_ids[query.demo_index]
+        self.query_one("#demo-card", SceneCard).show(
+            backend.stored_summary(demo, demo_id, session.preset), demo_title
+        )
+        self.query_one("#neighbour-card", SceneCard).show(
+            backend.stored_summary(query.scene, query.scene_id, session.preset), neighbour_title
+        )
+        self.app.show_in_viewer(
+            lambda viewer: viewer.show_pair(demo, query.scene, demo_title, neighbour_title)
+        )
+
+    def on_data_table_row_highlighted(self, event: AnswerTable.RowHighlighted) -> None:
+        # While the teacher is changing answers, the cards show the picked query's scenes.
+        table = self.query_one(AnswerTable)
+        if not table.has_focus:
+            return
+        number = table.selected_query()
+        if number is not None:
+            self.show_query(self.session.queries[number - 1], picked=True)
 
     def _objects(self, query: Any) -> str:
         summary = self.app.backend.stored_summary(query.scene, query.scene_id, self.session.preset)
@@ -145,12 +167,16 @@ class QueriesScreen(Screen[None]):
         elif table.row_count:
             table.can_focus = True
             table.focus()
+            number = table.selected_query()
+            if number is not None:
+                self.show_query(self.session.queries[number - 1], picked=True)
             self.notify("↑ ↓ pick, y / n change, esc back", timeout=3)
 
     def action_back_to_query(self) -> None:
         # The answers list takes the keys only while the teacher is changing an answer.
         self.set_focus(None)
         self.query_one(AnswerTable).can_focus = False
+        self.refresh_view(keep_cursor=True)
 
     def action_decide(self) -> None:
         if not self.session.finished_asking:
