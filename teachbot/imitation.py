@@ -33,6 +33,35 @@ from teachbot.geometry import DEFAULT_LEAF, ObjectModel, Pose, in_collision, til
 
 Progress = Callable[[int, int], None]
 
+
+@dataclass(frozen=True)
+class SearchStage:
+    """Where a search is, for a person watching it (`search_pose`'s ``stage`` callback).
+
+    Attributes
+    ----------
+    phase : str
+        ``grid`` (describing the grid's poses), ``upright`` (the upright pass), ``refine``
+        (local refinement), or ``feasible`` (walking poses in order of loss: settling,
+        collision and stability checks).
+    done, total : int
+        Poses described (``done`` of ``total`` over all describing phases); in the
+        ``feasible`` walk: poses checked and the most that will be checked.
+    found : int
+        Feasible poses found so far in the current walk (0 while describing).
+    wanted : int
+        How many the walk looks for (it stops once it has them).
+    """
+
+    phase: str
+    done: int
+    total: int
+    found: int = 0
+    wanted: int = 0
+
+
+Stage = Callable[[SearchStage], None]
+
 # How far below the table plane (m) the object's lowest vertex may reach: rounding only.
 TABLE_TOLERANCE = 1e-4
 # Translations per descriptor call: small enough for prompt progress and cancel, large
@@ -617,6 +646,7 @@ def _select_feasible(
     max_checks: int = 1 << 62,
     cancel: threading.Event | None = None,
     require_stable: bool = False,
+    stage: Stage | None = None,
 ) -> tuple[list[Candidate], int]:
     """Walk poses in order of loss; keep the first ``top`` feasible ones.
 
@@ -625,11 +655,16 @@ def _select_feasible(
     """
     found: list[Candidate] = []
     checked = 0
+    limit = min(int(max_checks), int(np.isfinite(loss).sum()))
     for i in order:
         if not np.isfinite(loss[i]) or checked >= max_checks:
             break
-        if cancel is not None and checked % 64 == 0 and cancel.is_set():
+        # Every pose: settling and the stability test take ~10 ms each, so a cancel
+        # is seen within one check.
+        if cancel is not None and cancel.is_set():
             break
+        if stage is not None:
+            stage(SearchStage("feasible", checked, limit, len(found), top))
         checked += 1
         pose = _pose(rotations[rotation_index[i]], translations[i])
         if require_support:
@@ -781,6 +816,7 @@ def search_pose(
     workers: int | None = None,
     chunk: int = DEFAULT_CHUNK,
     max_checks: int = DEFAULT_MAX_CHECKS,
+    stage: Stage | None = None,
 ) -> SearchResult:
     """Find poses of the object that imitate the demonstrations (paper §6.2).
 
@@ -851,8 +887,13 @@ def search_pose(
     progress : callable(done, total), optional
         Called after each chunk of poses (from worker threads); ``done`` reaches ``total``.
     cancel : threading.Event, optional
-        Checked between chunks; when set, the search stops and returns the best feasible
-        poses among those evaluated so far, with ``cancelled=True``.
+        Checked between chunks and before each feasibility check; when set, the search
+        stops and returns the best feasible poses among those evaluated so far, with
+        ``cancelled=True``.
+    stage : callable(SearchStage), optional
+        Told which phase the search is in and how far it got (from the search's threads):
+        at the start of each describing phase and before each pose of a feasibility walk,
+        so a watcher sees the phases after the last described pose too.
     workers : int, optional
         Threads over chunks of translations; default: 1 when the descriptor kernel
         parallelises itself (numba), else the number of cores.
@@ -943,6 +984,8 @@ def search_pose(
     total = grid_total + (_REFINE_ROUNDS * _refine_poses_per_round(_REFINE_SEEDS) if refine else 0)
     timings: dict[str, float] = {}
 
+    if stage is not None:
+        stage(SearchStage("grid", 0, total))
     began = time.perf_counter()
     ev = _evaluate(
         demos,
@@ -996,6 +1039,7 @@ def search_pose(
             max_checks,
             cancel,
             require_stable,
+            stage,
         )
         if require_support:
             chosen = _rescore(chosen, demos, metric, ref_points, obj_points, preset)
@@ -1007,6 +1051,8 @@ def search_pose(
     cancelled = ev.cancelled or bool(cancel is not None and cancel.is_set())
 
     if upright_total and not cancelled:
+        if stage is not None:
+            stage(SearchStage("upright", grid_total - upright_total, total))
         began = time.perf_counter()
         up = _evaluate(
             demos,
@@ -1031,6 +1077,8 @@ def search_pose(
         timings["upright"] = time.perf_counter() - began
 
     if refine and found and not cancelled:
+        if stage is not None:
+            stage(SearchStage("refine", grid_total, total))
         began = time.perf_counter()
         rng = np.random.default_rng([seed, 1])
         batches, extra, _ = _refine(

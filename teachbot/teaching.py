@@ -587,8 +587,9 @@ class TeachingSession:
         """Search the object's pose with the decided metric (`teachbot.imitation.search_pose`).
 
         ``match_tilt``: keep only poses tilted like a demo's object (`demo_tilts`).  The best
-        candidate is stored as the session's result (state ``placed``); a cancelled search
-        that found nothing stores nothing.
+        candidate is stored as the session's result (state ``placed``), replacing an earlier
+        search's result that was not scored (searching again supersedes it); a cancelled
+        search that found nothing stores nothing.
         """
         self._require("decided", "placed", "scored")
         try:
@@ -613,6 +614,7 @@ class TeachingSession:
         if result.poses:
             best = result.poses[0]
             with self.store.transaction() as db:
+                db.execute("DELETE FROM results WHERE session_id = ? AND score IS NULL", (self.id,))
                 db.execute(
                     "INSERT INTO results(session_id, metric_id, reference_model, object_model,"
                     " pose, loss, collision_free, created) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
@@ -630,6 +632,26 @@ class TeachingSession:
                 db.execute("UPDATE sessions SET status = 'placed' WHERE id = ?", (self.id,))
             self._reload()
         return result
+
+    def show_result(self, candidate: Any) -> None:
+        """The teacher is looking at ``candidate`` (another pose of the latest search).
+
+        The session's unscored result becomes that pose, so that the score (and a resume)
+        is about the pose the teacher saw.
+        """
+        self._require("placed")
+        with self.store.transaction() as db:
+            db.execute(
+                "UPDATE results SET pose = ?, loss = ?, collision_free = ?"
+                " WHERE id = (SELECT MAX(id) FROM results WHERE session_id = ?)"
+                " AND score IS NULL",
+                (
+                    json.dumps(candidate.pose.to_json()),
+                    float(candidate.loss),
+                    int(bool(candidate.collision_free)),
+                    self.id,
+                ),
+            )
 
     def score(self, value: float) -> None:
         """The teacher's score of the latest result: 0, 0.5 or 1."""
@@ -650,7 +672,9 @@ class TeachingSession:
     def finish(self) -> Summary:
         """Save: the demos join D; Y grows by demo–demo 1, the answers and valid implications.
 
-        A session still asking with every query answered or skipped is decided first.
+        A session still asking with every query answered or skipped is decided first.  It
+        may finish without a placement ("finish without placing"): its demos and answers
+        join the database all the same; a placement shown but not scored is dropped.
         """
         self._reload()
         if self.state == "asking":
@@ -668,6 +692,7 @@ class TeachingSession:
                 [(d, j, int(y)) for j, y in answers.items() for d in demos], "teacher", self.id
             )
             self.store.add_labels(implied_labels(answers), "implied", self.id)
+            db.execute("DELETE FROM results WHERE session_id = ? AND score IS NULL", (self.id,))
             db.execute(
                 "UPDATE sessions SET status = 'finished', ended = ? WHERE id = ?", (now(), self.id)
             )

@@ -24,6 +24,7 @@ from teachbot.tui.records import (
     SessionRow,
     load_scene_files,
     model_name,
+    score_words,
     summarize_scene,
 )
 
@@ -187,7 +188,7 @@ class TeachBackend:
                 f" ({self.metric_display_name(metric['kind'])}, metric {metric['id']})"
             )
         for result in report["results"][-1:]:
-            score = "not scored" if result["score"] is None else f"score {result['score']:g}"
+            score = score_words(result["score"])
             lines.append(
                 f"placed {model_name(result['object_model'])} by"
                 f" {model_name(result['reference_model'])}: loss {result['loss']:.3f}, {score}"
@@ -227,7 +228,9 @@ class TeachBackend:
                 f" (metric {summary.metric_id})."
             )
         if summary.score is not None:
-            saved.append(f"Your score of the placement: {summary.score:g}.")
+            saved.append(f"Your score of the placement: {score_words(summary.score)}.")
+        else:
+            saved.append("Finished without a placement.")
         scene_ids = self.store.scene_ids(in_database=True)
         relations = {r for r in self.store.scene_relations(scene_ids) if r}
         knows = [
@@ -274,16 +277,32 @@ class TeachBackend:
 
     def unscored_result_line(self, session: TeachingSession) -> str | None:
         """The session's latest placement if it is still to be scored (after a resume)."""
+        stored = self.unscored_result(session)
+        return None if stored is None else stored[0]
+
+    def unscored_result(self, session: TeachingSession) -> tuple[str, Scene, Any] | None:
+        """(line, scene, summary) of the latest placement still to be scored, if any."""
         if session.state != "placed":
             return None
         results = self.store.results(session.id)
         if not results or results[-1]["score"] is not None:
             return None
         result = results[-1]
-        return (
+        line = (
             f"{model_name(result['object_model'])} placed by"
             f" {model_name(result['reference_model'])}, loss {result['loss']:.3f}"
         )
+        scene = Scene(
+            name="placement",
+            reference=Placement(result["reference_model"], Pose.identity()),
+            object=Placement(result["object_model"], Pose(**result["pose"])),
+            relation=session.relation,
+        )
+        try:
+            summary = summarize_scene(scene, preset=session.preset)
+        except InputError:  # a mesh file that is gone: the line alone
+            summary = None
+        return line, scene, summary
 
     @staticmethod
     def display_name(spec: str) -> str:
@@ -297,19 +316,36 @@ class TeachBackend:
         search_options: dict[str, Any],
         progress: Callable[[int, int], None] | None = None,
         cancel: threading.Event | None = None,
+        stage: Callable[[Any], None] | None = None,
     ) -> Placed:
-        """Search where the object goes next to the reference (`TeachingSession.imitate`)."""
+        """Search where the object goes next to the reference (`TeachingSession.imitate`).
+
+        ``stage`` is told the search's phase (`teachbot.imitation.SearchStage`).
+        """
         reference = load_model(reference_spec)
         obj = load_model(object_spec)
-        search = session.imitate(reference, obj, progress=progress, cancel=cancel, **search_options)
-        best = search.best
-        if best is None:
-            return Placed(search, None, None)
+        options = dict(search_options)
+        if stage is not None:
+            options["stage"] = stage
+        search = session.imitate(reference, obj, progress=progress, cancel=cancel, **options)
+        if search.best is None:
+            return Placed(search, None, None, reference_spec, object_spec)
+        scene, summary = self.candidate_view(session, reference_spec, object_spec, search.best)
+        return Placed(search, scene, summary, reference_spec, object_spec)
+
+    def candidate_view(
+        self, session: TeachingSession, reference_spec: str, object_spec: str, candidate: Any
+    ) -> tuple[Scene, Any]:
+        """The scene of one feasible pose, and its summary."""
         scene = Scene(
             name="placement",
             reference=Placement(reference_spec, Pose.identity()),
-            object=Placement(object_spec, best.pose),
+            object=Placement(object_spec, candidate.pose),
             relation=session.relation,
             source=f"session {session.id}",
         )
-        return Placed(search, scene, summarize_scene(scene, preset=session.preset))
+        return scene, summarize_scene(scene, preset=session.preset)
+
+    def show_candidate(self, session: TeachingSession, candidate: Any) -> None:
+        """Record that the teacher looks at ``candidate``: a score is about that pose."""
+        session.show_result(candidate)

@@ -68,11 +68,25 @@ class Placed:
         The two new objects with the object at the best pose (``None``: nothing feasible).
     summary : SceneSummary or None
         Its text summary.
+    reference_spec, object_spec : str
+        The two models searched with (for the scenes of the other feasible poses).
     """
 
     search: Any
     scene: Scene | None
     summary: SceneSummary | None
+    reference_spec: str = ""
+    object_spec: str = ""
+
+
+SCORE_WORDS = {1.0: "good (1)", 0.5: "half right (½)", 0.0: "wrong (0)"}
+
+
+def score_words(score: float | None) -> str:
+    """A placement's score as the teacher gave it: ``good (1)``, ``half right (½)``…"""
+    if score is None:
+        return "not scored"
+    return SCORE_WORDS.get(float(score), f"{score:g}")
 
 
 @dataclass(frozen=True)

@@ -53,7 +53,7 @@ async def test_whole_session_keeping_the_prior(make_app, db_path):
         assert isinstance(app.screen, PlacementScreen)
         await press(pilot, "p")
         assert app.screen.result.scene is not None
-        await press(pilot, "1")
+        await press(pilot, "g")
         assert isinstance(app.screen, SummaryScreen)
         assert "joined the database" in text_of(app.screen, "#summary-saved")
         session_id = app.session.id
@@ -83,7 +83,7 @@ async def test_whole_session_keeping_the_prior(make_app, db_path):
         await settle(pilot)
         assert app.screen.query_one("#session-table").row_count == 1
         details = text_of(app.screen, "#session-details")
-        assert "'high above' taught by ada" in details and "score 1" in details
+        assert "'high above' taught by ada" in details and "good (1)" in details
         await press(pilot, "enter")  # the session's queries and answers
         table = app.screen.query_one("#detail-queries")
         assert table.row_count == queries
@@ -119,7 +119,7 @@ async def test_whole_session_learning_a_local_metric(make_app, db_path, tmp_path
         placed = app.screen.result.scene.object.pose
         demo_tilts = app.session.demo_tilts()
         assert min(abs(float(tilt_degrees(placed.rotation_matrix)) - t) for t in demo_tilts) <= 10
-        await press(pilot, "escape", "5")
+        await press(pilot, "escape", "h")
         assert isinstance(app.screen, SummaryScreen)
         session_id = app.session.id
 
@@ -176,7 +176,7 @@ async def test_quitting_midway_then_resuming_from_the_start_screen(make_app, db_
         assert isinstance(app.screen, QueriesScreen)
         assert app.session.id == session_id
         assert "query 3 of" in text_of(app.screen, "#query-count")
-        await press(pilot, *["y"] * (queries - 2), "enter", "enter", "p", "0")
+        await press(pilot, *["y"] * (queries - 2), "enter", "enter", "p", "w")
         assert isinstance(app.screen, SummaryScreen)
 
     with Store.open(db_path, create=False) as store:
@@ -292,7 +292,7 @@ async def test_quitting_before_the_score_then_scoring_after_resuming(make_app, d
         await settle(pilot)
         assert isinstance(app.screen, PlacementScreen)
         assert "Before you left" in text_of(app.screen, "#placement-status")
-        await press(pilot, "1")
+        await press(pilot, "g")
         assert isinstance(app.screen, SummaryScreen)
 
     with Store.open(db_path, create=False) as store:

@@ -72,7 +72,7 @@ def test_placement_screen(snap_compare, snapshot_app):
 
 def test_summary_screen(snap_compare, snapshot_app):
     app = snapshot_app()
-    keys = (*START, "y", "y", "y", "y", "enter", "enter", "p", "1")
+    keys = (*START, "y", "y", "y", "y", "enter", "enter", "p", "g")
     assert snap_compare(app, terminal_size=(80, 24), run_before=driver(*keys))
 
 

@@ -21,7 +21,8 @@ objects and you score the result.  Every answer is saved as you give it.
 [b]Queries[/b]    y / a  yes   n / x  no   s / space  skip   u / ⌫  undo
            tab  the answers list: ↑ ↓ pick, y / n change, esc back
            enter  decide, once every query is answered
-[b]Placement[/b]  p  place   esc  cancel   1 good   5 half right   0 wrong
+[b]Placement[/b]  p  place   esc  cancel   → ←  browse the poses found
+           g  good (1)   h  half right (½)   w  wrong (0)   f  finish without placing
 [b]Anywhere[/b]   ?  help   q  quit (resume it later)   ctrl+q  quit
 
 [dim]esc, enter or ? closes this help[/]"""

@@ -10,6 +10,8 @@ from textual.containers import Vertical
 from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Header, Static
 
+from teachbot.tui.records import score_words
+
 
 class ReviewScreen(Screen[None]):
     """A table of sessions; the highlighted one's details below it."""
@@ -46,7 +48,7 @@ class ReviewScreen(Screen[None]):
                 f"{row.answered}/{row.queries}",
                 "—" if row.eps_nn is None else f"{row.eps_nn:.0%}",
                 row.decision or "—",
-                "—" if row.score is None else f"{row.score:g}",
+                "—" if row.score is None else score_words(row.score),
                 key=str(row.id),
             )
         if not self.rows:
