@@ -157,6 +157,51 @@ def implied_labels(answers: Mapping[int, bool]) -> list[tuple[int, int, int]]:
     return labels
 
 
+def content_hash(scene: Scene) -> str:
+    """The scene's content hash as the store keeps it (mesh paths made absolute)."""
+    from pathlib import Path
+
+    from teachbot.geometry import BUILTIN_PREFIX
+    from teachbot.scene import Placement
+    from teachbot.store.database import scene_content_hash
+
+    def stored(placement: Placement) -> Placement:
+        model = placement.model
+        if not model.startswith(BUILTIN_PREFIX) and scene.base_dir is not None:
+            model = str((Path(scene.base_dir) / model).resolve())
+        elif not model.startswith(BUILTIN_PREFIX) and Path(model).is_absolute():
+            model = str(Path(model).resolve())
+        return Placement(model, placement.pose)
+
+    return scene_content_hash(Scene(scene.name, stored(scene.reference), stored(scene.object)))
+
+
+def identical_scene_ids(store: Store, hashes: Sequence[str]) -> set[int]:
+    """Ids of stored scenes whose content hash is one of ``hashes``."""
+    found: set[int] = set()
+    for value in set(hashes):
+        found.update(
+            r[0] for r in store.query("SELECT id FROM scenes WHERE content_hash = ?", (value,))
+        )
+    return found
+
+
+def reusable_scenes(store: Store, hashes: Sequence[str], relation: str) -> dict[str, int]:
+    """Stored scenes identical to a demo and of the same relation: hash → the oldest's id.
+
+    Teaching the same demo set twice reuses its scenes instead of storing copies.
+    """
+    reuse: dict[str, int] = {}
+    for value in set(hashes):
+        rows = store.query(
+            "SELECT id FROM scenes WHERE content_hash = ? AND relation = ? ORDER BY id",
+            (value, relation),
+        )
+        if rows:
+            reuse[value] = rows[0][0]
+    return reuse
+
+
 # --------------------------------------------------------------------------- results
 
 
@@ -261,13 +306,27 @@ class TeachingSession:
             raise InputError(f"neighbours per demo must be a positive integer, got {neighbours!r}")
         prior_id, prior = store.prior_metric()
         preset = store.metric_info(prior_id).preset
+        if descriptors is not None:
+            descriptors = np.asarray(descriptors, dtype=np.float64)
+            if descriptors.shape[0] != len(demos):
+                raise InputError(f"{len(demos)} demos but {descriptors.shape[0]} descriptors")
+        # Identical demos (same models and poses) count once.
+        hashes = [content_hash(scene) for scene in demos]
+        keep = [i for i, h in enumerate(hashes) if h not in hashes[:i]]
+        demos = [demos[i] for i in keep]
+        hashes = [hashes[i] for i in keep]
         if descriptors is None:
             demo_X = np.array([scene.descriptor(preset, leaf) for scene in demos])
         else:
-            demo_X = np.asarray(descriptors, dtype=np.float64)
-            if demo_X.shape[0] != len(demos):
-                raise InputError(f"{len(demos)} demos but {demo_X.shape[0]} descriptors")
-        database = store.scene_ids(in_database=True)
+            demo_X = descriptors[keep]
+        in_database = store.scene_ids(in_database=True)
+        # Reused: identical scenes already in D (a copy of an unfinished session's demo
+        # would stay out of D when this session finishes).
+        known = set(in_database)
+        reuse = {h: i for h, i in reusable_scenes(store, hashes, relation).items() if i in known}
+        # Never ask about a scene identical to a demo (it would be a neighbour at distance 0).
+        same = identical_scene_ids(store, hashes)
+        database = [i for i in in_database if i not in same]
         if not database:
             raise InputError(f"{store.path} holds no scenes to ask about")
         X_database = store.descriptors(database, preset, leaf)
@@ -281,10 +340,15 @@ class TeachingSession:
                 (uuid.uuid4().hex, relation, teacher, now(), neighbours, preset, leaf, prior_id),
             ).lastrowid
             demo_ids = [
-                store.add_scene(scene, relation=relation, source="session", session_id=session_id)
-                for scene in demos
+                reuse[h]
+                if h in reuse
+                else store.add_scene(
+                    scene, relation=relation, source="session", session_id=session_id
+                )
+                for scene, h in zip(demos, hashes, strict=True)
             ]
-            store.put_descriptors(demo_ids, demo_X, preset, leaf)
+            new = [i for i, h in enumerate(hashes) if h not in reuse]
+            store.put_descriptors([demo_ids[i] for i in new], demo_X[new], preset, leaf)
             db.execute(
                 "UPDATE sessions SET demos = ? WHERE id = ?", (json.dumps(demo_ids), session_id)
             )
@@ -713,3 +777,75 @@ class TeachingSession:
             self.score_value,
             counts,
         )
+
+
+# --------------------------------------------------------------------------- deleting
+
+
+@dataclass(frozen=True)
+class Deleted:
+    """What `delete_session` removed (row counts by kind)."""
+
+    session_id: int
+    relation: str
+    queries: int
+    labels: int
+    results: int
+    demos: int
+    metrics: int
+
+
+def delete_session(store: Store, session_id: int) -> Deleted:
+    """Remove a session: its queries and answers, labels, results, local metric, and the demos
+    no other session uses.  One transaction; a retrain afterwards no longer sees any of it.
+
+    A demo scene another session shows (as a demo or a query), or that another session's
+    labels use, stays (it passes to the oldest such session when it was this one's).
+    """
+    row = store.session_row(session_id)  # InputError when there is no such session
+    others = [
+        (sid, json.loads(demos))
+        for sid, demos in store.query("SELECT id, demos FROM sessions WHERE id != ?", (session_id,))
+    ]
+    own_scenes = [
+        r[0] for r in store.query("SELECT id FROM scenes WHERE session_id = ?", (session_id,))
+    ]
+    with store.transaction() as db:
+        queries = db.execute("DELETE FROM queries WHERE session_id = ?", (session_id,)).rowcount
+        db.execute("DELETE FROM answer_log WHERE session_id = ?", (session_id,))
+        labels = db.execute("DELETE FROM labels WHERE session_id = ?", (session_id,)).rowcount
+        results = db.execute("DELETE FROM results WHERE session_id = ?", (session_id,)).rowcount
+        removed = 0
+        for scene_id in own_scenes:
+            users = [sid for sid, demos in others if scene_id in demos]
+            users += [
+                r[0]
+                for r in db.execute(
+                    "SELECT session_id FROM queries WHERE scene_id = ?"
+                    " UNION SELECT session_id FROM labels WHERE scene_a = ? OR scene_b = ?",
+                    (scene_id, scene_id, scene_id),
+                ).fetchall()
+                if r[0] is not None
+            ]
+            if users:
+                db.execute("UPDATE scenes SET session_id = ? WHERE id = ?", (min(users), scene_id))
+                continue
+            db.execute("DELETE FROM descriptors WHERE scene_id = ?", (scene_id,))
+            db.execute("DELETE FROM labels WHERE scene_a = ? OR scene_b = ?", (scene_id, scene_id))
+            db.execute("DELETE FROM scenes WHERE id = ?", (scene_id,))
+            removed += 1
+        db.execute("DELETE FROM sessions WHERE id = ?", (session_id,))
+        metrics = 0
+        local = row["local_metric_id"]
+        if local is not None:
+            shared = db.execute(
+                "SELECT COUNT(*) FROM sessions WHERE local_metric_id = ? OR prior_metric_id = ?",
+                (local, local),
+            ).fetchone()[0]
+            used = db.execute(
+                "SELECT COUNT(*) FROM results WHERE metric_id = ?", (local,)
+            ).fetchone()[0]
+            prior = db.execute("SELECT is_prior FROM metrics WHERE id = ?", (local,)).fetchone()
+            if not shared and not used and prior is not None and not prior[0]:
+                metrics = db.execute("DELETE FROM metrics WHERE id = ?", (local,)).rowcount
+    return Deleted(session_id, row["relation"], queries, labels, results, removed, metrics)

@@ -28,6 +28,8 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "eval": ("teachbot.cli.evaluate", "evaluate", "Reproduce the paper's experiments."),
     "dataset": ("teachbot.cli.dataset", "dataset", "Generate, import and preview datasets."),
     "describe": ("teachbot.cli.describe", "describe", "Print the relation descriptor of scenes."),
+    "models": ("teachbot.cli.models", "models", "List the built-in object models."),
+    "scene": ("teachbot.cli.scene", "scene", "Make a scene file by placing an object with keys."),
 }
 
 

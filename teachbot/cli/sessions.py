@@ -1,18 +1,29 @@
-"""``teachbot sessions list`` / ``show ID``: review past teaching sessions."""
+"""``teachbot sessions list`` / ``show ID`` / ``delete ID``: review past teaching sessions."""
 
 from __future__ import annotations
+
+import sys
 
 import click
 from rich.console import Console
 from rich.table import Table
 
 from teachbot.cli.common import db_option, default_db_path, emit_json, info, json_option
+from teachbot.errors import InputError
 from teachbot.store import Store
 from teachbot.store.review import session_report, session_summary
+from teachbot.tui.records import score_words
 
 
 def _percent(value: float | None) -> str:
     return "—" if value is None else f"{value:.0%}"
+
+
+def _short(text: str, width: int) -> str:
+    """Long names shortened in the middle, so a row stays on one line at 80 columns."""
+    from teachbot.tui.records import middle_ellipsis
+
+    return middle_ellipsis(text, width)
 
 
 def _open(db_path) -> Store:
@@ -21,7 +32,7 @@ def _open(db_path) -> Store:
 
 @click.group()
 def sessions() -> None:
-    """Review past teaching sessions (`list`, `show ID`)."""
+    """Review past teaching sessions (`list`, `show ID`, `delete ID`)."""
 
 
 @sessions.command("list")
@@ -43,30 +54,24 @@ def list_sessions(db_path, as_json: bool) -> None:
     if not rows:
         info("no teaching sessions yet: start one with `teachbot teach`")
         return
-    table = Table(title="Teaching sessions")
-    for column in (
-        "id",
-        "relation",
-        "teacher",
-        "status",
-        "started",
-        "answered",
-        "ε_NN",
-        "decision",
-    ):
+    # One line per session at 80 columns: long names shortened in the middle (…).
+    table = Table(title="Teaching sessions", box=None, pad_edge=False, header_style="bold")
+    for column in ("id", "relation", "teacher", "status", "started", "answered", "ε_NN"):
         table.add_column(
-            column, justify="right" if column in ("id", "answered", "ε_NN") else "left"
+            column,
+            justify="right" if column in ("id", "answered", "ε_NN") else "left",
+            no_wrap=True,
         )
     for row in rows:
+        eps = _percent(row["eps_nn"])
         table.add_row(
             str(row["id"]),
-            row["relation"],
-            row["teacher"],
+            _short(row["relation"], 18),
+            _short(row["teacher"], 8),
             row["status"],
-            row["started"][:16].replace("T", " "),
+            row["started"][5:16].replace("T", " "),
             f"{row['answered']}/{row['queries']}",
-            _percent(row["eps_nn"]),
-            row["decision"] or "—",
+            eps if not row["decision"] else f"{eps} {row['decision']}",
         )
     Console().print(table)
 
@@ -108,7 +113,7 @@ def show_session(session_id: int, db_path, as_json: bool) -> None:
         demos.add_column(column)
     for demo in report["demos"]:
         demos.add_row(
-            str(demo["index"]),
+            str(demo["index"] + 1),
             str(demo["scene_id"]),
             demo["name"],
             demo["reference"],
@@ -120,8 +125,8 @@ def show_session(session_id: int, db_path, as_json: bool) -> None:
         queries.add_column(column)
     for q in report["queries"]:
         queries.add_row(
-            str(q["index"]),
-            str(q["demo_index"]),
+            str(q["index"] + 1),
+            str(q["demo_index"] + 1),
             str(q["rank"] + 1),
             f"{q['scene_id']} {q['scene']}",
             q["scene_relation"] or "—",
@@ -133,19 +138,55 @@ def show_session(session_id: int, db_path, as_json: bool) -> None:
         results = Table(title="Imitation results")
         for column in ("#", "reference", "object", "translation", "loss", "free", "score"):
             results.add_column(column)
-        for r in report["results"]:
+        for number, r in enumerate(report["results"], start=1):
             t = ", ".join(f"{v:.3f}" for v in r["pose"]["translation"])
             results.add_row(
-                str(r["id"]),
+                str(number),
                 r["reference_model"],
                 r["object_model"],
                 t,
                 f"{r['loss']:.4f}",
                 "yes" if r["collision_free"] else "no",
-                "—" if r["score"] is None else f"{r['score']:g}",
+                score_words(r["score"]),
             )
         console.print(results)
     if report["labels"]:
         console.print(
             "labels in Y: " + ", ".join(f"{n} {src}" for src, n in sorted(report["labels"].items()))
         )
+
+
+@sessions.command("delete")
+@click.argument("session_id", type=int)
+@click.option("--yes", is_flag=True, help="Delete without asking.")
+@db_option
+def delete_session_command(session_id: int, yes: bool, db_path) -> None:
+    """Delete a session: its answers, labels, results, and the demos no other session uses.
+
+    Asks first unless --yes.  A `teachbot retrain` afterwards no longer sees any of it.
+
+    \b
+    Example:
+      teachbot sessions delete 3
+      teachbot sessions delete 3 --yes
+    """
+    from teachbot.teaching import delete_session
+
+    with _open(db_path) as store:
+        summary = session_summary(store, session_id)  # InputError when there is none
+        what = (
+            f"session {session_id} '{summary['relation']}' by {summary['teacher']}"
+            f" ({summary['status']}, {summary['answered']} of {summary['queries']} answered)"
+        )
+        if not yes:
+            if not sys.stdin.isatty():
+                raise InputError(f"not deleting {what}: confirm with --yes")
+            if not click.confirm(f"Delete {what}?", default=False, err=True):
+                info("nothing deleted")
+                return
+        deleted = delete_session(store, session_id)
+    info(
+        f"deleted {what}: {deleted.queries} queries, {deleted.labels} labels,"
+        f" {deleted.results} results, {deleted.demos} demo scenes"
+        + (f", {deleted.metrics} local metric" if deleted.metrics else "")
+    )

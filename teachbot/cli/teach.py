@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import click
@@ -42,6 +43,26 @@ def open_store_with_progress(path: Path):
 # How `teachbot teach` searches a placement unless --paper-search: as the demos held their
 # objects, and at rest (README, "Placing new objects").
 PLACEMENT_OPTIONS = {"match_tilt": True, "require_support": True, "require_stable": True}
+
+
+def require_terminal() -> None:
+    """The app needs a terminal to read keys from and to draw on (Textual draws on stderr).
+
+    Raises
+    ------
+    InputError
+        When stdin or stderr is not a terminal (a pipe, a file, a CI job).
+    """
+    if not sys.stdin.isatty():
+        raise InputError(
+            "teachbot teach needs a terminal to read keys from (stdin is not a TTY);"
+            " for scripts use `teachbot imitate`"
+        )
+    if not sys.stderr.isatty():
+        raise InputError(
+            "teachbot teach draws on stderr, which is redirected: keep stderr on the"
+            " terminal (see `teachbot teach --help` to keep a log)"
+        )
 
 
 def load_demo_files(paths: tuple[Path, ...]):
@@ -99,7 +120,11 @@ def teach(
     one, let it place two new objects, score the result and save.  Quitting mid-session
     keeps every answer: the start screen (or --resume) continues it.  The placement keeps
     the object tilted as the demos held theirs and at rest (settled, not tipping over);
-    --paper-search turns that off.
+    --paper-search turns that off.  The app draws on the terminal through stderr, so
+    stderr must stay on the terminal; to keep a log, record the session instead, e.g.
+    `script -c "teachbot teach" teach.log`.  Pictures of the scenes use the terminal's
+    graphics (Kitty, Sixel) or coloured half blocks; TEACHBOT_PICTURES=blocks forces half
+    blocks, TEACHBOT_PICTURES=off turns them off.
 
     \b
     Examples:
@@ -114,6 +139,7 @@ def teach(
         raise InputError("--resume continues a stored session; it takes no --demos")
     if review and (demos or resume):
         raise InputError("--review opens on past sessions; it takes no --demos or --resume")
+    require_terminal()
     path = db_path or default_db_path()
     info(f"teachbot teach: opening {path}…")
     store = open_store_with_progress(path)
@@ -134,8 +160,12 @@ def teach(
         review=review,
         search_options={} if paper_search else dict(PLACEMENT_OPTIONS),
     )
+    app = TeachApp(TeachBackend(store), viewer, options)
     try:
-        TeachApp(TeachBackend(store), viewer, options).run()
+        app.run()
     finally:
         viewer.close()
         store.close()
+    hint = app.resume_hint()
+    if hint:
+        info(hint)

@@ -82,7 +82,10 @@ class TeachApp(App[None]):
         from teachbot.tui.screens.review import ReviewScreen
         from teachbot.tui.screens.start import StartScreen
 
-        self.sub_title = self.backend.database_path_text()
+        # The 3-D view's address stays in the header on every screen (a resume skips the
+        # start screen, which also shows it).
+        url = getattr(self.viewer, "url", None)
+        self.sub_title = f"3-D view {url}" if url else self.backend.database_path_text()
         # With --demos or --resume the session's own screen comes first (no start screen
         # underneath: it would be torn down while still mounting).
         if self.options.review:
@@ -103,6 +106,22 @@ class TeachApp(App[None]):
                 self.notify("No unfinished session to resume.", severity="warning")
         else:
             self.push_screen(StartScreen())
+
+    def resume_hint(self) -> str | None:
+        """After quitting mid-session: how to continue it (printed on the terminal)."""
+        session = self.session
+        if session is None:
+            return None
+        try:
+            state = session.state
+        except Exception:  # the database is closed or the session deleted meanwhile
+            return None
+        if state == "finished":
+            return None
+        return (
+            f"Session {session.id} '{session.relation}' is saved ({state});"
+            " `teachbot teach --resume` continues it."
+        )
 
     def viewer_line(self) -> str:
         """Where the 3-D view is, or why there is none."""

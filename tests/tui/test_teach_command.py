@@ -14,6 +14,7 @@ def captured(monkeypatch):
     """Replace `TeachApp.run` by a recorder of the app it would have run."""
     apps: list[TeachApp] = []
     monkeypatch.setattr(TeachApp, "run", lambda self, *a, **k: apps.append(self))
+    monkeypatch.setattr("teachbot.cli.teach.require_terminal", lambda: None)  # tests have none
     return apps
 
 
@@ -129,3 +130,38 @@ def test_first_use_builds_the_database_with_progress(captured, tmp_path, monkeyp
     assert "built-in database ready" in capsys.readouterr().err
     (app,) = captured
     assert app.backend.path == path
+
+
+def test_without_a_terminal_it_says_so_and_exits_2(db_path, tmp_path):
+    import subprocess
+    import sys
+
+    # stdin from /dev/null: the app would wait for keys forever.
+    done = subprocess.run(
+        [sys.executable, "-m", "teachbot", "teach", "--db", str(db_path), "--no-viewer"],
+        stdin=subprocess.DEVNULL,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error:") and "terminal" in lines[0]
+
+
+def test_quitting_mid_session_says_how_to_resume(captured, db_path, capsys, monkeypatch):
+    from teachbot.store import Store
+    from teachbot.teaching import TeachingSession
+
+    def run_and_leave_a_session(self, *args, **kwargs):
+        from tui_scenes import demo_sets
+
+        store = Store.open(db_path, create=False)
+        self.session = TeachingSession.start(store, "high above", "ada", demo_sets()[0].scenes, 3)
+        store.close()
+
+    monkeypatch.setattr(TeachApp, "run", run_and_leave_a_session)
+    main(["teach", "--db", str(db_path), "--no-viewer"])
+    err = capsys.readouterr().err
+    assert "teachbot teach --resume" in err and "'high above'" in err
