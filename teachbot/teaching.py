@@ -849,3 +849,32 @@ def delete_session(store: Store, session_id: int) -> Deleted:
             if not shared and not used and prior is not None and not prior[0]:
                 metrics = db.execute("DELETE FROM metrics WHERE id = ?", (local,)).rowcount
     return Deleted(session_id, row["relation"], queries, labels, results, removed, metrics)
+
+
+# --------------------------------------------------------------------------- demo sets
+
+
+def demo_relations(
+    store: Store, demos: Sequence[Scene], k: int = 5, leaf: float = DEFAULT_LEAF
+) -> list[str | None]:
+    """What each demo looks like to the robot: the most common relation among its ``k``
+    nearest scenes of D under the prior metric (``None`` when D has no relation names).
+
+    Demos of one relation usually look alike; demos that look like different relations were
+    probably not meant to be taught together.
+    """
+    prior_id, prior = store.prior_metric()
+    preset = store.metric_info(prior_id).preset
+    database = store.scene_ids(in_database=True)
+    if not database or not demos:
+        return [None] * len(demos)
+    X = np.array([scene.descriptor(preset, leaf) for scene in demos])
+    _, indices = prior.kneighbors(
+        X, store.descriptors(database, preset, leaf), min(k, len(database))
+    )
+    relations = store.scene_relations(database)
+    looks = []
+    for row in indices:
+        names = [relations[i] for i in row if relations[i]]
+        looks.append(max(sorted(set(names)), key=names.count) if names else None)
+    return looks

@@ -21,9 +21,11 @@ from teachbot.errors import InputError
 from teachbot.scene import Scene
 from teachbot.tui import pictures  # noqa: F401  (asks the terminal before Textual starts)
 from teachbot.tui.backend import TeachBackend
+from teachbot.tui.records import middle_ellipsis
 from teachbot.viewer.picture import PictureCache
 
 T = TypeVar("T")
+SUB_TITLE_WIDTH = 44  # what the header has left at 80 columns after the title and icons
 
 
 @dataclass
@@ -85,7 +87,8 @@ class TeachApp(App[None]):
         # The 3-D view's address stays in the header on every screen (a resume skips the
         # start screen, which also shows it).
         url = getattr(self.viewer, "url", None)
-        self.sub_title = f"3-D view {url}" if url else self.backend.database_path_text()
+        where = f"3-D view {url}" if url else self.backend.database_path_text()
+        self.sub_title = middle_ellipsis(where, SUB_TITLE_WIDTH)
         # With --demos or --resume the session's own screen comes first (no start screen
         # underneath: it would be torn down while still mounting).
         if self.options.review:

@@ -8,6 +8,7 @@ the store themselves (the records live in `teachbot.tui.records`).
 from __future__ import annotations
 
 import getpass
+import json
 import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -49,6 +50,77 @@ def builtin_demo_sets(per_relation: int = DEMOS_PER_RELATION, seed: int = 0) -> 
     return sets
 
 
+DEMO_CACHE_FORMAT = "teachbot-demo-sets/1"
+
+
+def _demo_fingerprint(per_relation: int, seed: int) -> str:
+    """What the built-in demo sets depend on: the dataset code, and which demos are taken."""
+    import hashlib
+
+    import teachbot.datasets
+
+    digest = hashlib.sha256(f"{DEMO_CACHE_FORMAT} {per_relation} {seed}".encode())
+    for source in sorted(Path(teachbot.datasets.__file__).parent.glob("*.py")):
+        digest.update(source.read_bytes())
+    return digest.hexdigest()
+
+
+def cached_demo_sets(
+    cache: Path | None, per_relation: int = DEMOS_PER_RELATION, seed: int = 0
+) -> list[DemoSet]:
+    """`builtin_demo_sets`, kept in a JSON file beside the database after the first time.
+
+    Generating them means generating the synthetic dataset (~5 s); read back they take a
+    fraction of a second.  The file is rebuilt when the dataset code changes, and ignored
+    (and rewritten) when it cannot be read or is not a demo-set file.
+    """
+    from teachbot.scene import scene_from_json
+
+    key = _demo_fingerprint(per_relation, seed)
+    if cache is not None and cache.is_file():
+        try:
+            data = json.loads(cache.read_text(encoding="utf-8"))
+            if data.get("format") == DEMO_CACHE_FORMAT and data.get("key") == key:
+                return [
+                    DemoSet(
+                        item["title"],
+                        item["relation"],
+                        [scene_from_json(scene, cache) for scene in item["scenes"]],
+                    )
+                    for item in data["sets"]
+                ]
+        except (OSError, ValueError, KeyError, TypeError, InputError):
+            pass  # unreadable or foreign: generate again and replace it
+    sets = builtin_demo_sets(per_relation, seed)
+    if cache is not None:
+        payload = {
+            "format": DEMO_CACHE_FORMAT,
+            "key": key,
+            "sets": [
+                {
+                    "title": item.title,
+                    "relation": item.relation,
+                    "scenes": [scene.to_json() for scene in item.scenes],
+                }
+                for item in sets
+            ],
+        }
+        try:
+            partial = cache.with_name(cache.name + ".tmp")
+            partial.write_text(json.dumps(payload), encoding="utf-8")
+            partial.replace(cache)
+        except OSError:
+            pass  # a read-only folder: generate each time
+    return sets
+
+
+def demo_cache_path(database: Path) -> Path | None:
+    """Where the built-in demo sets are kept for a database file (None: not a file)."""
+    if not database.parent.is_dir():
+        return None
+    return database.with_name(database.name + ".demos.json")
+
+
 class TeachBackend:
     """The store and teaching calls behind the teaching app.
 
@@ -57,14 +129,14 @@ class TeachBackend:
     store : teachbot.store.Store
         The open database.
     demo_sets : callable, optional
-        Returns the built-in demo sets (default: `builtin_demo_sets`; it generates the
-        synthetic dataset, so the start screen calls it in a worker).
+        Returns the built-in demo sets (default: `cached_demo_sets`, kept beside the
+        database after the first start; the start screen calls it in a worker).
     """
 
     def __init__(self, store: Any, demo_sets: Callable[[], list[DemoSet]] | None = None) -> None:
         self.store = store
         self.path = Path(store.path)
-        self._demo_sets = demo_sets or builtin_demo_sets
+        self._demo_sets = demo_sets or (lambda: cached_demo_sets(demo_cache_path(self.path)))
         self._summaries: dict[Any, SceneSummary] = {}
 
     # ------------------------------------------------------------------ database
@@ -104,6 +176,23 @@ class TeachBackend:
         """The relation named in the demo files, else ``new relation``."""
         names = {scene.relation for scene in demos if scene.relation}
         return names.pop() if len(names) == 1 else "new relation"
+
+    def demo_warning(self, demos: Sequence[Scene]) -> str | None:
+        """A warning when the demos disagree: by their files' names, or by the prior metric."""
+        from teachbot.teaching import demo_relations
+
+        names = sorted({scene.relation for scene in demos if scene.relation})
+        if len(names) > 1:
+            return (
+                f"These demos name {len(names)} relations ({', '.join(names)}):"
+                " a session teaches one."
+            )
+        looks = demo_relations(self.store, demos)
+        seen = sorted({look for look in looks if look})
+        if len(seen) > 1:
+            detail = ", ".join(f"demo {i + 1} like '{look}'" for i, look in enumerate(looks))
+            return f"The demos look like different relations to the robot ({detail})."
+        return None
 
     @staticmethod
     def default_teacher() -> str:
@@ -251,14 +340,17 @@ class TeachBackend:
     def default_new_objects(self, session: TeachingSession) -> tuple[str, str]:
         """Two library objects to offer first: new ones, of the kinds the first demo used.
 
-        A demo of a can in a cup suggests another can and another cup; objects that a demo
-        already shows are passed over while others of their kind are left.
+        A demo of a can in a cup suggests another can and another cup; objects that any of
+        the session's scenes (demos and neighbours) show are passed over while others of
+        their kind are left.
         """
         from teachbot.datasets.objects import object_kind
 
         specs = [f"builtin:{name}" for name in self.object_names()]
         demos = session.demos
-        used = {s.reference.model for s in demos} | {s.object.model for s in demos}
+        # New to the session: in none of its scenes, demos or neighbours asked about.
+        scenes = [*demos, *(q.scene for q in session.queries)]
+        used = {s.reference.model for s in scenes} | {s.object.model for s in scenes}
 
         def pick(model: str, taken: set[str]) -> str:
             kind = object_kind(model)

@@ -171,7 +171,7 @@ async def test_quitting_midway_then_resuming_from_the_start_screen(make_app, db_
     app = make_app()
     async with app.run_test(size=(80, 24)) as pilot:
         await settle(pilot)
-        assert "press r to resume" in text_of(app.screen, "#resume-offer")
+        assert "r resumes" in text_of(app.screen, "#resume-offer")
         await press(pilot, "r")
         assert isinstance(app.screen, QueriesScreen)
         assert app.session.id == session_id

@@ -23,7 +23,7 @@ objects and you score the result.  Every answer is saved as you give it.
            enter  decide, once every query is answered
 [b]Placement[/b]  p  place   esc  cancel   → ←  browse the poses found
            g  good (1)   h  half right (½)   w  wrong (0)   f  finish without placing
-[b]Anywhere[/b]   ?  help   q  quit (resume it later)   ctrl+q  quit
+[b]Anywhere[/b]   ?  help   q  quit (resume it later; ctrl+q while typing a name)
 
 [dim]esc, enter or ? closes this help[/]"""
 
@@ -32,7 +32,8 @@ class HelpScreen(ModalScreen[None]):
     """The key reference."""
 
     BINDINGS: ClassVar[list[BindingType]] = [
-        Binding("escape,enter,question_mark,q", "dismiss", "close")
+        Binding("escape,enter,question_mark", "dismiss", "close"),
+        Binding("q", "app.quit", "quit"),
     ]
 
     def compose(self) -> ComposeResult:

@@ -12,6 +12,7 @@ from textual.screen import Screen
 from textual.widgets import Footer, Header, Static
 
 from teachbot.errors import InputError
+from teachbot.tui.records import middle_ellipsis
 from teachbot.tui.widgets import AnswerTable, QueryProgress, SceneCard, answer_text
 
 
@@ -38,6 +39,8 @@ class QueriesScreen(Screen[None]):
         Binding("question_mark", "help", "help"),
         Binding("q", "app.quit", "quit"),
     ]
+
+    _changing = False  # the answers list has the keys: the cards show the picked query
 
     def compose(self) -> ComposeResult:
         yield Header()
@@ -69,7 +72,7 @@ class QueriesScreen(Screen[None]):
         position = (current.index + 1) if current is not None else len(queries)
         self.query_one(QueryProgress).show(position, len(queries), answered, eps_text(session))
         question = self.query_one("#question", Static)
-        relation = session.relation
+        relation = middle_ellipsis(session.relation, 36)  # the question stays on one line
         if current is not None:
             self.show_query(current)
             question.update(f"Does the [b]neighbour[/b] show [b]'{relation}'[/b] like the demo?")
@@ -85,7 +88,7 @@ class QueriesScreen(Screen[None]):
         ]
         table = self.query_one(AnswerTable)
         table.show(rows, keep_cursor=keep_cursor)
-        number = table.selected_query() if table.has_focus else None
+        number = table.selected_query() if self._changing else None
         if number is not None:  # changing an answer: keep showing the picked query
             self.show_query(queries[number - 1], picked=True)
             question.update(
@@ -115,7 +118,7 @@ class QueriesScreen(Screen[None]):
     def on_data_table_row_highlighted(self, event: AnswerTable.RowHighlighted) -> None:
         # While the teacher is changing answers, the cards show the picked query's scenes.
         table = self.query_one(AnswerTable)
-        if not table.has_focus:
+        if not self._changing:
             return
         number = table.selected_query()
         if number is not None:
@@ -123,7 +126,7 @@ class QueriesScreen(Screen[None]):
 
     def _objects(self, query: Any) -> str:
         summary = self.app.backend.stored_summary(query.scene, query.scene_id, self.session.preset)
-        return f"{summary.reference} ← {summary.object}"
+        return middle_ellipsis(f"{summary.object} by the {summary.reference}", 36)
 
     # ------------------------------------------------------------------ actions
 
@@ -165,6 +168,7 @@ class QueriesScreen(Screen[None]):
         if table.has_focus:
             self.action_back_to_query()
         elif table.row_count:
+            self._changing = True
             table.can_focus = True
             table.focus()
             number = table.selected_query()
@@ -174,6 +178,7 @@ class QueriesScreen(Screen[None]):
 
     def action_back_to_query(self) -> None:
         # The answers list takes the keys only while the teacher is changing an answer.
+        self._changing = False
         self.set_focus(None)
         self.query_one(AnswerTable).can_focus = False
         self.refresh_view(keep_cursor=True)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any, ClassVar
 
+from rich.markup import escape
 from textual.app import ComposeResult
 from textual.binding import Binding, BindingType
 from textual.containers import Horizontal, Vertical
@@ -13,6 +14,8 @@ from textual.widgets.option_list import Option
 
 from teachbot.errors import InputError
 from teachbot.scene import Scene
+from teachbot.tui.records import middle_ellipsis
+from teachbot.tui.widgets import FitLabel
 
 
 class StartScreen(Screen[None]):
@@ -23,6 +26,8 @@ class StartScreen(Screen[None]):
         Binding("v", "review", "past sessions"),
         Binding("question_mark", "help", "help"),
         Binding("escape", "focus_demos", "demos", show=False),
+        # Not a priority binding: in the name fields q is a letter (ctrl+q quits there).
+        Binding("q", "app.quit", "quit"),
     ]
 
     def __init__(self) -> None:
@@ -36,9 +41,9 @@ class StartScreen(Screen[None]):
         yield Header()
         with Vertical(id="start"):
             for line in app.backend.database_lines():
-                yield Label(line, classes="info-line")
-            yield Label(app.viewer_line(), classes="info-line", id="viewer-line")
-            yield Static("", id="resume-offer")
+                yield FitLabel(line, classes="info-line")
+            yield FitLabel(app.viewer_line(), classes="info-line", id="viewer-line")
+            yield FitLabel("", id="resume-offer")
             yield Label("[b]Demonstrations[/b] — pick a built-in set (enter) or load files below")
             yield OptionList(id="demo-sets", compact=True)
             with Horizontal(classes="field-row"):
@@ -67,8 +72,7 @@ class StartScreen(Screen[None]):
         self.refresh_resume_offer()
         demo_list.focus()
         self._set_status(
-            "Choose demonstrations, name the relation, then enter on the teacher."
-            "  [dim]ctrl+q quits[/]"
+            "Pick demos, name the relation, enter on the teacher starts.  [dim]q quits[/]"
         )
         app.run_blocking(
             app.backend.demo_sets,
@@ -97,12 +101,14 @@ class StartScreen(Screen[None]):
     def refresh_resume_offer(self) -> None:
         """Offer the newest unfinished session, if there is one."""
         self._unfinished = self.app.backend.unfinished_sessions()
-        offer = self.query_one("#resume-offer", Static)
+        offer = self.query_one("#resume-offer", FitLabel)
         if self._unfinished:
             row = self._unfinished[0]
-            offer.update(
-                f"[b]Unfinished:[/b] session {row.id} '{row.relation}' by {row.teacher}, "
-                f"{row.answered} of {row.queries} answered — press [b]r[/b] to resume"
+            relation = middle_ellipsis(row.relation, 24)
+            offer.set_text(
+                f"Unfinished: session {row.id} '{relation}' ({row.answered} of {row.queries}"
+                " answered) — r resumes",
+                style="bold",
             )
             offer.display = True
         else:
@@ -132,12 +138,25 @@ class StartScreen(Screen[None]):
             relation = self.app.backend.default_relation_name(self._demos)
             if relation != "new relation" or not self.query_one("#relation", Input).value:
                 self.query_one("#relation", Input).value = relation
-            self._set_status(f"Loaded {len(self._demos)} scene(s) from {event.value}.")
+            loaded = f"Loaded {len(self._demos)} scene(s) from {escape(event.value)}."
+            self._set_status(loaded)
             self.query_one("#relation", Input).focus()
+            demos = self._demos
+            self.app.run_blocking(
+                lambda: self.app.backend.demo_warning(demos),
+                lambda warning: self._warn(demos, warning, loaded),
+                name="demo-check",
+            )
         elif event.input.id == "relation":
             self.query_one("#teacher", Input).focus()
         elif event.input.id == "teacher":
             self.start()
+
+    def _warn(self, demos: list[Scene], warning: str | None, loaded: str) -> None:
+        if warning is None or demos is not self._demos or not self.is_attached:
+            return
+        self._set_status(f"{loaded}  [yellow]{escape(warning)}[/]")
+        self.notify(warning, title="demos", severity="warning", timeout=8)
 
     def start(self) -> None:
         """Start the session with the chosen demos and names."""

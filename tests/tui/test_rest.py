@@ -1,0 +1,177 @@
+"""The rest of the teacher's list: q everywhere, the picked query's scenes, demo warnings,
+built-in demo sets kept beside the database, new objects, nothing cut at 80×24."""
+
+from __future__ import annotations
+
+import json
+
+from rich.cells import cell_len
+from textual.widgets import Label, Static
+from tui_helpers import run_async, settle
+
+from teachbot.tui.backend import cached_demo_sets, demo_cache_path
+from teachbot.tui.screens.placement import PlacementScreen
+from teachbot.tui.screens.queries import QueriesScreen
+from teachbot.tui.screens.start import StartScreen
+from teachbot.tui.widgets import FitLabel, SceneCard
+
+
+async def press(pilot, *keys: str) -> None:
+    for key in keys:
+        await pilot.press(key)
+        await settle(pilot)
+
+
+def assert_nothing_cut(screen) -> None:
+    """Every one-line text fits its width (long names are shortened with … instead)."""
+    for widget in screen.query(Static).results():
+        if not widget.display or widget.region.width == 0:
+            continue
+        if widget.region.height != 1 and not isinstance(widget, Label | FitLabel):
+            continue  # several lines: wrapping is its layout
+        width = widget.content_size.width
+        for line in str(widget.render()).splitlines():
+            assert cell_len(line) <= width, f"cut: {line!r} in {width} columns ({widget})"
+
+
+@run_async
+async def test_q_quits_on_the_start_screen(make_app):
+    app = make_app()
+    async with app.run_test(size=(80, 24)) as pilot:
+        await settle(pilot)
+        assert isinstance(app.screen, StartScreen)
+        await pilot.press("q")
+        await pilot.pause()
+        assert not app.is_running
+
+
+@run_async
+async def test_q_types_into_the_name_fields(make_app):
+    app = make_app()
+    async with app.run_test(size=(80, 24)) as pilot:
+        await settle(pilot)
+        app.screen.query_one("#relation").focus()
+        await pilot.press("ctrl+u", "q")
+        await pilot.pause()
+        assert app.is_running and app.screen.query_one("#relation").value == "q"
+
+
+@run_async
+async def test_changing_an_answer_shows_that_querys_scenes(make_app):
+    app = make_app()
+    async with app.run_test(size=(80, 24)) as pilot:
+        await settle(pilot)
+        await press(pilot, "enter", "enter", "enter", "y", "n", "y")
+        assert isinstance(app.screen, QueriesScreen)
+        neighbour = app.screen.query_one("#neighbour-card", SceneCard)
+        await press(pilot, "tab")  # the answers list, on the last answer (query 3)
+        assert neighbour.words.startswith("query 3:")
+        await press(pilot, "up")
+        assert neighbour.words.startswith("query 2:")
+        query = app.session.queries[1]
+        assert neighbour.query_one("ScenePicture")._scene is query.scene
+        await press(pilot, "y")  # changed; still showing query 2
+        assert app.session.queries[1].answer is True
+        assert neighbour.words.startswith("query 2:")
+        await press(pilot, "escape")  # back to the current query
+        assert not neighbour.words.startswith("query")
+
+
+def test_demo_sets_are_kept_beside_the_database(tmp_path, monkeypatch):
+    from tui_scenes import demo_sets
+
+    import teachbot.tui.backend as backend
+
+    calls = []
+
+    def generate(per_relation, seed):
+        calls.append(1)
+        return demo_sets()
+
+    monkeypatch.setattr(backend, "builtin_demo_sets", generate)
+    cache = demo_cache_path(tmp_path / "teachbot.sqlite")
+    first = cached_demo_sets(cache)
+    again = cached_demo_sets(cache)
+    assert len(calls) == 1  # the second start reads the file
+    assert [s.title for s in again] == [s.title for s in first]
+    assert [x.to_json() for x in again[0].scenes] == [x.to_json() for x in first[0].scenes]
+    cache.write_text("{not json")
+    assert [s.title for s in cached_demo_sets(cache)] == [s.title for s in first]
+    assert len(calls) == 2 and json.loads(cache.read_text())["format"]
+    data = json.loads(cache.read_text())
+    data["key"] = "made with other dataset code"
+    cache.write_text(json.dumps(data))
+    cached_demo_sets(cache)
+    assert len(calls) == 3
+
+
+def test_demos_of_different_relations_are_warned_about(make_app, db_path):
+    from tui_scenes import demo_sets
+
+    from teachbot.store import Store
+    from teachbot.tui.backend import TeachBackend
+
+    sets = demo_sets()
+    with Store.open(db_path, create=False) as store:
+        backend = TeachBackend(store, demo_sets=demo_sets)
+        mixed = [sets[0].scenes[0], sets[1].scenes[0]]
+        warning = backend.demo_warning(mixed)
+        assert warning is not None and "high above" in warning and "diagonal" in warning
+        assert backend.default_relation_name(mixed) == "new relation"
+        assert backend.default_relation_name(sets[0].scenes) == "high above"
+        # Unnamed demos are judged by the prior metric: two scenes of D of different
+        # relations look like different relations, two of one relation do not.
+        ids = store.scene_ids(in_database=True)
+        relations = store.scene_relations(ids)
+        on_top = [store.scene(i) for i, r in zip(ids, relations, strict=True) if r == "on top"]
+        beside = [store.scene(i) for i, r in zip(ids, relations, strict=True) if r == "next to"]
+        for scene in (*on_top, *beside):
+            scene.relation = None
+        warning = backend.demo_warning([on_top[0], beside[0]])
+        assert warning is not None and "look like different relations" in warning
+        assert "'on top'" in warning and "'next to'" in warning
+        assert backend.demo_warning(on_top[:2]) is None
+
+
+def test_new_objects_are_in_none_of_the_sessions_scenes(make_app, db_path, monkeypatch):
+    from tui_scenes import OBJECTS, REFERENCES, demo_sets
+
+    from teachbot.store import Store
+    from teachbot.teaching import TeachingSession
+    from teachbot.tui.backend import TeachBackend
+
+    with Store.open(db_path, create=False) as store:
+        backend = TeachBackend(store, demo_sets=demo_sets)
+        monkeypatch.setattr(backend, "object_names", lambda: [*REFERENCES, *OBJECTS])
+        session = TeachingSession.start(store, "high above", "ada", demo_sets()[0].scenes, 3)
+        scenes = [*session.demos, *(q.scene for q in session.queries)]
+        used = {s.reference.model for s in scenes} | {s.object.model for s in scenes}
+        reference, obj = backend.default_new_objects(session)
+        free = {f"builtin:{n}" for n in (*REFERENCES, *OBJECTS)} - used
+        assert reference != obj
+        assert {reference, obj} & used == {reference, obj} - free  # new ones whenever any is
+
+
+@run_async
+async def test_nothing_is_cut_at_80x24(make_app):
+    from tui_scenes import demo_sets
+
+    sets = demo_sets()
+    for scene in sets[0].scenes:
+        scene.name = "a scene with a name far too long for any column " * 2
+    app = make_app(relation="a relation whose name is much longer than the screen is wide")
+    async with app.run_test(size=(80, 24)) as pilot:
+        await settle(pilot)
+        assert_nothing_cut(app.screen)
+        await press(pilot, "enter")
+        app.screen.query_one("#relation").value = "a relation whose name is much longer than wide"
+        await press(pilot, "enter", "enter", "y", "n")
+        assert isinstance(app.screen, QueriesScreen)
+        assert_nothing_cut(app.screen)
+        await press(pilot, *["y"] * len(app.session.queries), "enter", "enter")
+        assert isinstance(app.screen, PlacementScreen)
+        assert_nothing_cut(app.screen)
+        title = app.screen.query_one("#placement-title", FitLabel)
+        assert "…" in str(title.render()) and str(title.render()).endswith("holds")
+        await press(pilot, "p")
+        assert_nothing_cut(app.screen)
