@@ -4,7 +4,9 @@ A teaching session on the built-in ``upside_down_on_top`` demos (oracle answers)
 placement search as `teachbot teach` runs it (the demos' tilts, settled, at rest), cancelled
 from another thread at given moments: while describing the grid and during the feasibility
 walk (settling and stability checks).  Measures the time from setting the cancel event to
-the search returning.  Also prints how long each phase ran without a cancel.
+the search thread returning (the app itself gives the screen back at once on esc and shows
+the search's best pose so far when the thread returns).  Also prints how long each phase
+ran without a cancel.
 
 Run:  python benchmarks/teach_cancel.py [--db PATH]
 Writes benchmarks/results/teach_cancel.json.  The database is copied, so no session is added.

@@ -160,3 +160,35 @@ async def test_finishing_without_placing_after_a_resume(make_app, db_path):
         assert isinstance(app.screen, SummaryScreen)
     with Store.open(db_path, create=False) as store:
         assert store.session_row(session_id)["status"] == "finished"
+
+
+@run_async
+async def test_esc_frees_the_screen_even_during_a_long_check(make_app):
+    app = make_app()
+    async with app.run_test(size=(80, 24)) as pilot:
+        await to_placement(pilot)
+        calls: list = []
+
+        def stuck(session, reference_spec, object_spec, options, progress, cancel, stage):
+            calls.append(1)
+            stage(SearchStage("feasible", 0, 100, 0, 20))
+            time.sleep(1.5)  # one stability test of a big object, deaf to the cancel
+            search = SearchResult(poses=[], evaluated=10, seconds=1.5, cancelled=cancel.is_set())
+            return Placed(search, None, None, reference_spec, object_spec)
+
+        app.backend.place = stuck
+        await pilot.press("p")
+        await asyncio.sleep(0.3)
+        await pilot.press("escape")
+        await pilot.pause()
+        # At once, not after the check: the screen says so and takes keys again.
+        assert str(app.screen.query_one("#placement-status").render()).startswith(
+            "Search cancelled"
+        )
+        assert app.screen.cancel_seconds is not None and app.screen.cancel_seconds < 1.0
+        await pilot.press("p")  # a new search starts while the old thread finishes
+        await pilot.pause()
+        assert len(calls) == 2
+        await settle(pilot)
+        # Only the newer search's outcome is shown.
+        assert app.screen.result is not None and app.screen.watch.cancelled_at is None

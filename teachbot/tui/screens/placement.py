@@ -248,7 +248,17 @@ class PlacementScreen(Screen[None]):
                 stage=watch.stage,
             )
 
-        self.app.run_blocking(work, self.show_result, name="place", failed=self._search_failed)
+        self.app.run_blocking(
+            work,
+            lambda placed: self._search_done(watch, placed),
+            name="place",
+            failed=lambda exc: self._search_failed(watch, exc),
+        )
+
+    def _search_done(self, watch: SearchWatch, placed: Any) -> None:
+        # A search the teacher cancelled and then replaced by a new one: nothing to show.
+        if watch is self.watch:
+            self.show_result(placed)
 
     def _tick(self) -> None:
         watch = self.watch
@@ -275,7 +285,9 @@ class PlacementScreen(Screen[None]):
         # Enter in a file field places: "p" would be typed into the field.
         self.action_place()
 
-    def _search_failed(self, exc: BaseException) -> None:
+    def _search_failed(self, watch: SearchWatch, exc: BaseException) -> None:
+        if watch is not self.watch:
+            return
         self._cancel = None
         self.query_one("#search-row").display = False
         self.query_one("#search-line").display = False
@@ -286,14 +298,28 @@ class PlacementScreen(Screen[None]):
             self._cancel.set()
 
     def action_cancel(self) -> None:
+        """Stop the search; the screen is the teacher's again at once.
+
+        One feasibility check (a stability test of a large object) can take seconds: the
+        search thread stops after it, and its best pose so far is shown when it arrives —
+        unless the teacher has started another search meanwhile.
+        """
         if self._cancel is None:
             self.set_focus(None)
             return
         self._cancel.set()
-        if self.watch is not None and self.watch.cancelled_at is None:
-            self.watch.cancelled_at = time.perf_counter()
-        self._status("Cancelling the search…")
-        self._tick()
+        self._cancel = None
+        watch = self.watch
+        if watch is not None and watch.cancelled_at is None:
+            watch.cancelled_at = time.perf_counter()
+        self.query_one("#search-row").display = False
+        self.query_one("#search-line").display = False
+        self._status(
+            "Search cancelled.  [b]p[/b] searches again, [b]f[/b] finishes without placing."
+        )
+        self.query_one("#result-card", SceneCard).show(None, "placement: cancelled")
+        if watch is not None:
+            self.cancel_seconds = time.perf_counter() - watch.cancelled_at
 
     def show_result(self, placed: Any) -> None:
         """Show the best pose found (and in the viewer), then ask for a score."""
@@ -307,8 +333,7 @@ class PlacementScreen(Screen[None]):
         seconds = _seconds(search.seconds)
         stopped = ""
         if search.cancelled and watch is not None and watch.cancelled_at is not None:
-            self.cancel_seconds = time.perf_counter() - watch.cancelled_at
-            stopped = f" {self.cancel_seconds:.2f} s after esc"
+            stopped = f" (it stopped {time.perf_counter() - watch.cancelled_at:.1f} s after esc)"
         if placed.summary is None:
             if search.cancelled:
                 self._status(
