@@ -7,21 +7,10 @@ import json
 import pytest
 from tui_scenes import SEARCH_OPTIONS, demo_sets
 
-from teachbot.cli import main
 from teachbot.geometry import load_model
 from teachbot.store import Store
 from teachbot.teaching import TeachingSession, content_hash
-
-
-def run(capsys, *args: str) -> tuple[int, str, str]:
-    capsys.readouterr()
-    try:
-        main(list(args))
-        code = 0
-    except SystemExit as exc:
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
+from tests.viewer.test_viewer_cli import run  # teachbot ARGS in-process: code, out, err
 
 
 def finished_session(store: Store, relation: str = "high above", scenes=None) -> int:

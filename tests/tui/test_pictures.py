@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from tui_helpers import run_async, settle
+from tui_helpers import press, run_async, settle
 
 from teachbot.tui.pictures import ScenePicture
 from teachbot.tui.screens.placement import PlacementScreen
@@ -10,12 +10,6 @@ from teachbot.tui.screens.queries import QueriesScreen
 from teachbot.tui.widgets import SceneCard
 
 TILTS = ("standing", "leaning", "lying", "upside down", "tipped over")
-
-
-async def press(pilot, *keys: str) -> None:
-    for key in keys:
-        await pilot.press(key)
-        await settle(pilot)
 
 
 def assert_picture(card: SceneCard) -> None:

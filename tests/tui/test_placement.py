@@ -5,7 +5,7 @@ from __future__ import annotations
 import asyncio
 import time
 
-from tui_helpers import run_async, settle
+from tui_helpers import press, run_async, settle
 
 from teachbot.imitation import SearchResult, SearchStage
 from teachbot.store import Store
@@ -13,12 +13,6 @@ from teachbot.tui.records import Placed
 from teachbot.tui.screens.placement import PlacementScreen
 from teachbot.tui.screens.summary import SummaryScreen
 from teachbot.tui.widgets import FitLabel, SceneCard
-
-
-async def press(pilot, *keys: str) -> None:
-    for key in keys:
-        await pilot.press(key)
-        await settle(pilot)
 
 
 async def to_placement(pilot) -> None:

@@ -7,19 +7,13 @@ import json
 
 from rich.cells import cell_len
 from textual.widgets import Label, Static
-from tui_helpers import run_async, settle
+from tui_helpers import press, run_async, settle
 
 from teachbot.tui.backend import cached_demo_sets, demo_cache_path
 from teachbot.tui.screens.placement import PlacementScreen
 from teachbot.tui.screens.queries import QueriesScreen
 from teachbot.tui.screens.start import StartScreen
 from teachbot.tui.widgets import FitLabel, SceneCard
-
-
-async def press(pilot, *keys: str) -> None:
-    for key in keys:
-        await pilot.press(key)
-        await settle(pilot)
 
 
 def assert_nothing_cut(screen) -> None:

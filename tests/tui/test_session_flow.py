@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from tui_helpers import run_async, settle
+from tui_helpers import press, run_async, settle
 from tui_scenes import SEARCH_OPTIONS
 
 from teachbot.cli.teach import PLACEMENT_OPTIONS
@@ -13,13 +13,6 @@ from teachbot.tui.screens.placement import PlacementScreen
 from teachbot.tui.screens.queries import QueriesScreen
 from teachbot.tui.screens.start import StartScreen
 from teachbot.tui.screens.summary import SummaryScreen
-
-
-async def press(pilot, *keys: str) -> None:
-    """Press keys one by one, letting workers finish after each."""
-    for key in keys:
-        await pilot.press(key)
-        await settle(pilot)
 
 
 async def start_first_demo_set(pilot) -> None:

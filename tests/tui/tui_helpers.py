@@ -28,3 +28,10 @@ def run_async(test: Callable[..., Coroutine[Any, Any, None]]) -> Callable[..., N
         asyncio.run(test(*args, **kwargs))
 
     return wrapper
+
+
+async def press(pilot, *keys: str) -> None:
+    """Press keys one by one, letting workers finish after each."""
+    for key in keys:
+        await pilot.press(key)
+        await settle(pilot)

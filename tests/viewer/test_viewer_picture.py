@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from teachbot.cli import main
 from teachbot.errors import InputError
 from teachbot.geometry import Pose
 from teachbot.scene import Placement, Scene, load_scene
 from teachbot.viewer.picture import PictureCache, render_scene
 from teachbot.viewer.wording import describe_in_words, tilt_words
 from tests.viewer.conftest import blue_mask, red_mask
+from tests.viewer.test_viewer_cli import run
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
@@ -98,17 +98,6 @@ def test_upside_down_in_words():
     )
     assert words.tilt == "upside down"
     assert words.contact.endswith("cm from the box")
-
-
-def run(capsys, *args: str) -> tuple[int, str, str]:
-    capsys.readouterr()
-    try:
-        main(list(args))
-        code = 0
-    except SystemExit as exc:
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_view_png_writes_a_picture_without_a_browser(tmp_path, capsys, monkeypatch):
