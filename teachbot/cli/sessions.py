@@ -12,7 +12,7 @@ from teachbot.cli.common import db_option, default_db_path, emit_json, info, jso
 from teachbot.errors import InputError
 from teachbot.store import Store
 from teachbot.store.review import session_report, session_summary
-from teachbot.tui.records import score_words
+from teachbot.tui.records import model_name, score_words
 
 
 def _percent(value: float | None) -> str:
@@ -136,16 +136,16 @@ def show_session(session_id: int, db_path, as_json: bool) -> None:
     console.print(queries)
     if report["results"]:
         results = Table(title="Imitation results")
-        for column in ("#", "reference", "object", "translation", "loss", "free", "score"):
-            results.add_column(column)
+        for column in ("#", "reference", "object", "translation (m)", "loss", "free", "score"):
+            results.add_column(column, no_wrap=True)
         for number, r in enumerate(report["results"], start=1):
-            t = ", ".join(f"{v:.3f}" for v in r["pose"]["translation"])
+            t = " ".join(f"{v:+.2f}" for v in r["pose"]["translation"])
             results.add_row(
                 str(number),
-                r["reference_model"],
-                r["object_model"],
+                _short(model_name(r["reference_model"]), 14),
+                _short(model_name(r["object_model"]), 14),
                 t,
-                f"{r['loss']:.4f}",
+                f"{r['loss']:.3f}",
                 "yes" if r["collision_free"] else "no",
                 score_words(r["score"]),
             )
