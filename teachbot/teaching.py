@@ -176,13 +176,12 @@ def content_hash(scene: Scene) -> str:
     return scene_content_hash(Scene(scene.name, stored(scene.reference), stored(scene.object)))
 
 
-def identical_scene_ids(store: Store, hashes: Sequence[str]) -> set[int]:
-    """Ids of stored scenes whose content hash is one of ``hashes``."""
-    found: set[int] = set()
+def identical_scene_ids(store: Store, hashes: Sequence[str]) -> dict[int, str]:
+    """Stored scenes whose content hash is one of ``hashes``: id → its hash."""
+    found: dict[int, str] = {}
     for value in set(hashes):
-        found.update(
-            r[0] for r in store.query("SELECT id FROM scenes WHERE content_hash = ?", (value,))
-        )
+        for row in store.query("SELECT id FROM scenes WHERE content_hash = ?", (value,)):
+            found[row[0]] = value
     return found
 
 
@@ -310,22 +309,35 @@ class TeachingSession:
             descriptors = np.asarray(descriptors, dtype=np.float64)
             if descriptors.shape[0] != len(demos):
                 raise InputError(f"{len(demos)} demos but {descriptors.shape[0]} descriptors")
-        # Identical demos (same models and poses) count once.
-        hashes = [content_hash(scene) for scene in demos]
-        keep = [i for i, h in enumerate(hashes) if h not in hashes[:i]]
-        demos = [demos[i] for i in keep]
-        hashes = [hashes[i] for i in keep]
         if descriptors is None:
             demo_X = np.array([scene.descriptor(preset, leaf) for scene in demos])
         else:
-            demo_X = descriptors[keep]
+            demo_X = descriptors
+        # Identical demos (same models and poses, so the same descriptor) count once.
+        hashes = [content_hash(scene) for scene in demos]
+
+        def same_as(i: int, hash_value: str, x: np.ndarray) -> bool:
+            return hashes[i] == hash_value and bool(np.allclose(demo_X[i], x))
+
+        keep = [
+            i
+            for i in range(len(demos))
+            if not any(same_as(j, hashes[i], demo_X[i]) for j in range(i))
+        ]
+        demos, hashes, demo_X = [demos[i] for i in keep], [hashes[i] for i in keep], demo_X[keep]
         in_database = store.scene_ids(in_database=True)
-        # Reused: identical scenes already in D (a copy of an unfinished session's demo
-        # would stay out of D when this session finishes).
-        known = set(in_database)
+        # Stored scenes identical to a demo: never asked about (a neighbour at distance 0).
+        stored = identical_scene_ids(store, hashes)
+        same: set[int] = set()
+        if stored:
+            ids = sorted(stored)
+            for scene_id, x in zip(ids, store.descriptors(ids, preset, leaf), strict=True):
+                if any(same_as(i, stored[scene_id], x) for i in range(len(demos))):
+                    same.add(scene_id)
+        # Reused instead of stored again: identical scenes of the relation already in D (a
+        # copy of an unfinished session's demo would stay out of D when this one finishes).
+        known = set(in_database) & same
         reuse = {h: i for h, i in reusable_scenes(store, hashes, relation).items() if i in known}
-        # Never ask about a scene identical to a demo (it would be a neighbour at distance 0).
-        same = identical_scene_ids(store, hashes)
         database = [i for i in in_database if i not in same]
         if not database:
             raise InputError(f"{store.path} holds no scenes to ask about")
