@@ -135,8 +135,10 @@ class TeachBackend:
 
     def __init__(self, store: Any, demo_sets: Callable[[], list[DemoSet]] | None = None) -> None:
         self.store = store
-        self.path = Path(store.path)
-        self._demo_sets = demo_sets or (lambda: cached_demo_sets(demo_cache_path(self.path)))
+        # a server's masked URL stays as it is (a Path would fold its //)
+        self.path = store.path if getattr(store, "is_server", False) else Path(store.path)
+        cache = None if getattr(store, "is_server", False) else demo_cache_path(self.path)
+        self._demo_sets = demo_sets or (lambda: cached_demo_sets(cache))
         self._summaries: dict[Any, SceneSummary] = {}
 
     # ------------------------------------------------------------------ database
