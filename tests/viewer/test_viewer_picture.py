@@ -101,13 +101,12 @@ def test_upside_down_in_words():
 
 
 def test_view_png_writes_a_picture_without_a_browser(tmp_path, capsys, monkeypatch):
-    import teachbot.viewer
+    import teachbot.cli.view
 
     def no_viewer(*args, **kwargs):
         raise AssertionError("--png must not open the 3-D view")
 
-    monkeypatch.setattr(teachbot.viewer, "open_viewer", no_viewer)
-    monkeypatch.setattr("teachbot.cli.view.open_viewer", no_viewer)
+    monkeypatch.setattr(teachbot.cli.view, "open_viewer", no_viewer)
     out = tmp_path / "out.png"
     code, _, err = run(
         capsys,
