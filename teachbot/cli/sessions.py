@@ -193,6 +193,6 @@ def delete_session_command(session_id: int, yes: bool, db_path) -> None:
         deleted = delete_session(store, session_id)
     info(
         f"deleted {what}: {deleted.queries} queries, {deleted.labels} labels,"
-        f" {deleted.results} results, {deleted.demos} demo scenes"
+        f" {deleted.results} results, {deleted.demos} scenes of its own (demos, scored placements)"
         + (f", {deleted.metrics} local metric" if deleted.metrics else "")
     )

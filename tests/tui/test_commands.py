@@ -49,12 +49,14 @@ def test_delete_removes_a_session_and_what_only_it_used(db_path, capsys):
         assert set(demos) <= set(store.scene_ids(in_database=True))
     code, _, err = run(capsys, "sessions", "delete", str(gone), "--db", str(db_path), "--yes")
     assert code == 0, err
-    assert f"deleted session {gone}" in err and "3 demo scenes" in err
+    # its 3 demos and its placement, scored good (a scene since issue 16)
+    assert f"deleted session {gone}" in err and "4 scenes of its own" in err
     with Store.open(db_path, create=False) as store:
         assert store.session_ids() == [kept]
         assert not set(demos) & set(store.scene_ids(in_database=False))
         assert store.query("SELECT COUNT(*) FROM labels WHERE session_id = ?", (gone,))[0][0] == 0
         assert store.results(gone) == []
+        assert not store.query("SELECT id FROM scenes WHERE session_id = ?", (gone,))
         # The other session and the base dataset are untouched.
         assert store.results(kept) and store.session_row(kept)["status"] == "finished"
         assert before_scenes <= set(store.scene_ids(in_database=False))
