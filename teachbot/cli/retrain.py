@@ -27,42 +27,55 @@ from teachbot.store.retraining import retrain as retrain_prior
     show_default=True,
     help="Kind of the new prior metric.",
 )
+@click.option(
+    "--force",
+    is_flag=True,
+    help="Make the new metric the prior even if it scores worse than the current one.",
+)
 @db_option
 @seed_option
 @json_option
-def retrain(method: str, db_path, seed: int, as_json: bool) -> None:
-    """Re-learn the prior from the base dataset and every saved session.
+def retrain(method: str, force: bool, db_path, seed: int, as_json: bool) -> None:
+    """Re-learn the prior from everything labelled: the base dataset and every finished session.
 
-    The new prior is stored (older ones are kept); 5-NN success on a held-out 25 % split
-    (seeded by --seed; a success is at least 3 of the 5 nearest training scenes similar) is
-    reported for the old prior and for the new method fitted on the other 75 %.  The old
-    prior may have been trained on the held-out scenes, so its number can be optimistic.
+    The labelled scenes are split 75 / 25 (seeded by --seed).  The new metric is fitted
+    on the 75 %; it and the current prior are scored by 5-NN success on the 25 % (a
+    success: at least 3 of the 5 nearest training scenes similar).  The new metric becomes
+    the prior only if it scores higher (or with --force); older priors are kept.  The
+    current prior may have been trained on the held-out scenes, so its figure can be
+    optimistic.
 
     \b
     Example:
       teachbot retrain
       teachbot retrain --method gb-lmnn --json
+      teachbot retrain --force
     """
     with Store.open(db_path or default_db_path(), progress=info) as store:
-        report = retrain_prior(store, method, seed=seed, progress=info)
+        report = retrain_prior(store, method, seed=seed, force=force, progress=info)
     if as_json:
         emit_json(report)
         return
-    database, grew = report["database"], report["grew"]
-    table = Table(title=f"Retrained prior ({method})")
+    trained, grew = report["trained_on"], report["grew"]
+    table = Table(title=f"Retraining the prior ({method}): kept the {report['kept']} one")
     table.add_column("")
-    table.add_column("previous prior", justify="right")
-    table.add_column("new prior", justify="right")
-    previous, new = report["previous_prior"], report["prior"]
-    table.add_row("metric", f"#{previous['id']} {previous['kind']}", f"#{new['id']} {new['kind']}")
+    table.add_column("current prior", justify="right")
+    table.add_column("new metric", justify="right")
+    previous = report["previous_prior"]
+    new = f"#{report['prior']['id']}" if report["kept"] == "new" else "(not stored)"
+    table.add_row("metric", f"#{previous['id']} {previous['kind']}", f"{new} {method}")
     success = report["knn_success"]
     table.add_row("5-NN success (held-out)", f"{success['before']:.1%}", f"{success['after']:.1%}")
-    trained = previous["training"] or {}
+    earlier = previous["training"] or {}
     table.add_row(
         "trained on (scenes / labels)",
-        f"{trained.get('scenes', '?')} / {trained.get('labels', '?')}",
-        f"{database['scenes']} / {database['labels']}",
+        f"{earlier.get('scenes', '?')} / {earlier.get('labels', '?')}",
+        f"{trained['scenes']} / {trained['labels']}",
     )
     Console().print(table)
+    info(
+        f"the new metric was trained on {trained['scenes']} scenes: {trained['grouped_scenes']}"
+        f" in {trained['groups']} relation groups and {trained['pairs']} labelled pairs"
+    )
     if grew["scenes"] is not None:
-        info(f"the database grew by {grew['scenes']} scenes and {grew['labels']} labels")
+        info(f"that is {grew['scenes']} scenes and {grew['labels']} labels more than before")

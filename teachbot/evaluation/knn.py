@@ -152,9 +152,12 @@ def _same_linear_start(lmnn: Any, gb: Any) -> bool:
     """Whether GB-LMNN would fit exactly this LMNN as its starting map."""
     a, b = lmnn.get_params(), gb.get_params()
     return (
-        all(a[key] == b[key] for key in ("k", "margin", "push_weight", "blocks"))
+        all(a[key] == b[key] for key in ("k", "margin", "push_weight", "blocks", "impostors"))
         and a["max_iter"] == b["lmnn_max_iter"]
-        and all(a[key] == type(lmnn)().get_params()[key] for key in ("max_outer", "slack"))
+        and all(
+            a[key] == type(lmnn)().get_params()[key]
+            for key in ("max_outer", "slack", "batch", "batch_rounds")
+        )
     )
 
 

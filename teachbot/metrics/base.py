@@ -70,6 +70,10 @@ def block_slices(block_sizes: tuple[int, ...]) -> list[slice]:
     return [slice(int(a), int(b)) for a, b in itertools.pairwise(edges)]
 
 
+#: Distances per block of `Metric.kneighbors` (float64: 2**23 is 64 MB).
+_KNEIGHBORS_BLOCK = 1 << 23
+
+
 class Metric(BaseEstimator):
     """Base class: pairwise distances, neighbour queries, saving.
 
@@ -136,20 +140,29 @@ class Metric(BaseEstimator):
         -------
         distances, indices : (n, k) arrays, nearest first.
         """
-        distances = self.pairwise(X, X_ref)
-        n, m = distances.shape
-        if exclude_self:
-            if n != m:
-                raise InputError("exclude_self needs X and X_ref to be the same rows")
-            np.fill_diagonal(distances, np.inf)
-            m -= 1
-        if not 1 <= k <= m:
-            raise InputError(f"k must lie in 1..{m}, got {k}")
-        part = np.argpartition(distances, k - 1, axis=1)[:, :k]
-        part_d = np.take_along_axis(distances, part, axis=1)
-        order = np.lexsort((part, part_d), axis=1)  # ties: lower index first
-        indices = np.take_along_axis(part, order, axis=1)
-        return np.take_along_axis(distances, indices, axis=1), indices
+        dim = self.n_features_ if self.block_sizes is not None else None
+        X = as_descriptors(X, "X", dim)
+        X_ref = as_descriptors(X_ref, "X_ref", X.shape[1])
+        n, m = len(X), len(X_ref)
+        if exclude_self and n != m:
+            raise InputError("exclude_self needs X and X_ref to be the same rows")
+        if not 1 <= k <= m - int(exclude_self):
+            raise InputError(f"k must lie in 1..{m - int(exclude_self)}, got {k}")
+        # rows in blocks: memory stays bounded however many queries there are
+        step = max(1, _KNEIGHBORS_BLOCK // max(1, m))
+        out_d, out_i = [], []
+        for start in range(0, n, step):
+            distances = self.pairwise(X[start : start + step], X_ref)
+            if exclude_self:
+                rows = np.arange(len(distances))
+                distances[rows, rows + start] = np.inf
+            part = np.argpartition(distances, k - 1, axis=1)[:, :k]
+            part_d = np.take_along_axis(distances, part, axis=1)
+            order = np.lexsort((part, part_d), axis=1)  # ties: lower index first
+            indices = np.take_along_axis(part, order, axis=1)
+            out_d.append(np.take_along_axis(distances, indices, axis=1))
+            out_i.append(indices)
+        return np.concatenate(out_d), np.concatenate(out_i)
 
     # -- saving -----------------------------------------------------------------
     def _arrays(self) -> dict[str, np.ndarray]:

@@ -5,6 +5,8 @@ column-stochastic (non-negative, columns summing to 1), so each mapped block is 
 histogram; d(x, y) = χ²(L x, L y) = ½ Σ (a − b)² / (a + b).  Each column of a block is the
 softmax of an unconstrained column, so L-BFGS runs without constraints.  The loss is
 LMNN's (`teachbot.metrics.triplets`) with χ² in place of the squared distance.
+Neighbours are searched under the squared Hellinger distance H² = Σ (√a − √b)², which
+bounds χ² on both sides (½ H² ≤ χ² ≤ H²), then ranked by χ² itself.
 """
 
 from __future__ import annotations
@@ -19,14 +21,21 @@ from teachbot.errors import InputError
 from teachbot.metrics.base import (
     Metric,
     as_descriptors,
-    as_similarity,
     blas_single_thread,
     block_slices,
     infer_block_sizes,
 )
 from teachbot.metrics.baselines import chi2_distances
+from teachbot.metrics.labels import Labels, as_labels
 from teachbot.metrics.lmnn import check_lmnn_params, check_prior_strength, initial_map
-from teachbot.metrics.triplets import Targets, TripletSet, candidate_triplets, find_targets
+from teachbot.metrics.triplets import (
+    IMPOSTORS,
+    SearchSpace,
+    Targets,
+    TripletSet,
+    find_targets,
+    impostor_triplets,
+)
 
 # A block column is M[:, c] / Σ M[:, c] with M ≥ 0 (L-BFGS-B bounds): the identity is
 # reachable exactly and zero entries keep a gradient, unlike a softmax that saturates.
@@ -91,6 +100,8 @@ class Chi2LMNN(Metric):
         L-BFGS iterations per round, rounds of rebuilding the candidate impostors.
     slack : float
         Candidates are impostors within (1 + slack) · margin of the target.
+    impostors : int
+        Candidate impostors per example (its nearest differently-labelled examples).
     blocks : sequence of int, optional
         Histogram blocks; default: the descriptor preset's (18, 18, 3 for 39 values).
     init : (K, K) array or fitted Chi2LMNN, optional
@@ -120,6 +131,7 @@ class Chi2LMNN(Metric):
         max_iter: int = 60,
         max_outer: int = 4,
         slack: float = 1.0,
+        impostors: int = IMPOSTORS,
         blocks: Any = None,
         init: Any = None,
         prior_strength: float = 0.0,
@@ -130,34 +142,38 @@ class Chi2LMNN(Metric):
         self.max_iter = max_iter
         self.max_outer = max_outer
         self.slack = slack
+        self.impostors = impostors
         self.blocks = blocks
         self.init = init
         self.prior_strength = prior_strength
 
     def fit(self, X: Any, Y: Any) -> Self:
-        """Learn the block maps from descriptors ``X`` and similarities ``Y``.  Returns self."""
-        check_lmnn_params(self.k, self.margin, self.push_weight, self.max_iter, self.max_outer)
+        """Learn the block maps from descriptors ``X`` and labels ``Y``.  Returns self.
+
+        ``Y``: `teachbot.metrics.labels.Labels`, or a dense N×N matrix of 1 / 0 / NaN.
+        """
+        check_lmnn_params(
+            self.k, self.margin, self.push_weight, self.max_iter, self.max_outer, self.impostors
+        )
         check_prior_strength(self.prior_strength)
         X = as_descriptors(X)
         if np.any(X < 0):
             raise InputError("χ²-LMNN needs non-negative histograms")
-        Y = as_similarity(Y, len(X))
+        labels = as_labels(Y, len(X))
         self.block_sizes_ = infer_block_sizes(X.shape[1], self.blocks)
         initial = self._initial_blocks(X.shape[1])
         with blas_single_thread():
-            if self.init is None:
-                base = chi2_distances(X, X)
-            else:
-                mapped = X @ _assemble(initial, self.block_sizes_).T
-                base = chi2_distances(mapped, mapped)
-            targets = find_targets(base, Y, self.k)
+            mapped = X if self.init is None else X @ _assemble(initial, self.block_sizes_).T
+            space = chi2_space(np.ascontiguousarray(mapped))
+            targets = find_targets(space, labels, self.k)
             if self.margin is None:
-                typical = np.median(base[targets.i, targets.j]) if targets.count else 1.0
+                typical = np.median(space.distance(targets.i, targets.j)) if targets.count else 1.0
                 self.margin_ = float(typical) if typical > 0 else 1.0
             else:
                 self.margin_ = float(self.margin)
             blocks, self.n_iter_, self.loss_ = _fit_blocks(
                 X,
+                labels,
                 targets,
                 initial,
                 self.block_sizes_,
@@ -167,6 +183,7 @@ class Chi2LMNN(Metric):
                 self.max_outer,
                 self.slack * self.margin_,
                 self.prior_strength,
+                self.impostors,
             )
         self.L_ = _assemble(blocks, self.block_sizes_)
         return self
@@ -218,8 +235,16 @@ def _assemble(blocks: list[np.ndarray], sizes: tuple[int, ...]) -> np.ndarray:
     return L
 
 
+def chi2_space(Z: np.ndarray) -> SearchSpace:
+    """χ² between rows of the histograms ``Z``, searched under H² (H² / 2 ≤ χ² ≤ H²)."""
+    return SearchSpace(
+        np.sqrt(np.maximum(Z, 0.0)), lambda i, j: _pair_chi2(Z, i, j), bound=2.0, oversample=2
+    )
+
+
 def _fit_blocks(
     X: np.ndarray,
+    labels: Labels,
     targets: Targets,
     initial: list[np.ndarray],
     sizes: tuple[int, ...],
@@ -229,6 +254,7 @@ def _fit_blocks(
     max_outer: int,
     slack: float,
     prior_strength: float = 0.0,
+    impostors: int = IMPOSTORS,
 ) -> tuple[list[np.ndarray], int, float]:
     """Minimise the χ²-LMNN loss over the column-stochastic blocks, from ``initial``.
 
@@ -252,24 +278,13 @@ def _fit_blocks(
             np.concatenate([X[:, sl] @ B.T for sl, B in zip(slices, blocks, strict=True)], axis=1)
         )
 
-    def objective(
-        flat: np.ndarray,
-        triplets: TripletSet,
-        pa: np.ndarray,
-        pb: np.ndarray,
-        pairs: np.ndarray,
-        target_pos: np.ndarray,
-        impostor_pos: np.ndarray,
-    ) -> tuple[float, np.ndarray]:
+    def objective(flat: np.ndarray, triplets: TripletSet) -> tuple[float, np.ndarray]:
         raw = unpack(flat)
         blocks = [_normalise_columns(M) for M in raw]
         Z = mapped(blocks)
-        d = _pair_chi2(Z, pa, pb)
-        loss, flat_pairs, weight, _ = triplets.weights(
-            d[target_pos], d[impostor_pos], margin, push_weight
-        )
-        w = np.bincount(np.searchsorted(pairs, flat_pairs), weights=weight, minlength=len(pairs))
-        grad_z = _pair_chi2_gradient(Z, pa, pb, w)
+        d = _pair_chi2(Z, triplets.a, triplets.b)
+        loss, w, _ = triplets.weights(d, margin, push_weight)
+        grad_z = _pair_chi2_gradient(Z, triplets.a, triplets.b, w)
         grads = []
         for sl, M, B, B0 in zip(slices, raw, blocks, anchors, strict=True):
             G = grad_z[:, sl].T @ X[:, sl]  # ∂loss/∂B
@@ -283,30 +298,21 @@ def _fit_blocks(
             grads.append((grad + 2.0 * _SCALE_PENALTY * excess).ravel())
         return loss, np.concatenate(grads)
 
+    def candidates(flat: np.ndarray) -> tuple[TripletSet, np.ndarray, SearchSpace]:
+        space = chi2_space(mapped([_normalise_columns(M) for M in unpack(flat)]))
+        d_target = space.distance(targets.i, targets.j)
+        p, imp = impostor_triplets(space, labels, targets, d_target + margin + slack, impostors)
+        return TripletSet(targets, p, imp, n), d_target, space
+
     iterations, loss = 0, np.nan
     flat0 = np.concatenate([A.ravel() for A in initial])
     bounds = [(0.0, None)] * len(flat0)
+    triplets, _, _ = candidates(flat0)
     for _ in range(max_outer):
-        blocks = [_normalise_columns(M) for M in unpack(flat0)]
-        Z = mapped(blocks)
-        d = chi2_distances(Z, Z)
-        p, imp = candidate_triplets(d, targets, margin, slack)
-        triplets = TripletSet(targets, p, imp, n)
-        # Every pair the loss can touch, once: the targets and the (i, l) of the triplets.
-        pairs = np.unique(np.concatenate([triplets.target_flat, triplets.impostor_flat]))
-        pa, pb = pairs // n, pairs % n
-        args = (
-            triplets,
-            pa,
-            pb,
-            pairs,
-            np.searchsorted(pairs, triplets.target_flat),
-            np.searchsorted(pairs, triplets.impostor_flat),
-        )
         result = minimize(
             objective,
             flat0,
-            args=args,
+            args=(triplets,),
             jac=True,
             method="L-BFGS-B",
             bounds=bounds,
@@ -315,10 +321,10 @@ def _fit_blocks(
         flat0 = result.x
         iterations += int(result.nit)
         loss = float(result.fun)
-        blocks = [_normalise_columns(M) for M in unpack(flat0)]
-        Z = mapped(blocks)
-        d = chi2_distances(Z, Z)
-        p_now, l_now = candidate_triplets(d, targets, margin, 0.0)
-        if np.all(np.isin(p_now * n + l_now, p * n + imp)):
+        following, d_target, space = candidates(flat0)
+        d_now = space.distance(targets.i[following.p], following.imp)
+        violating = d_now < d_target[following.p] + margin
+        if triplets.contains(following.p[violating], following.imp[violating]):
             break
+        triplets = following
     return [_normalise_columns(M) for M in unpack(flat0)], iterations, loss

@@ -13,19 +13,20 @@ from __future__ import annotations
 from typing import Any, Self
 
 import numpy as np
-import scipy.sparse as sp
 from sklearn.tree import DecisionTreeRegressor
 
 from teachbot.errors import InputError
-from teachbot.metrics.base import Metric, as_descriptors, as_similarity, blas_single_thread
+from teachbot.metrics.base import Metric, as_descriptors, blas_single_thread
 from teachbot.metrics.baselines import euclidean_distances
+from teachbot.metrics.labels import as_labels
 from teachbot.metrics.lmnn import LMNN, check_prior_strength
 from teachbot.metrics.trees import TreeEnsemble
 from teachbot.metrics.triplets import (
+    IMPOSTORS,
     TripletSet,
-    candidate_triplets,
     find_targets,
-    squared_euclidean,
+    impostor_triplets,
+    target_distances,
 )
 
 
@@ -47,6 +48,9 @@ class GBLMNN(Metric):
         L-BFGS iterations per round of the linear start.
     refresh : int
         Trees between recomputations of the candidate impostors.
+    impostors : int
+        Candidate impostors per example (its nearest differently-labelled examples), for
+        the linear start and the boosting.
     random_state : int
         Seed of the trees' feature tie-breaking.
     blocks : sequence of int, optional
@@ -76,6 +80,7 @@ class GBLMNN(Metric):
         min_samples_leaf: int = 15,
         lmnn_max_iter: int = 100,
         refresh: int = 5,
+        impostors: int = IMPOSTORS,
         random_state: int = 0,
         blocks: Any = None,
         linear: LMNN | None = None,
@@ -91,6 +96,7 @@ class GBLMNN(Metric):
         self.min_samples_leaf = min_samples_leaf
         self.lmnn_max_iter = lmnn_max_iter
         self.refresh = refresh
+        self.impostors = impostors
         self.random_state = random_state
         self.blocks = blocks
         self.linear = linear
@@ -98,7 +104,7 @@ class GBLMNN(Metric):
         self.prior_strength = prior_strength
 
     def _check_params(self) -> None:
-        for label in ("n_estimators", "max_depth", "min_samples_leaf", "refresh"):
+        for label in ("n_estimators", "max_depth", "min_samples_leaf", "refresh", "impostors"):
             value = getattr(self, label)
             if not isinstance(value, int | np.integer) or value < (
                 0 if label == "n_estimators" else 1
@@ -109,10 +115,13 @@ class GBLMNN(Metric):
         check_prior_strength(self.prior_strength)
 
     def fit(self, X: Any, Y: Any) -> Self:
-        """Fit LMNN, then boost trees on its loss.  Returns ``self``."""
+        """Fit LMNN, then boost trees on its loss.  Returns ``self``.
+
+        ``Y``: `teachbot.metrics.labels.Labels`, or a dense N×N matrix of 1 / 0 / NaN.
+        """
         self._check_params()
         X = as_descriptors(X)
-        Y = as_similarity(Y, len(X))
+        Y = as_labels(Y, len(X))
         init = self.init
         if init is not None and (
             getattr(init, "trees_", None) is None or init.L_.shape[1] != X.shape[1]
@@ -125,6 +134,7 @@ class GBLMNN(Metric):
                 margin=self.margin,
                 push_weight=self.push_weight,
                 max_iter=self.lmnn_max_iter,
+                impostors=self.impostors,
                 blocks=self.blocks,
                 init=None if init is None else init.L_,
                 prior_strength=self.prior_strength if init is not None else 0.0,
@@ -135,15 +145,18 @@ class GBLMNN(Metric):
         self.L_ = linear.L_
         trees = TreeEnsemble.empty(self.L_.shape[0]) if init is None else init.trees_
         X32 = X.astype(np.float32)
-        n = len(X)
         self.loss_ = np.nan
         with blas_single_thread():
             phi = X @ self.L_.T + trees.predict(X)
-            targets = find_targets(squared_euclidean(phi), Y, self.k)
+            targets = find_targets(phi, Y, self.k)
             for t in range(self.n_estimators if targets.count else 0):
                 if t % self.refresh == 0:
-                    candidates = _Candidates(phi, targets, self.margin, n)
-                loss, step = candidates.loss_and_step(phi, self.margin, self.push_weight)
+                    # candidates within twice the margin
+                    reach = target_distances(phi, targets) + 2.0 * self.margin
+                    p, imp = impostor_triplets(phi, Y, targets, reach, self.impostors)
+                    candidates = TripletSet(targets, p, imp, len(X))
+                loss, grad = candidates.euclidean(phi, self.margin, self.push_weight)
+                step = -grad
                 self.loss_ = loss
                 scale = float(np.mean(np.linalg.norm(step, axis=1)))
                 if scale <= 0:
@@ -183,37 +196,3 @@ class GBLMNN(Metric):
             raise InputError(f"L must have shape (≤{K}, {K})")
         self.L_ = L
         self.trees_ = TreeEnsemble.from_arrays(arrays, features=K, outputs=L.shape[0])
-
-
-class _Candidates:
-    """Candidate triplets of one refresh, with the scatter matrix of their pairs."""
-
-    def __init__(self, phi: np.ndarray, targets, margin: float, n: int) -> None:
-        d = squared_euclidean(phi)
-        p, imp = candidate_triplets(d, targets, margin, slack=margin)
-        self.triplets = TripletSet(targets, p, imp, n)
-        pairs = np.unique(np.concatenate([self.triplets.target_flat, self.triplets.impostor_flat]))
-        self.pairs = pairs
-        self.a, self.b = pairs // n, pairs % n
-        self.target_pos = np.searchsorted(pairs, self.triplets.target_flat)
-        self.impostor_pos = np.searchsorted(pairs, self.triplets.impostor_flat)
-        columns = np.arange(len(pairs))
-        self.scatter = sp.csr_matrix(
-            (
-                np.concatenate([np.ones(len(pairs)), -np.ones(len(pairs))]),
-                (np.concatenate([self.a, self.b]), np.concatenate([columns, columns])),
-            ),
-            shape=(n, len(pairs)),
-        )
-
-    def loss_and_step(
-        self, phi: np.ndarray, margin: float, push_weight: float
-    ) -> tuple[float, np.ndarray]:
-        """The loss and its negative gradient with respect to φ(x_i) (N×K)."""
-        diff = phi[self.a] - phi[self.b]
-        d = np.einsum("ij,ij->i", diff, diff)
-        loss, flat, weight, _ = self.triplets.weights(
-            d[self.target_pos], d[self.impostor_pos], margin, push_weight
-        )
-        w = np.bincount(np.searchsorted(self.pairs, flat), weights=weight, minlength=len(d))
-        return loss, -2.0 * (self.scatter @ (w[:, None] * diff))

@@ -1,9 +1,12 @@
 """LMNN: a linear map L learned from similarity labels (Weinberger & Saul 2009; paper §5).
 
 d(x, y) = |L x − L y|.  The objective (`teachbot.metrics.triplets`) is minimised over L
-with L-BFGS on a fixed set of candidate impostor triplets; the set is rebuilt from the
-current map every outer round (candidates within ``margin + slack`` of the targets), until
-no triplet outside it violates the margin.
+with L-BFGS on a fixed set of candidate impostor triplets; targets are found once, in the
+starting map, and the candidates (each anchor's nearest differently-labelled examples
+within ``margin + slack`` of its targets) are re-found in the current map after every
+round, until no triplet outside the set violates the margin.  No step builds an N×N
+matrix: the labels are sparse (`teachbot.metrics.labels`) and neighbours come from a
+blocked exact search, so a round costs about N · (k + impostors) pair distances.
 """
 
 from __future__ import annotations
@@ -17,17 +20,18 @@ from teachbot.errors import InputError
 from teachbot.metrics.base import (
     Metric,
     as_descriptors,
-    as_similarity,
     blas_single_thread,
     infer_block_sizes,
 )
 from teachbot.metrics.baselines import euclidean_distances
+from teachbot.metrics.labels import Labels, as_labels
 from teachbot.metrics.triplets import (
+    IMPOSTORS,
     Targets,
     TripletSet,
-    candidate_triplets,
     find_targets,
-    squared_euclidean,
+    impostor_triplets,
+    target_distances,
     typical_target_distance,
 )
 
@@ -38,7 +42,24 @@ def check_prior_strength(prior_strength: Any) -> None:
         raise InputError(f"prior_strength must be non-negative, got {prior_strength!r}")
 
 
-def check_lmnn_params(k: Any, margin: Any, push_weight: Any, max_iter: Any, max_outer: Any) -> None:
+#: Anchors per round of a large fit, and its rounds (see `LMNN`).  On 8,000 generated
+#: scenes (held-out 5-NN success on 2,000 more): 3 rounds of 4,000 anchors 98.55 % in
+#: 13 s, 8 rounds 98.35 % in 33 s (Euclidean 98.05 %).
+BATCH = 4000
+BATCH_ROUNDS = 3
+
+
+def check_batch(batch: Any, rounds: Any = 1) -> None:
+    """Raise `InputError` unless ``batch`` is None or positive and ``rounds`` positive."""
+    if batch is not None and (not isinstance(batch, int | np.integer) or batch < 1):
+        raise InputError(f"batch must be a positive integer or None, got {batch!r}")
+    if not isinstance(rounds, int | np.integer) or rounds < 1:
+        raise InputError(f"batch_rounds must be a positive integer, got {rounds!r}")
+
+
+def check_lmnn_params(
+    k: Any, margin: Any, push_weight: Any, max_iter: Any, max_outer: Any, impostors: Any = 1
+) -> None:
     """Raise `InputError` for parameter values LMNN cannot use."""
     if not isinstance(k, int | np.integer) or k < 1:
         raise InputError(f"k (target neighbours) must be a positive integer, got {k!r}")
@@ -46,13 +67,14 @@ def check_lmnn_params(k: Any, margin: Any, push_weight: Any, max_iter: Any, max_
         raise InputError(f"margin must be positive, got {margin!r}")
     if not (isinstance(push_weight, int | float) and push_weight >= 0):
         raise InputError(f"push_weight must be non-negative, got {push_weight!r}")
-    for label, value in (("max_iter", max_iter), ("max_outer", max_outer)):
+    counts = (("max_iter", max_iter), ("max_outer", max_outer), ("impostors", impostors))
+    for label, value in counts:
         if not isinstance(value, int | np.integer) or value < 1:
             raise InputError(f"{label} must be a positive integer, got {value!r}")
 
 
 class LMNN(Metric):
-    """Large-margin nearest-neighbour metric learned from a similarity matrix.
+    """Large-margin nearest-neighbour metric learned from similarity labels.
 
     Parameters
     ----------
@@ -69,6 +91,16 @@ class LMNN(Metric):
         Rounds of rebuilding the candidate impostor set.
     slack : float
         Candidates are impostors within ``margin + slack`` (squared distance).
+    impostors : int
+        Candidate impostors per example: its nearest differently-labelled examples in the
+        current map (re-found every round).
+    batch : int or None
+        Anchors per round: above this many examples, each round optimises the triplets of
+        a new seeded random sample of ``batch`` anchors (their impostors searched among all
+        examples), so a round's cost stops growing with N; ``None``: every anchor, every
+        round (and rounds end early once no triplet outside the set violates the margin).
+    batch_rounds : int
+        Rounds of a fit with sampled anchors (at most ``max_outer``).
     blocks : sequence of int, optional
         Descriptor blocks (recorded; the map itself is full).
     init : (K', K) array or fitted LMNN, optional
@@ -101,6 +133,9 @@ class LMNN(Metric):
         max_iter: int = 100,
         max_outer: int = 8,
         slack: float = 1.0,
+        impostors: int = IMPOSTORS,
+        batch: int | None = BATCH,
+        batch_rounds: int = BATCH_ROUNDS,
         blocks: Any = None,
         init: Any = None,
         prior_strength: float = 0.0,
@@ -111,32 +146,41 @@ class LMNN(Metric):
         self.max_iter = max_iter
         self.max_outer = max_outer
         self.slack = slack
+        self.impostors = impostors
+        self.batch = batch
+        self.batch_rounds = batch_rounds
         self.blocks = blocks
         self.init = init
         self.prior_strength = prior_strength
 
     def fit(self, X: Any, Y: Any) -> Self:
-        """Learn L from descriptors ``X`` (N×K) and similarities ``Y`` (N×N, 1 / 0 / NaN).
+        """Learn L from descriptors ``X`` (N×K) and labels ``Y``.
+
+        ``Y``: `teachbot.metrics.labels.Labels` (groups and pairs, never N×N), or for small
+        problems a dense N×N matrix of 1 / 0 / NaN.
 
         Returns
         -------
         self
         """
-        check_lmnn_params(self.k, self.margin, self.push_weight, self.max_iter, self.max_outer)
+        check_lmnn_params(
+            self.k, self.margin, self.push_weight, self.max_iter, self.max_outer, self.impostors
+        )
         check_prior_strength(self.prior_strength)
+        check_batch(self.batch, self.batch_rounds)
         X = as_descriptors(X)
-        Y = as_similarity(Y, len(X))
+        labels = as_labels(Y, len(X))
         self.block_sizes_ = infer_block_sizes(X.shape[1], self.blocks)
-        if self.init is None:
-            base = squared_euclidean(X)
-            targets = find_targets(base, Y, self.k)
-            L0 = np.eye(X.shape[1]) / np.sqrt(typical_target_distance(base, targets))
-        else:
-            L0 = initial_map(self.init, X.shape[1])
-            targets = find_targets(squared_euclidean(X @ L0.T), Y, self.k)
         with blas_single_thread():
+            if self.init is None:
+                targets = find_targets(X, labels, self.k)
+                L0 = np.eye(X.shape[1]) / np.sqrt(typical_target_distance(X, targets))
+            else:
+                L0 = initial_map(self.init, X.shape[1])
+                targets = find_targets(X @ L0.T, labels, self.k)
             self.L_, self.n_iter_, self.loss_ = fit_linear_lmnn(
                 X,
+                labels,
                 targets,
                 L0,
                 self.margin,
@@ -145,6 +189,9 @@ class LMNN(Metric):
                 self.max_outer,
                 self.slack,
                 self.prior_strength,
+                self.impostors,
+                self.batch,
+                self.batch_rounds,
             )
         return self
 
@@ -189,6 +236,7 @@ def initial_map(init: Any, n_features: int) -> np.ndarray:
 
 def fit_linear_lmnn(
     X: np.ndarray,
+    labels: Labels,
     targets: Targets,
     L0: np.ndarray,
     margin: float,
@@ -197,45 +245,67 @@ def fit_linear_lmnn(
     max_outer: int,
     slack: float,
     prior_strength: float = 0.0,
+    impostors: int = IMPOSTORS,
+    batch: int | None = None,
+    batch_rounds: int = BATCH_ROUNDS,
 ) -> tuple[np.ndarray, int, float]:
     """Minimise the LMNN loss over a linear map, starting from ``L0``.
 
-    ``prior_strength`` = s > 0 adds s · T · ‖L − L0‖² / ‖L0‖² (Frobenius, T target pairs),
-    a pull of L towards where it started (see `LMNN`).
+    ``prior_strength`` = s > 0 adds s · T · ‖L − L0‖² / ‖L0‖² (Frobenius, T target pairs
+    of the round), a pull of L towards where it started (see `LMNN`); ``batch``: anchors
+    per round (see `LMNN`).
 
     Returns
     -------
     L, iterations, loss
     """
-    n = len(X)
     L = L0.copy()
     shape = L.shape
     iterations = 0
     loss = np.nan
     if targets.count == 0:
         return L, 0, 0.0
-    penalty_scale = prior_strength * targets.count / max(float(np.sum(L0**2)), 1e-300)
+    anchors = np.unique(targets.i)
+    sampled = batch is not None and len(anchors) > batch
+    if sampled:
+        max_outer = min(max_outer, batch_rounds)
+    rng = np.random.default_rng(0)
 
-    def objective(flat: np.ndarray, triplets: TripletSet) -> tuple[float, np.ndarray]:
+    def round_targets() -> Targets:
+        if not sampled:
+            return targets
+        keep = np.isin(targets.i, rng.choice(anchors, batch, replace=False))
+        return Targets(targets.i[keep], targets.j[keep])
+
+    def candidates(L: np.ndarray, tg: Targets) -> tuple[np.ndarray, TripletSet]:
+        """The rows the round's triplets touch, and the triplets in those rows' numbering."""
+        Z = X @ L.T
+        reach = target_distances(Z, tg) + margin + slack
+        p, imp = impostor_triplets(Z, labels, tg, reach, impostors)
+        rows = np.unique(np.concatenate([tg.i, tg.j, imp]))
+        local = Targets(np.searchsorted(rows, tg.i), np.searchsorted(rows, tg.j))
+        return rows, TripletSet(local, p, np.searchsorted(rows, imp), len(rows))
+
+    def objective(
+        flat: np.ndarray, triplets: TripletSet, Xr: np.ndarray, penalty: float
+    ) -> tuple[float, np.ndarray]:
         M = flat.reshape(shape)
-        Z = X @ M.T
-        d = squared_euclidean(Z).ravel()
-        loss, pairs, weight, _ = triplets.loss_and_weights(d, margin, push_weight)
-        grad = triplets.euclidean_gradient(Z, pairs, weight).T @ X
-        if penalty_scale > 0:
+        loss, grad_z = triplets.euclidean(Xr @ M.T, margin, push_weight)
+        grad = grad_z.T @ Xr
+        if penalty > 0:
             change = M - L0
-            loss += penalty_scale * float(np.sum(change**2))
-            grad = grad + 2.0 * penalty_scale * change
+            loss += penalty * float(np.sum(change**2))
+            grad = grad + 2.0 * penalty * change
         return loss, grad.ravel()
 
-    for _ in range(max_outer):
-        d = squared_euclidean(X @ L.T)
-        p, imp = candidate_triplets(d, targets, margin, slack)
-        triplets = TripletSet(targets, p, imp, n)
+    scale = prior_strength / max(float(np.sum(L0**2)), 1e-300)
+    tg = round_targets()
+    rows, triplets = candidates(L, tg)
+    for round_number in range(max_outer):
         result = minimize(
             objective,
             L.ravel(),
-            args=(triplets,),
+            args=(triplets, X[rows], scale * tg.count),
             jac=True,
             method="L-BFGS-B",
             options={"maxiter": max_iter},
@@ -243,9 +313,21 @@ def fit_linear_lmnn(
         L = result.x.reshape(shape)
         iterations += int(result.nit)
         loss = float(result.fun)
-        # Done when no triplet outside the candidate set violates the margin now.
-        d = squared_euclidean(X @ L.T)
-        p_now, l_now = candidate_triplets(d, targets, margin, 0.0)
-        if np.all(np.isin(p_now * n + l_now, p * n + imp)):
+        if sampled:
+            if round_number + 1 < max_outer:
+                tg = round_targets()
+                rows, triplets = candidates(L, tg)
+            continue
+        # Done when no triplet outside the candidate set violates the margin now; the
+        # same search (with slack) gives the next round's candidates otherwise.
+        following_rows, following = candidates(L, tg)
+        Z = X[following_rows] @ L.T
+        d = following.weights_distances(Z)
+        violating = d[following.impostor_pos] < d[following.target_pos][following.p] + margin
+        n = len(X)
+        now = following.p[violating] * n + following_rows[following.imp[violating]]
+        same = bool(np.all(np.isin(now, triplets.p * n + rows[triplets.imp])))
+        rows, triplets = following_rows, following
+        if same:
             break
     return L, iterations, loss

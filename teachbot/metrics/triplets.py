@@ -1,8 +1,8 @@
 """The LMNN objective on similarity labels, shared by LMNN, χ²-LMNN and GB-LMNN.
 
-For each example i its *target neighbours* are the k nearest examples j with Y[i, j] = 1
-(never i itself); its *impostors* for a target j are the examples l with Y[i, l] = 0 inside
-the margin: d(i, l) < d(i, j) + margin.  Missing labels (NaN) are neither.  With d the
+For each example i its *target neighbours* are the k nearest examples j labelled similar
+(never i itself); its *impostors* for a target j are the examples l labelled dissimilar
+inside the margin: d(i, l) < d(i, j) + margin.  Missing labels are neither.  With d the
 (squared) distance of the learned space, the loss is
 
     Σ_(i,j) d(i, j)  +  λ Σ_(i,j,l) [margin + d(i, j) − d(i, l)]_+
@@ -10,84 +10,220 @@ the margin: d(i, l) < d(i, j) + margin.  Missing labels (NaN) are neither.  With
 (Weinberger & Saul's μ = 0.5, scaled by 2: pull and push weigh the same for λ = 1).
 The loss is linear in the pair distances once the active hinges are fixed, so every kind
 of metric only needs the coefficient of each pair (`TripletSet.weights`) for its gradient.
+
+Nothing here is N×N.  Targets are found once per fit by nearest-neighbour search inside
+each relation group plus the explicit similar pairs (`find_targets`); candidate impostors
+are each anchor's ``impostors`` nearest differently-labelled examples within reach of its
+targets in the current map (`impostor_triplets`), re-found between optimiser rounds.  The
+cost of a round grows with the number of examples times the few pairs each one keeps.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
+import numba
 import numpy as np
-import scipy.sparse as sp
 
-# Bound on (target pairs × examples) booleans built at once when looking for impostors.
-_MASK_ELEMENTS = 1 << 24
+from teachbot.metrics.labels import Labels
+from teachbot.metrics.neighbours import first_per_row, nearest_pairs
+
+#: Candidate impostors kept per anchor (its nearest differently-labelled examples).
+IMPOSTORS = 50
 
 
 @dataclass(frozen=True)
 class Targets:
-    """Target-neighbour pairs (i[p], j[p]) and which examples are dissimilar."""
+    """Target-neighbour pairs (i[p], j[p]), sorted by i."""
 
     i: np.ndarray
     j: np.ndarray
-    dissimilar: np.ndarray  # (N, N) bool: Y == 0 off the diagonal
 
     @property
     def count(self) -> int:
         return len(self.i)
 
 
-def find_targets(distances: np.ndarray, Y: np.ndarray, k: int) -> Targets:
-    """The k nearest similar examples of each example under ``distances``.
+@dataclass(frozen=True)
+class SearchSpace:
+    """Where a metric's neighbours are searched, and its exact pair distances.
 
-    Examples with fewer than k similar ones get all they have; those with none get none.
+    Neighbours are searched by squared Euclidean distance between rows of ``points``;
+    ``bound`` b states that distance(i, j) < r implies |p_i − p_j|² < b · r, so a radius
+    search loses nothing; ``oversample`` × k candidates are re-ranked by the exact
+    distance where the two orders differ.
     """
-    n = len(Y)
-    similar = Y == 1
-    np.fill_diagonal(similar, False)
-    dissimilar = Y == 0
-    np.fill_diagonal(dissimilar, False)
-    kk = max(1, min(k, n - 1))
-    masked = np.where(similar, distances, np.inf)
-    nearest = np.argpartition(masked, kk - 1, axis=1)[:, :kk] if n > kk else np.argsort(masked)
-    rows = np.repeat(np.arange(n), nearest.shape[1])
-    cols = nearest.ravel()
-    keep = np.isfinite(masked[rows, cols])
-    return Targets(i=rows[keep], j=cols[keep], dissimilar=dissimilar)
+
+    points: np.ndarray
+    distance: Callable[[np.ndarray, np.ndarray], np.ndarray]
+    bound: float = 1.0
+    oversample: int = 1
+
+    @classmethod
+    def euclidean(cls, Z: np.ndarray) -> SearchSpace:
+        """The squared Euclidean distance of the rows of Z (searched exactly)."""
+        return cls(Z, lambda i, j: _pair_d2(Z, i, j))
 
 
-def candidate_triplets(
-    distances: np.ndarray, targets: Targets, margin: float, slack: float = 0.0
+def _space(Z: np.ndarray | SearchSpace) -> SearchSpace:
+    return Z if isinstance(Z, SearchSpace) else SearchSpace.euclidean(Z)
+
+
+def _overrides(labels: Labels, value: int, same_group: bool) -> int:
+    """Most explicit pairs of ``value`` any example has that contradict its groups."""
+    ga, gb = labels.groups[labels.a], labels.groups[labels.b]
+    both = (ga >= 0) & (gb >= 0)
+    sel = (labels.y == value) & both & ((ga == gb) if same_group else (ga != gb))
+    if not np.any(sel):
+        return 0
+    counts = np.bincount(labels.a[sel], minlength=labels.n) + np.bincount(
+        labels.b[sel], minlength=labels.n
+    )
+    return int(counts.max())
+
+
+def _pair_d2(Z: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    return _pair_sq(np.ascontiguousarray(Z), i.astype(np.int64), j.astype(np.int64))
+
+
+def _keep_nearest(
+    i: np.ndarray, j: np.ndarray, d: np.ndarray, k: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The ``k`` nearest distinct j of each i (sorted by i, then distance, then j)."""
+    order = np.lexsort((j, d, i))
+    i, j, d = i[order], j[order], d[order]
+    if len(i):
+        fresh = np.r_[True, (i[1:] != i[:-1]) | (j[1:] != j[:-1])]
+        # duplicates of one (i, j) have equal d, so they sit next to each other
+        i, j, d = i[fresh], j[fresh], d[fresh]
+    keep = first_per_row(i, k)
+    return i[keep], j[keep], d[keep]
+
+
+def find_targets(Z: np.ndarray | SearchSpace, labels: Labels, k: int) -> Targets:
+    """The k nearest similar examples of each example in the space of ``Z``.
+
+    ``Z``: mapped points (squared Euclidean distance) or a `SearchSpace`.  Examples with
+    fewer than k similar ones get all they have; those with none get none.
+    """
+    space = _space(Z)
+    Z = space.points
+    extra = _overrides(labels, 0, same_group=True) + (space.oversample - 1) * k
+    parts_i, parts_j = [], []
+    grouped = labels.groups >= 0
+    for g in np.unique(labels.groups[grouped]):
+        members = np.flatnonzero(labels.groups == g)
+        q, r, _ = nearest_pairs(Z[members], Z[members], k + extra, exclude=np.arange(len(members)))
+        parts_i.append(members[q])
+        parts_j.append(members[r])
+    pi, pj = labels.partners(1)
+    parts_i.append(pi)
+    parts_j.append(pj)
+    i, j = np.concatenate(parts_i), np.concatenate(parts_j)
+    similar = labels.lookup(i, j) == 1
+    i, j = i[similar], j[similar]
+    i, j, _ = _keep_nearest(i, j, space.distance(i, j), k)
+    return Targets(i=i, j=j)
+
+
+def impostor_triplets(
+    Z: np.ndarray | SearchSpace,
+    labels: Labels,
+    targets: Targets,
+    reach: np.ndarray,
+    impostors: int = IMPOSTORS,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Triplets (target pair p, impostor l) with d(i, l) < d(i, j) + margin + slack.
+    """Triplets (target p, impostor l) with d(i, l) < reach[p], l among i's nearest impostors.
+
+    ``reach[p]`` is d(i, j) + margin (+ slack) of target p = (i, j) in the space of ``Z``
+    (points or a `SearchSpace`); for each anchor i only its ``impostors`` nearest
+    dissimilar examples are candidates.
 
     Returns
     -------
     p, imp : int arrays; the triplet is (targets.i[p], targets.j[p], imp[·]).
     """
-    n = distances.shape[0]
-    thresholds = distances[targets.i, targets.j] + margin + slack
-    step = max(1, _MASK_ELEMENTS // max(1, n))
-    ps, ls = [], []
-    for start in range(0, targets.count, step):
-        i = targets.i[start : start + step]
-        mask = targets.dissimilar[i] & (distances[i] < thresholds[start : start + step, None])
-        p, imp = np.nonzero(mask)
-        ps.append(p + start)
-        ls.append(imp)
-    if not ps:
-        return np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp)
-    return np.concatenate(ps), np.concatenate(ls)
+    if targets.count == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    space = _space(Z)
+    Z = space.points
+    n = labels.n
+    anchors = np.unique(targets.i)
+    radius = np.zeros(n)
+    np.maximum.at(radius, targets.i, reach)
+    parts_i, parts_l = [], []
+    groups = labels.groups
+    grouped_anchors = anchors[groups[anchors] >= 0]
+    reference = np.flatnonzero(groups >= 0)
+    if len(grouped_anchors) and len(reference):
+        ga, gr = groups[grouped_anchors], groups[reference]
+        q, r, _ = nearest_pairs(
+            Z[grouped_anchors],
+            Z[reference],
+            space.oversample * impostors + _overrides(labels, 1, same_group=False),
+            radius=space.bound * radius[grouped_anchors],
+            forbid=lambda start, stop: ga[start:stop, None] == gr[None, :],
+        )
+        parts_i.append(grouped_anchors[q])
+        parts_l.append(reference[r])
+    ni, nl = labels.partners(0)
+    is_anchor = np.zeros(n, dtype=bool)
+    is_anchor[anchors] = True
+    sel = is_anchor[ni]
+    parts_i.append(ni[sel])
+    parts_l.append(nl[sel])
+    i, imp = np.concatenate(parts_i), np.concatenate(parts_l)
+    dissimilar = labels.lookup(i, imp) == 0
+    i, imp = i[dissimilar], imp[dissimilar]
+    d = space.distance(i, imp)
+    inside = d < radius[i]
+    i, imp, d = _keep_nearest(i[inside], imp[inside], d[inside], impostors)
+    # join every target p of anchor i with every candidate of i within reach[p]
+    start = np.searchsorted(i, np.arange(n))
+    count = np.searchsorted(i, np.arange(n), side="right") - start
+    per_target = count[targets.i]
+    p = np.repeat(np.arange(targets.count), per_target)
+    offset = np.arange(len(p)) - np.repeat(np.cumsum(per_target) - per_target, per_target)
+    c = start[targets.i][p] + offset
+    keep = d[c] < reach[p]
+    return p[keep], imp[c[keep]]
 
 
-# Above this many examples pair weights are kept sparse instead of as a dense N×N matrix.
-_DENSE_LIMIT = 2500
+@numba.njit(cache=True)
+def _pair_sq(Z: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: no cover
+    out = np.empty(len(a))
+    for u in range(len(a)):
+        total = 0.0
+        for f in range(Z.shape[1]):
+            t = Z[a[u], f] - Z[b[u], f]
+            total += t * t
+        out[u] = total
+    return out
+
+
+@numba.njit(cache=True)
+def _pair_sq_gradient(
+    Z: np.ndarray, a: np.ndarray, b: np.ndarray, w: np.ndarray
+) -> np.ndarray:  # pragma: no cover
+    """∂/∂Z of Σ_u w_u |z_a[u] − z_b[u]|²."""
+    grad = np.zeros_like(Z)
+    for u in range(len(a)):
+        wu = 2.0 * w[u]
+        if wu == 0.0:
+            continue
+        for f in range(Z.shape[1]):
+            t = wu * (Z[a[u], f] - Z[b[u], f])
+            grad[a[u], f] += t
+            grad[b[u], f] -= t
+    return grad
 
 
 class TripletSet:
     """A fixed set of candidate triplets, evaluated many times by an optimiser.
 
-    Distances are passed as a flat view of the (N, N) matrix (or any array indexed by
-    ``a * N + b``), so one evaluation is a handful of gathers and bincounts.
+    Every pair the loss touches is listed once (``a``, ``b``); a metric gives the distance
+    of each pair and gets back each pair's coefficient in the loss.
     """
 
     def __init__(self, targets: Targets, p: np.ndarray, imp: np.ndarray, n: int) -> None:
@@ -95,62 +231,62 @@ class TripletSet:
         self.n = n
         self.p = p
         self.imp = imp
-        self.target_flat = targets.i * n + targets.j
-        self.impostor_flat = targets.i[p] * n + imp
+        target_key = targets.i * n + targets.j
+        impostor_key = targets.i[p] * n + imp
+        self.keys = np.unique(np.concatenate([target_key, impostor_key]))
+        self.a, self.b = self.keys // n, self.keys % n
+        self.target_pos = np.searchsorted(self.keys, target_key)
+        self.impostor_pos = np.searchsorted(self.keys, impostor_key)
 
     def __len__(self) -> int:
         return len(self.p)
 
+    def contains(self, p: np.ndarray, imp: np.ndarray) -> bool:
+        """Whether every triplet (p, imp) is in this set."""
+        mine = np.unique(self.p * self.n + self.imp)
+        return bool(np.all(np.isin(p * self.n + imp, mine, assume_unique=False)))
+
     def weights(
-        self, d_target: np.ndarray, d_impostor: np.ndarray, margin: float, push_weight: float
-    ) -> tuple[float, np.ndarray, np.ndarray, int]:
-        """Loss and the coefficient of every pair it depends on.
+        self, d_pairs: np.ndarray, margin: float, push_weight: float
+    ) -> tuple[float, np.ndarray, int]:
+        """Loss and the coefficient of every pair, given the distance of every pair.
 
         Returns
         -------
-        loss, pair_flat, pair_weight, active
-            The loss equals Σ pair_weight · d[pair_flat] + constant at the current hinges.
+        loss, pair_weight, active
+            The loss equals Σ pair_weight · d_pairs + constant at the current hinges.
         """
-        hinge = margin + d_target[self.p] - d_impostor
+        d_target = d_pairs[self.target_pos]
+        hinge = margin + d_target[self.p] - d_pairs[self.impostor_pos]
         on = hinge > 0
         per_target = np.bincount(self.p[on], minlength=self.targets.count)
         loss = float(d_target.sum() + push_weight * hinge[on].sum())
-        flat = np.concatenate([self.target_flat, self.impostor_flat[on]])
-        weight = np.concatenate(
-            [1.0 + push_weight * per_target, np.full(int(on.sum()), -push_weight)]
-        )
-        return loss, flat, weight, int(on.sum())
+        m = len(self.keys)
+        w = np.bincount(self.target_pos, weights=1.0 + push_weight * per_target, minlength=m)
+        w -= push_weight * np.bincount(self.impostor_pos[on], minlength=m)
+        return loss, w, int(on.sum())
 
-    def loss_and_weights(
-        self, d_flat: np.ndarray, margin: float, push_weight: float
-    ) -> tuple[float, np.ndarray, np.ndarray, int]:
-        """`weights` with the pair distances gathered from a flat (N·N) distance array."""
-        return self.weights(
-            d_flat[self.target_flat], d_flat[self.impostor_flat], margin, push_weight
-        )
+    def weights_distances(self, Z: np.ndarray) -> np.ndarray:
+        """|z_a − z_b|² of every pair."""
+        return _pair_sq(np.ascontiguousarray(Z), self.a, self.b)
 
-    def euclidean_gradient(self, Z: np.ndarray, flat: np.ndarray, weight: np.ndarray) -> np.ndarray:
-        """∂/∂Z of Σ w_ab |z_a − z_b|²: 2 (diag(W 1 + Wᵀ 1) − W − Wᵀ) Z."""
-        n = self.n
-        if n <= _DENSE_LIMIT:
-            W = np.bincount(flat, weights=weight, minlength=n * n).reshape(n, n)
-            W = W + W.T
-        else:
-            W = sp.coo_matrix((weight, (flat // n, flat % n)), shape=(n, n)).tocsr()
-            W = W + W.T
-        degree = np.asarray(W.sum(axis=1)).ravel()
-        return 2.0 * (degree[:, None] * Z - W @ Z)
+    def euclidean(
+        self, Z: np.ndarray, margin: float, push_weight: float
+    ) -> tuple[float, np.ndarray]:
+        """Loss with d = |z_a − z_b|², and its gradient with respect to Z."""
+        Z = np.ascontiguousarray(Z)
+        loss, w, _ = self.weights(_pair_sq(Z, self.a, self.b), margin, push_weight)
+        return loss, _pair_sq_gradient(Z, self.a, self.b, w)
 
 
-def squared_euclidean(Z: np.ndarray) -> np.ndarray:
-    """All squared distances between the rows of Z (Gram form, clipped at 0)."""
-    sq = np.einsum("ij,ij->i", Z, Z)
-    return np.maximum(sq[:, None] + sq[None, :] - 2.0 * (Z @ Z.T), 0.0)
-
-
-def typical_target_distance(distances: np.ndarray, targets: Targets) -> float:
-    """Median distance of the target pairs (1 if there are none or it is 0)."""
+def typical_target_distance(Z: np.ndarray, targets: Targets) -> float:
+    """Median squared distance of the target pairs (1 if there are none or it is 0)."""
     if targets.count == 0:
         return 1.0
-    value = float(np.median(distances[targets.i, targets.j]))
+    value = float(np.median(_pair_d2(Z, targets.i, targets.j)))
     return value if value > 0 else 1.0
+
+
+def target_distances(Z: np.ndarray, targets: Targets) -> np.ndarray:
+    """Squared distances of the target pairs in the space of ``Z``."""
+    return _pair_d2(Z, targets.i, targets.j)

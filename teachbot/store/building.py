@@ -6,8 +6,8 @@ the same folder, which is renamed over the target only when complete.  A crash m
 leaves no half-made database, and a second process waiting on the lock opens the finished
 file instead of building again.
 
-Dataset labels are explicit rows: y = 1 for two base scenes of the same relation, 0
-otherwise, for every pair (≈ 149k rows for 546 scenes).
+Dataset labels are label groups: each base scene's relation is its group (similar to its
+group, dissimilar to the others), one value per scene instead of a row per pair.
 """
 
 from __future__ import annotations
@@ -46,6 +46,13 @@ def relation_similarity(relations: Sequence[str | None]) -> np.ndarray:
     return Y
 
 
+def relation_labels(relations: Sequence[str | None]) -> Any:
+    """Sparse labels from relation names: one group per relation (`None`: unlabelled)."""
+    from teachbot.metrics.labels import Labels
+
+    return Labels.from_relations(relations)
+
+
 def populate(
     store: Store,
     scenes: Sequence[Scene],
@@ -69,29 +76,18 @@ def populate(
     list of int
         The scenes' ids.
     """
-    relations = [s.relation for s in scenes]
     with store.transaction():
-        ids = [store.add_scene(s, source=s.source or source) for s in scenes]
+        ids = [
+            store.add_scene(s, source=s.source or source, label_group=s.relation) for s in scenes
+        ]
         store.put_descriptors(ids, descriptors, preset, leaf)
-        Y = relation_similarity(relations)
-        a, b = np.triu_indices(len(ids), k=1)
-        known = ~np.isnan(Y[a, b])
-        id_array = np.asarray(ids)
-        store.add_labels(
-            zip(
-                id_array[a[known]].tolist(),
-                id_array[b[known]].tolist(),
-                Y[a, b][known].astype(int).tolist(),
-                strict=True,
-            ),
-            "dataset",
-        )
+        counts = store.label_counts(ids)
         store.add_metric(
             prior,
             prior=True,
             preset=preset,
             note="built-in prior (synthetic dataset)",
-            training={"scenes": len(ids), "labels": int(known.sum())},
+            training={"scenes": len(ids), "labels": counts["grouped_scenes"]},
         )
     return ids
 
@@ -117,7 +113,7 @@ def build_default_database(path: Path, progress: Progress = None, seed: int = 0)
     _say(progress, f"describing {len(scenes)} base scenes")
     X = np.asarray(dataset.descriptors(DEFAULT_PRESET), dtype=np.float64)[base]
     _say(progress, f"learning the LMNN prior on {len(scenes)} scenes")
-    prior = fit_prior(X, relation_similarity([s.relation for s in scenes]), seed=seed)
+    prior = fit_prior(X, relation_labels([s.relation for s in scenes]), seed=seed)
     _say(progress, "writing the database")
     with Store.create_empty(path) as store:
         populate(store, scenes, X, prior)

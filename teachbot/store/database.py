@@ -19,7 +19,7 @@ from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -29,6 +29,9 @@ from teachbot.geometry import BUILTIN_PREFIX, DEFAULT_LEAF
 from teachbot.scene import Placement, Scene, scene_from_json
 from teachbot.store import schema
 from teachbot.store.schema import LABEL_SOURCES, now
+
+if TYPE_CHECKING:
+    from teachbot.metrics.labels import Labels
 
 BUSY_TIMEOUT_MS = 30_000
 
@@ -272,10 +275,14 @@ class Store:
         relation: str | None = None,
         source: str | None = None,
         session_id: int | None = None,
+        label_group: str | None = None,
     ) -> int:
         """Store a scene; mesh paths are made absolute.  Returns its id.
 
-        ``relation`` and ``source`` default to the scene's own.
+        ``relation`` and ``source`` default to the scene's own.  ``label_group``: the
+        scene's relation class as a label (dataset scenes): it is similar to every scene
+        of the same group and dissimilar to every scene of another group, without a label
+        row per pair.
         """
         reference = Placement(
             _absolute_model(scene.reference.model, scene.base_dir), scene.reference.pose
@@ -288,8 +295,8 @@ class Store:
         with self.transaction() as db:
             return db.execute(
                 "INSERT INTO scenes(name, reference_id, object_id, poses, relation, source,"
-                " session_id, scene_json, content_hash, created)"
-                " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                " session_id, scene_json, content_hash, created, label_group)"
+                " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (
                     scene.name,
                     self.object_id(reference.model),
@@ -301,6 +308,7 @@ class Store:
                     json.dumps(stored.to_json()),
                     scene_content_hash(stored),
                     now(),
+                    label_group,
                 ),
             ).lastrowid
 
@@ -438,30 +446,71 @@ class Store:
                 rows,
             )
 
-    def similarity(self, scene_ids: Sequence[int]) -> np.ndarray:
-        """Y over these scenes: 1 / 0 where a label is stored, NaN where none; diagonal 1.
+    def labels(self, scene_ids: Sequence[int]) -> Labels:
+        """The labels among these scenes, sparse: label groups plus explicit pairs.
 
-        Where several sources label a pair, `LABEL_PRECEDENCE` decides.
+        Example t of the result is ``scene_ids[t]``.  Where several sources label a pair,
+        `LABEL_PRECEDENCE` decides; a label group counts as a dataset label (an implied
+        label never overrides it, a teacher's answer does).  Never builds N×N.
         """
+        return self.labels_and_sources(scene_ids)[0]
+
+    def labels_and_sources(self, scene_ids: Sequence[int]) -> tuple[Labels, dict[str, int]]:
+        """`labels`, and how many of its explicit pairs each source decided."""
+        from teachbot.metrics.labels import Labels  # (numba, scikit-learn) only when used
+
         n = len(scene_ids)
-        Y = np.full((n, n), np.nan)
-        np.fill_diagonal(Y, 1.0)
+        ids = np.asarray(scene_ids, dtype=np.int64)
         if n == 0:
-            return Y
-        position = np.full(
-            max(self.query("SELECT COALESCE(MAX(id), 0) FROM scenes")[0][0], max(scene_ids)) + 1, -1
+            return Labels.create(0), {}
+        top = max(self.query("SELECT COALESCE(MAX(id), 0) FROM scenes")[0][0], int(ids.max()))
+        position = np.full(top + 1, -1, dtype=np.int64)
+        position[ids] = np.arange(n)
+        group_of = dict(
+            self.query("SELECT id, label_group FROM scenes WHERE label_group IS NOT NULL")
         )
-        position[np.asarray(scene_ids)] = np.arange(n)
-        for source in reversed(LABEL_PRECEDENCE):  # the strongest source is written last
+        names = sorted(set(group_of.values()))
+        code = {name: c for c, name in enumerate(names)}
+        groups = np.array([code[group_of[i]] if i in group_of else -1 for i in scene_ids])
+        parts = []
+        order = list(reversed(LABEL_PRECEDENCE))  # the strongest source comes last and wins
+        for rank, source in enumerate(order):
             rows = self.query("SELECT scene_a, scene_b, y FROM labels WHERE source = ?", (source,))
             if not rows:
                 continue
             a, b, y = np.array(rows, dtype=np.int64).T
             pa, pb = position[a], position[b]
             keep = (pa >= 0) & (pb >= 0)
-            Y[pa[keep], pb[keep]] = y[keep]
-            Y[pb[keep], pa[keep]] = y[keep]
-        return Y
+            if source == "implied":  # weaker than the groups' dataset labels
+                keep &= (groups[np.maximum(pa, 0)] < 0) | (groups[np.maximum(pb, 0)] < 0)
+            parts.append(np.column_stack([pa[keep], pb[keep], y[keep], np.full(keep.sum(), rank)]))
+        if not parts:
+            return Labels.create(n, groups), {}
+        rows = np.concatenate(parts)
+        key = np.minimum(rows[:, 0], rows[:, 1]) * n + np.maximum(rows[:, 0], rows[:, 1])
+        _, last = np.unique(key[::-1], return_index=True)
+        rows = rows[len(key) - 1 - last]
+        decided = np.bincount(rows[:, 3], minlength=len(order))
+        sources = {order[r]: int(c) for r, c in enumerate(decided) if c}
+        return Labels.create(n, groups, rows[:, :3]), sources
+
+    def similarity(self, scene_ids: Sequence[int]) -> np.ndarray:
+        """Y over these scenes as an N×N matrix: 1 / 0 where labelled, NaN where not.
+
+        `labels` made dense: for small sets and tests only (50,000 scenes would be 20 GB).
+        """
+        return self.labels(scene_ids).to_dense()
+
+    def label_counts(self, scene_ids: Sequence[int]) -> dict[str, Any]:
+        """What labels these scenes carry: grouped scenes, groups, explicit pairs by source."""
+        labels, sources = self.labels_and_sources(scene_ids)
+        grouped = labels.groups >= 0
+        return {
+            "grouped_scenes": int(grouped.sum()),
+            "groups": int(len(np.unique(labels.groups[grouped]))),
+            "pairs": labels.pair_count,
+            "pairs_by_source": sources,
+        }
 
     # ------------------------------------------------------------------ metrics
 

@@ -178,7 +178,8 @@ def _merge_scenes(store: Store, other: Store, session_map, count) -> dict[int, i
             )
         new_id = store.execute(
             "INSERT INTO scenes(name, reference_id, object_id, poses, relation, source,"
-            " session_id, scene_json, content_hash, created) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            " session_id, scene_json, content_hash, created, label_group)"
+            " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
             (
                 row["name"],
                 store.object_id(other_objects[row["reference_id"]]),
@@ -190,6 +191,7 @@ def _merge_scenes(store: Store, other: Store, session_map, count) -> dict[int, i
                 row["scene_json"],
                 row["content_hash"],
                 row["created"],
+                row.get("label_group"),
             ),
         ).lastrowid
         mapping[row["id"]] = existing[row["content_hash"]] = new_id

@@ -1,12 +1,16 @@
-"""Re-learning the prior metric from everything in the database (``teachbot retrain``).
+"""Re-learning the prior metric from everything labelled (``teachbot retrain``), doing no harm.
 
-The training set is the database D (base scenes and the demos of finished sessions) with
-its Y (dataset, teacher and implied labels, `Store.similarity`).  Before storing a new
-prior, both the current prior and a metric of the new kind fitted on 75 % of D are scored
-by 5-NN success on the other 25 % (paper §7.A: a test scene is a success when at least 3 of
-its 5 nearest training scenes are similar to it); the stored prior is then fitted on all of
-D.  The current prior may have seen the test scenes when it was trained, so "before" can
-be optimistic; "after" never has.
+The labelled set is every scene of the database D (base scenes and the demos of finished
+sessions) that carries a label: a label group or an explicit (teacher / implied) pair.
+Labels stay sparse (`Store.labels`), so this works at a lifetime's size.  The set is split
+at random (seeded) into a training part (75 %) and a held-out part (25 %); a metric of the
+new kind is fitted on the training part, and it and the current prior are scored by 5-NN
+success on the held-out part (paper §7.A: a held-out scene is a success when at least 3 of
+its 5 nearest training scenes are similar to it).  The better one stays the prior — the
+new metric only when it scores strictly higher, or with ``force``.  The stored prior is
+exactly the metric whose held-out figure is reported (it never saw the held-out scenes);
+the current prior may have been trained on them, so its figure can be optimistic, which
+only makes keeping it the cautious choice.
 """
 
 from __future__ import annotations
@@ -32,47 +36,56 @@ def _make_metric(kind: str) -> Any:
     return make_metric(kind)
 
 
-def similar_matrix(Y: np.ndarray, relations: list[str | None]) -> np.ndarray:
-    """Y with missing labels filled from relation names (equal names → similar)."""
-    names = np.array([r if r is not None else "\0" for r in relations], dtype=object)
-    same = (names[:, None] == names[None, :]) & (names[:, None] != "\0")
-    return np.where(np.isnan(Y), same, Y == 1)
-
-
 def knn_success(
     metric: Any,
     X_train: np.ndarray,
     X_test: np.ndarray,
-    similar: np.ndarray,
+    similar: Callable[[np.ndarray, np.ndarray], np.ndarray],
     k: int = K_NEIGHBOURS,
     needed: int = K_SIMILAR,
 ) -> float:
     """Fraction of test scenes with at least ``needed`` similar scenes among their ``k`` nearest.
 
-    ``similar[t, n]`` says whether test scene t and training scene n are similar.
+    ``similar(t, n)``: for arrays of test and training positions, whether each pair is
+    similar (bool array).
     """
     k = min(k, len(X_train))
     _, indices = metric.kneighbors(X_test, X_train, k)
-    hits = np.take_along_axis(similar, indices, axis=1).sum(axis=1)
+    rows = np.repeat(np.arange(len(X_test)), k)
+    hits = similar(rows, indices.ravel()).reshape(indices.shape).sum(axis=1)
     return float(np.mean(hits >= min(needed, k)))
 
 
-def training_set(store: Store, preset: str) -> tuple[list[int], np.ndarray, np.ndarray]:
-    """(ids, X, Y) of the database D."""
-    ids = store.scene_ids(in_database=True)
-    return ids, store.descriptors(ids, preset), store.similarity(ids)
+def _similar(labels: Any, relations: list[str | None]) -> Callable[[np.ndarray, np.ndarray], Any]:
+    """Similarity of labelled scenes a, b: their label, else equal relation names."""
+    names = np.array([r if r is not None else "\0" for r in relations], dtype=object)
+
+    def similar(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        y = labels.lookup(a, b)
+        same = (names[a] == names[b]) & (names[a] != "\0")
+        return np.where(np.isnan(y), same, y == 1)
+
+    return similar
 
 
-def database_counts(store: Store) -> dict[str, Any]:
-    """How big D and Y are now."""
+def labelled_set(store: Store, preset: str) -> tuple[list[int], np.ndarray, Any]:
+    """(ids, X, labels) of the labelled scenes of D; labels numbered like ``ids``."""
     ids = store.scene_ids(in_database=True)
-    by_source = dict(store.query("SELECT source, COUNT(*) FROM labels GROUP BY source"))
-    finished = store.query("SELECT COUNT(*) FROM sessions WHERE status = 'finished'")[0][0]
+    labels = store.labels(ids)
+    keep = np.flatnonzero(labels.labelled())
+    ids = [ids[t] for t in keep]
+    return ids, store.descriptors(ids, preset), labels.subset(keep)
+
+
+def _counts(labels: Any, sources: dict[str, int]) -> dict[str, Any]:
+    grouped = labels.groups >= 0
     return {
-        "scenes": len(ids),
-        "labels": int(sum(by_source.values())),
-        "labels_by_source": by_source,
-        "finished_sessions": finished,
+        "scenes": int(labels.n),
+        "labels": int(grouped.sum()) + labels.pair_count,
+        "grouped_scenes": int(grouped.sum()),
+        "groups": len(np.unique(labels.groups[grouped])),
+        "pairs": labels.pair_count,
+        "pairs_by_source": sources,
     }
 
 
@@ -80,14 +93,22 @@ def retrain(
     store: Store,
     method: str = "lmnn",
     seed: int = 0,
+    force: bool = False,
     progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
-    """Fit a new prior of kind ``method`` on D and Y, score it, and store it as the prior.
+    """Fit a new prior of kind ``method`` on the labelled scenes; keep it if it scores better.
+
+    Parameters
+    ----------
+    force : bool
+        Make the new metric the prior even when it scores worse.
 
     Returns
     -------
     dict
-        The report printed by ``teachbot retrain --json``.
+        The report printed by ``teachbot retrain --json``: both held-out figures, which
+        prior was ``kept`` (``"old"`` or ``"new"``), and the counts the new metric was
+        trained on.
     """
     if method not in RETRAIN_METHODS:
         raise InputError(f"unknown method '{method}' (choose from {', '.join(RETRAIN_METHODS)})")
@@ -99,47 +120,72 @@ def retrain(
     previous_id, previous = store.prior_metric()
     previous_info = store.metric_info(previous_id)
     preset = previous_info.preset
-    ids, X, Y = training_set(store, preset)
+    say("reading the labelled scenes")
+    ids, X, labels = labelled_set(store, preset)
     if len(ids) < 2 * K_NEIGHBOURS:
-        raise InputError(f"the database holds {len(ids)} scenes: too few to retrain")
-    counts = database_counts(store)
-    similar = similar_matrix(Y, store.scene_relations(ids))
-
+        raise InputError(f"the database holds {len(ids)} labelled scenes: too few to retrain")
     order = np.random.default_rng(seed).permutation(len(ids))
     test_count = max(1, round(TEST_FRACTION * len(ids)))
     test, train = np.sort(order[:test_count]), np.sort(order[test_count:])
-    before = knn_success(previous, X[train], X[test], similar[np.ix_(test, train)])
-    say(f"fitting {method} on {len(train)} of {len(ids)} scenes to score it")
-    trial = _make_metric(method).fit(X[train], Y[np.ix_(train, train)])
-    after = knn_success(trial, X[train], X[test], similar[np.ix_(test, train)])
-    say(f"fitting the new {method} prior on all {len(ids)} scenes")
-    prior = _make_metric(method).fit(X, Y)
-    training = {"scenes": counts["scenes"], "labels": counts["labels"]}
+    train_labels = labels.subset(train)
+    train_ids = [ids[t] for t in train]
+    sources = store.label_counts(train_ids)["pairs_by_source"]
+    trained_on = _counts(train_labels, sources)
+
+    relations = store.scene_relations(ids)
+    both = np.concatenate([test, train])
+    similar = _similar(labels.subset(both), [relations[t] for t in both])
+
+    def held_out(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # test row a, train row b
+        return similar(a, b + len(test))
+
+    say(f"scoring the current prior on {len(test)} held-out scenes")
+    before = knn_success(previous, X[train], X[test], held_out)
+    say(f"fitting {method} on {len(train)} of {len(ids)} labelled scenes")
+    trial = _make_metric(method).fit(X[train], train_labels)
+    after = knn_success(trial, X[train], X[test], held_out)
+    kept = "new" if force or after > before else "old"
+    report: dict[str, Any] = {
+        "method": method,
+        "kept": kept,
+        "forced": bool(force),
+        "previous_prior": _describe(previous_info),
+        "knn_success": {"before": before, "after": after},
+        "split": {"seed": seed, "train": len(train), "test": len(test), "k": K_NEIGHBOURS},
+        "trained_on": trained_on,
+        "database": {
+            "scenes": len(store.scene_ids(in_database=True)),
+            "labelled_scenes": len(ids),
+        },
+    }
+    earlier = previous_info.training or {}
+    report["grew"] = {
+        key: trained_on[key] - earlier[key] if key in earlier else None
+        for key in ("scenes", "labels")
+    }
+    if kept == "old":
+        say(f"kept the current prior: held-out 5-NN success {before:.1%} ≥ new {after:.1%}")
+        report["prior"] = report["previous_prior"]
+        report["prior_changed"] = False
+        return report
     prior_id = store.add_metric(
-        prior,
+        trial,
         prior=True,
         preset=preset,
-        note=f"retrained from {counts['scenes']} scenes and {counts['labels']} labels",
-        training=training,
+        note=(
+            f"retrained from {trained_on['scenes']} scenes and {trained_on['labels']} labels"
+            f"; held-out 5-NN {after:.3f} (previous {before:.3f})"
+            + ("; forced" if force and after <= before else "")
+        ),
+        training={"scenes": trained_on["scenes"], "labels": trained_on["labels"]},
     )
     sample = X[: min(len(X), 20)]
-    changed = previous.name != prior.name or not np.allclose(
-        previous.pairwise(sample), prior.pairwise(sample)
+    report["prior"] = _describe(store.metric_info(prior_id))
+    report["prior_changed"] = bool(
+        previous.name != trial.name
+        or not np.allclose(previous.pairwise(sample), trial.pairwise(sample))
     )
-    earlier = previous_info.training or {}
-    return {
-        "method": method,
-        "previous_prior": _describe(previous_info),
-        "prior": _describe(store.metric_info(prior_id)),
-        "prior_changed": bool(changed),
-        "database": counts,
-        "grew": {
-            key: counts[key] - earlier[key] if key in earlier else None
-            for key in ("scenes", "labels")
-        },
-        "split": {"seed": seed, "train": len(train), "test": len(test), "k": K_NEIGHBOURS},
-        "knn_success": {"before": before, "after": after},
-    }
+    return report
 
 
 def _describe(info) -> dict[str, Any]:

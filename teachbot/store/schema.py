@@ -18,7 +18,7 @@ from pathlib import Path
 from teachbot.errors import InputError
 
 APPLICATION_ID = 0x54424F54  # "TBOT"
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 SQLITE_MAGIC = b"SQLite format 3\x00"
 
 ANSWERS = ("yes", "no", "skipped")
@@ -176,6 +176,12 @@ def _migrate_to_v2(connection: sqlite3.Connection) -> None:
     connection.execute("ALTER TABLE metrics ADD COLUMN training TEXT")
 
 
+def _migrate_to_v3(connection: sqlite3.Connection) -> None:
+    # Relation classes of dataset scenes as one value per scene instead of N² label rows:
+    # scenes sharing a label group are similar, scenes of different groups dissimilar.
+    connection.execute("ALTER TABLE scenes ADD COLUMN label_group TEXT")
+
+
 # version -> (description, function bringing the schema from version - 1 to version)
 MIGRATIONS: dict[int, tuple[str, Callable[[sqlite3.Connection], None]]] = {
     1: (
@@ -183,6 +189,7 @@ MIGRATIONS: dict[int, tuple[str, Callable[[sqlite3.Connection], None]]] = {
         _migrate_to_v1,
     ),
     2: ("metrics.training: the scenes and labels a metric was trained on", _migrate_to_v2),
+    3: ("scenes.label_group: dataset relation classes without N² label rows", _migrate_to_v3),
 }
 
 

@@ -8,7 +8,8 @@ from metric_synthetic import knn_success, similarity_from_labels
 from scipy.optimize import approx_fprime
 
 from teachbot.metrics import GBLMNN, LMNN, Chi2LMNN, baseline
-from teachbot.metrics.triplets import TripletSet, candidate_triplets, find_targets
+from teachbot.metrics.labels import Labels
+from teachbot.metrics.triplets import TripletSet, find_targets, impostor_triplets
 
 
 def _with_missing(Y: np.ndarray, fraction: float, seed: int) -> np.ndarray:
@@ -60,11 +61,14 @@ def test_missing_labels_are_neither_targets_nor_impostors():
     Y = np.array(
         [[1, 1, np.nan, 0], [1, 1, 0, np.nan], [np.nan, 0, 1, 1], [0, np.nan, 1, 1]], dtype=float
     )
-    D = np.array([[0, 3, 1, 2], [3, 0, 2, 1], [1, 2, 0, 3], [2, 1, 3, 0]], dtype=float)
-    targets = find_targets(D, Y, k=2)
+    # points on a line: d(0, 2) = 1 is the nearest pair of 0, but its label is missing
+    Z = np.array([[0.0], [1.5], [1.0], [2.5]])
+    labels = Labels.from_dense(Y)
+    targets = find_targets(Z, labels, k=2)
     pairs = set(zip(targets.i.tolist(), targets.j.tolist(), strict=True))
     assert pairs == {(0, 1), (1, 0), (2, 3), (3, 2)}  # only y = 1, never self
-    p, imp = candidate_triplets(D, targets, margin=100.0)
+    reach = np.full(targets.count, 100.0)
+    p, imp = impostor_triplets(Z, labels, targets, reach)
     triples = {(targets.i[a], targets.j[a], b) for a, b in zip(p, imp, strict=True)}
     assert triples == {(0, 1, 3), (1, 0, 2), (2, 3, 1), (3, 2, 0)}  # only y = 0
 
@@ -108,10 +112,14 @@ def test_gradients_match_finite_differences(small, metric_cls):
 def test_triplet_weights_reproduce_the_loss(small):
     X, Y = small
     D = ((X[:, None] - X[None]) ** 2).sum(-1)
-    targets = find_targets(D, Y, k=3)
-    p, imp = candidate_triplets(D, targets, margin=0.05)
+    labels = Labels.from_dense(Y)
+    targets = find_targets(X, labels, k=3)
+    # every dissimilar example is a candidate: reach beyond the largest distance
+    reach = np.full(targets.count, D.max() + 1.0)
+    p, imp = impostor_triplets(X, labels, targets, reach, impostors=len(X))
     triplets = TripletSet(targets, p, imp, len(X))
-    loss, flat, weight, active = triplets.loss_and_weights(D.ravel(), 0.05, 2.0)
+    d_pairs = D[triplets.a, triplets.b]
+    loss, weight, active = triplets.weights(d_pairs, 0.05, 2.0)
     # Brute force over every (i, j, l).
     brute = 0.0
     for i, j in zip(targets.i, targets.j, strict=True):
@@ -120,7 +128,21 @@ def test_triplet_weights_reproduce_the_loss(small):
             brute += 2.0 * max(0.0, 0.05 + D[i, j] - D[i, other])
     assert loss == pytest.approx(brute)
     constant = 2.0 * 0.05 * active
-    assert loss == pytest.approx(np.sum(weight * D.ravel()[flat]) + constant)
+    assert loss == pytest.approx(np.sum(weight * d_pairs) + constant)
+
+
+def test_capped_impostors_are_the_nearest_dissimilar_ones(small):
+    X, Y = small
+    D = ((X[:, None] - X[None]) ** 2).sum(-1)
+    labels = Labels.from_dense(Y)
+    targets = find_targets(X, labels, k=1)
+    reach = np.full(targets.count, D.max() + 1.0)
+    p, imp = impostor_triplets(X, labels, targets, reach, impostors=4)
+    for t in range(targets.count):
+        i = targets.i[t]
+        dissimilar = np.flatnonzero(Y[i] == 0)
+        expected = set(dissimilar[np.argsort(D[i, dissimilar], kind="stable")[:4]].tolist())
+        assert set(imp[p == t].tolist()) == expected
 
 
 def test_gb_lmnn_trees_lower_the_training_loss(split):

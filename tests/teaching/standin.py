@@ -37,7 +37,8 @@ class StandInMetric:
         return self
 
     def fit(self, X, Y) -> StandInMetric:
-        X, Y = np.asarray(X), np.asarray(Y)
+        X = np.asarray(X)
+        Y = Y.to_dense() if hasattr(Y, "to_dense") else np.asarray(Y)
         assert Y.shape == (len(X), len(X))
         self.fitted_on = len(X)
         self.last_Y = Y

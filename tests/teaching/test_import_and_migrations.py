@@ -14,7 +14,6 @@ from standin import run_main as run
 from teachbot.errors import InputError
 from teachbot.store import APPLICATION_ID, SCHEMA_VERSION, Store, schema
 from teachbot.store.merging import import_database
-from teachbot.store.retraining import retrain
 from teachbot.teaching import TeachingSession
 
 
@@ -47,8 +46,9 @@ def test_import_merges_and_recognises_duplicates(two_databases, capsys):
     report = json.loads(out)
     assert report["sessions"] == {"imported": 1, "duplicates": 0}
     assert report["scenes"] == {"imported": 2, "duplicates": 12}
-    labels_there = 66 + 1 + 2 * 5 + (3 * 2 // 2 + 3 * 2)  # dataset, demo-demo, answers, implied
-    assert report["labels"] == {"imported": labels_there - 66, "duplicates": 66}
+    # demo-demo, answers, implied (dataset labels are label groups of the scenes, not rows)
+    labels_there = 1 + 2 * 5 + (3 * 2 // 2 + 3 * 2)
+    assert report["labels"] == {"imported": labels_there, "duplicates": 0}
     assert there.read_bytes() == before
 
     with Store.open(here, create=False) as store, Store.open(there, create=False) as other:
@@ -101,13 +101,15 @@ def test_old_schema_is_migrated(tmp_path):
     path = tmp_path / "v1.sqlite"
     make_v1(path)
     with Store.open(path, create=False) as store:
-        assert store.schema_version == SCHEMA_VERSION == 2
+        assert store.schema_version == SCHEMA_VERSION == 3
         assert [r[0] for r in store.query("SELECT version FROM migrations ORDER BY version")] == [
             1,
             2,
+            3,
         ]
         columns = [r[1] for r in store.query("PRAGMA table_info(metrics)")]
         assert "training" in columns
+        assert "label_group" in [r[1] for r in store.query("PRAGMA table_info(scenes)")]
 
 
 def test_importing_an_old_schema_leaves_it_unchanged(two_databases, tmp_path):
@@ -119,17 +121,3 @@ def test_importing_an_old_schema_leaves_it_unchanged(two_databases, tmp_path):
         report = import_database(store, old)
     assert report["sessions"]["imported"] == 0
     assert old.read_bytes() == before
-
-
-def test_retrain_stores_a_new_prior_and_keeps_the_old(two_databases):
-    _, there = two_databases
-    with Store.open(there, create=False) as store:
-        old = store.prior_metric_id()
-        report = retrain(store, "lmnn", seed=1)
-        assert store.prior_metric_id() == report["prior"]["id"] != old
-        assert [m.id for m in store.prior_history()] == [old, report["prior"]["id"]]
-        assert report["database"]["scenes"] == 14
-        assert report["grew"] == {"scenes": 2, "labels": 1 + 10 + 9}
-        assert report["split"] == {"seed": 1, "train": 10, "test": 4, "k": 5}
-        assert 0 <= report["knn_success"]["before"] <= 1
-        assert store.metric(report["prior"]["id"]).fitted_on == 14

@@ -1,0 +1,107 @@
+"""``teachbot retrain`` does no harm: the better of the current prior and the new metric stays."""
+
+from __future__ import annotations
+
+import io
+import json
+
+import numpy as np
+import pytest
+from standin import StandInMetric, block_scene, line_descriptors, load_standin, make_store
+from standin import run_main as run
+
+import teachbot.store.database
+import teachbot.store.retraining as retraining
+from teachbot.store import Store
+from teachbot.store.retraining import retrain
+from teachbot.teaching import TeachingSession
+
+
+class FarthestMetric(StandInMetric):
+    """A metric that gets neighbours exactly wrong: the farthest scenes come first."""
+
+    name = "farthest"
+
+    def pairwise(self, A, B=None) -> np.ndarray:
+        return 1.0 / (1e-9 + super().pairwise(A, B))
+
+
+@pytest.fixture
+def database(tmp_path):
+    store, _ = make_store(tmp_path / "db.sqlite", np.arange(16.0), ["a"] * 8 + ["b"] * 8)
+    demos = [block_scene(f"stacked-{i}", 1.0 + i) for i in range(2)]
+    session = TeachingSession.start(
+        store, "stacked", "bo", demos, 4, descriptors=line_descriptors([2.2, 3.1])
+    )
+    yes = True
+    while session.current is not None:
+        session.answer(yes)
+        yes = not yes
+    session.finish()
+    # an unfinished session: its labels are not in D and must not be counted
+    open_session = TeachingSession.start(
+        store, "open", "bo", [block_scene("open-0", 4.0)], 4, descriptors=line_descriptors([9.9])
+    )
+    open_session.answer(True)
+    store.close()
+    return tmp_path / "db.sqlite"
+
+
+def test_the_old_prior_stays_when_the_new_metric_is_worse(database, monkeypatch):
+    monkeypatch.setattr(retraining, "_make_metric", lambda kind: FarthestMetric())
+    with Store.open(database, create=False) as store:
+        old = store.prior_metric_id()
+        metrics = store.count("metrics")
+        report = retrain(store, "lmnn", seed=1)
+        assert report["kept"] == "old" and not report["forced"]
+        assert report["knn_success"]["after"] < report["knn_success"]["before"]
+        assert store.prior_metric_id() == old == report["prior"]["id"]
+        assert store.count("metrics") == metrics  # nothing stored
+        assert not report["prior_changed"]
+
+
+def test_force_makes_the_worse_metric_the_prior(database, monkeypatch, capsys):
+    monkeypatch.setattr(retraining, "_make_metric", lambda kind: FarthestMetric())
+    with Store.open(database, create=False) as store:
+        old = store.prior_metric_id()
+    code, out, err = run(capsys, "retrain", "--force", "--json", "--db", str(database))
+    assert code == 0, err
+    report = json.loads(out)
+    assert report["kept"] == "new" and report["forced"]
+    assert report["knn_success"]["after"] < report["knn_success"]["before"]
+    with Store.open(database, create=False) as store:
+        assert store.prior_metric_id() == report["prior"]["id"] != old
+        assert [m.id for m in store.prior_history()] == [old, report["prior"]["id"]]
+
+
+def _load(blob: bytes) -> StandInMetric:
+    metric = load_standin(blob)
+    with np.load(io.BytesIO(blob), allow_pickle=False) as data:
+        kind = json.loads(bytes(data["header"]).decode())["kind"]
+    return FarthestMetric(metric.fitted_on) if kind == "farthest" else metric
+
+
+def test_a_better_metric_replaces_the_prior_and_counts_only_what_it_trained_on(
+    database, monkeypatch
+):
+    monkeypatch.setattr(teachbot.store.database, "_load_metric", _load)
+    with Store.open(database, create=False) as store:
+        old = store.prior_metric_id()
+        # make the current prior bad, so that the new (Euclidean) one is better
+        store.add_metric(FarthestMetric(16), prior=True, training={"scenes": 16, "labels": 16})
+        bad = store.prior_metric_id()
+        report = retrain(store, "lmnn", seed=1)
+        assert bad != old and report["kept"] == "new"
+        assert report["knn_success"]["after"] > report["knn_success"]["before"]
+        assert store.prior_metric_id() == report["prior"]["id"] not in (old, bad)
+        trained = report["trained_on"]
+        # D: 16 base scenes + 2 demos of the finished session (not the open session's demo)
+        assert report["database"] == {"scenes": 18, "labelled_scenes": 18}
+        assert report["split"] == {"seed": 1, "train": 14, "test": 4, "k": 5}
+        assert trained["scenes"] == 14 == store.metric(report["prior"]["id"]).fitted_on
+        assert trained["labels"] == trained["grouped_scenes"] + trained["pairs"]
+        assert trained["groups"] == 2
+        # the open session's answer (demo "open-0" with a base scene) is never counted
+        assert set(trained["pairs_by_source"]) <= {"teacher", "implied"}
+        assert sum(trained["pairs_by_source"].values()) == trained["pairs"]
+        assert report["grew"] == {"scenes": -2, "labels": trained["labels"] - 16}
