@@ -34,6 +34,8 @@ if TYPE_CHECKING:
     from teachbot.metrics.labels import Labels
 
 BUSY_TIMEOUT_MS = 30_000
+# Fewer descriptors than this are read by id, more by one scan of the preset's rows.
+_FEW = 2000
 
 # When several sources state a label for the same pair, the first of these wins.  A teacher's
 # answer is direct evidence; dataset labels come from the dataset's own relation names; an
@@ -113,6 +115,9 @@ class Store:
         self.path = path
         self._lock = threading.RLock()
         self._depth = 0
+        # (preset, leaf, definition) -> {scene id: vector}: a stored descriptor never
+        # changes for its key, so a long-lived store (the TUI) reads each one once
+        self._descriptor_cache: dict[tuple[str, float, str], dict[int, np.ndarray]] = {}
 
     # ------------------------------------------------------------------ opening
 
@@ -388,15 +393,29 @@ class Store:
         """
         definition = json.dumps(get_preset(preset).to_json(), sort_keys=True)
         name = get_preset(preset).name
-        cached = {
-            scene_id: np.frombuffer(vector, dtype="<f8")
-            for scene_id, vector in self.query(
+        cached = self._descriptor_cache.setdefault((name, float(leaf), definition), {})
+        if self._depth:  # inside a transaction that may yet roll back: read, do not keep
+            cached = dict(cached)
+        wanted = [i for i in dict.fromkeys(scene_ids) if i not in cached]
+        if wanted:
+            select = (
                 "SELECT scene_id, vector FROM descriptors"
-                " WHERE preset = ? AND leaf = ? AND preset_json = ?",
-                (name, float(leaf), definition),
+                " WHERE preset = ? AND leaf = ? AND preset_json = ?"
             )
-        }
-        missing = [i for i in dict.fromkeys(scene_ids) if i not in cached]
+            if len(wanted) > _FEW:
+                chunks = [(select, (name, float(leaf), definition))]
+            else:
+                chunks = [
+                    (
+                        select + f" AND scene_id IN ({', '.join('?' * len(part))})",
+                        (name, float(leaf), definition, *part),
+                    )
+                    for part in (wanted[s : s + 500] for s in range(0, len(wanted), 500))
+                ]
+            for sql, parameters in chunks:
+                for scene_id, vector in self.query(sql, parameters):
+                    cached[scene_id] = np.frombuffer(vector, dtype="<f8")
+        missing = [i for i in wanted if i not in cached]
         if missing:
             computed = np.array([self.scene(i).descriptor(preset, leaf) for i in missing])
             self.put_descriptors(missing, computed, preset, leaf)

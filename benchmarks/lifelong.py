@@ -1,0 +1,301 @@
+"""A robot's lifetime in one database: what retraining and the teaching path cost at size.
+
+For each N: generate the synthetic dataset with N base scenes (seeded; no estimate stands
+in for anything), store them with an LMNN prior fitted on them, run S simulated teaching
+sessions through `TeachingSession` (two demos of a held-out relation each, the oracle
+answering every neighbour query by the scene's true relation, decide, finish), then
+measure, each in a fresh process where a user would run a command:
+
+* ``teachbot retrain --json``: wall seconds and peak resident memory (``wait4``);
+* neighbour retrieval for one demo: the 8 nearest scenes of D under the prior, with the
+  store open (as ``teachbot teach`` holds it); median over 20 demos, and the first call,
+  which also reads D's descriptors;
+* ``teachbot sessions list --json`` and ``teachbot sessions show ID --json``: wall seconds;
+* ``teachbot db import`` of another database of min(N, 20,000) generated scenes (another
+  seed) into a copy of this one: wall seconds.
+
+Without ``--scenes`` it runs N = 546, 5,000, 20,000, 50,000 (S = N / 25 unless given)
+and prints the table and each cost's growth exponent (least squares on log cost against
+log N).  The machine may be shared: times are upper bounds.
+
+Run:  python benchmarks/lifelong.py --scenes N [--sessions S] [--out DB] [--json]
+Writes benchmarks/results/lifelong.json (the runs of this invocation).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+DEFAULT_SIZES = (546, 5000, 20000, 50000)
+IMPORT_SCENES = 20000
+DEMOS_PER_SESSION = 2
+NEIGHBOURS = 8
+COSTS = ("retrain_seconds", "retrain_peak_mb", "neighbours_ms", "sessions_list_seconds")
+COSTS += ("sessions_show_seconds", "import_seconds")
+
+
+def say(message: str) -> None:
+    print(f"[{time.strftime('%H:%M:%S')}] {message}", file=sys.stderr, flush=True)
+
+
+def generate(scenes: int, held_out_per_relation: int, seed: int):
+    """(dataset, descriptors) of the synthetic generator at this size."""
+    from teachbot.datasets.synthetic import generate_dataset
+
+    dataset = generate_dataset(
+        seed=seed, scenes=scenes, held_out_per_relation=held_out_per_relation
+    )
+    return dataset, np.asarray(dataset.descriptors(), dtype=np.float64)
+
+
+def build_database(path: Path, scenes: int, seed: int, prior_kind: str | None) -> dict:
+    """A database of ``scenes`` generated base scenes; returns timings.
+
+    ``prior_kind`` None stores a Euclidean prior (a database only imported from).
+    """
+    from teachbot.metrics import baseline
+    from teachbot.store import Store
+    from teachbot.store.building import fit_prior, populate, relation_labels
+
+    start = time.perf_counter()
+    dataset, X = generate(scenes, 0, seed)
+    generated = time.perf_counter() - start
+    relations = [s.relation for s in dataset.scenes]
+    start = time.perf_counter()
+    prior = (
+        baseline("euclidean")
+        if prior_kind is None
+        else fit_prior(X, relation_labels(relations), kind=prior_kind, seed=seed)
+    )
+    fitted = time.perf_counter() - start
+    with Store.create_empty(path) as store:
+        populate(store, dataset.scenes, X, prior)
+    return {"generate_seconds": generated, "prior_fit_seconds": fitted}
+
+
+def simulate_sessions(path: Path, sessions: int, seed: int) -> dict:
+    """S oracle sessions on held-out relations, each with its own two demos."""
+    from teachbot.datasets.synthetic import BASE_RELATIONS, HELD_OUT_RELATIONS
+    from teachbot.store import Store
+    from teachbot.teaching import TeachingSession
+
+    per_relation = -(-sessions * DEMOS_PER_SESSION // len(HELD_OUT_RELATIONS))
+    start = time.perf_counter()
+    dataset, X = generate(len(BASE_RELATIONS), per_relation, seed + 1000)
+    generated = time.perf_counter() - start
+    demos = {r: [] for r in HELD_OUT_RELATIONS}
+    for index, scene in enumerate(dataset.scenes):
+        if dataset.held_out[index]:
+            demos[scene.relation].append(index)
+    start = time.perf_counter()
+    decisions = {"prior": 0, "local": 0}
+    with Store.open(path, create=False) as store:
+        for number in range(sessions):
+            relation = HELD_OUT_RELATIONS[number % len(HELD_OUT_RELATIONS)]
+            turn = number // len(HELD_OUT_RELATIONS)
+            chosen = demos[relation][turn * DEMOS_PER_SESSION : (turn + 1) * DEMOS_PER_SESSION]
+            session = TeachingSession.start(
+                store,
+                relation,
+                "oracle",
+                [dataset.scenes[i] for i in chosen],
+                NEIGHBOURS,
+                descriptors=X[chosen],
+            )
+            while (query := session.current) is not None:
+                session.answer(store.scene_relations([query.scene_id])[0] == relation)
+            decisions["prior" if session.decide().use_prior else "local"] += 1
+            session.finish()
+            if (number + 1) % 100 == 0:
+                say(f"  {number + 1}/{sessions} sessions")
+    return {
+        "demo_generate_seconds": generated,
+        "sessions_seconds": time.perf_counter() - start,
+        "decisions": decisions,
+    }
+
+
+def timed_child(args: list[str], env: dict) -> tuple[float, float, str]:
+    """(wall seconds, peak resident MB, stdout) of ``python -m teachbot ARGS`` (wait4)."""
+    with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
+        start = time.perf_counter()
+        process = subprocess.Popen(
+            [sys.executable, "-m", "teachbot", *args], stdout=out, stderr=err, env=env
+        )
+        _, status, usage = os.wait4(process.pid, 0)
+        wall = time.perf_counter() - start
+        process.returncode = os.waitstatus_to_exitcode(status)
+        out.seek(0)
+        err.seek(0)
+        if process.returncode != 0:
+            raise RuntimeError(f"teachbot {' '.join(args)} failed: {err.read().strip()[-2000:]}")
+        return wall, usage.ru_maxrss / 1024.0, out.read()
+
+
+def neighbour_retrieval(path: Path) -> dict:
+    """Median ms to find one demo's 8 nearest scenes of D with the store open."""
+    from teachbot.store import Store
+
+    with Store.open(path, create=False) as store:
+        prior_id, prior = store.prior_metric()
+        preset = store.metric_info(prior_id).preset
+        demo_ids = [r[0] for r in store.query("SELECT id FROM scenes WHERE source = 'session'")]
+        demo_ids = demo_ids[:20] or store.scene_ids()[:20]
+        demo_X = store.descriptors(demo_ids, preset)
+        times = []
+        first = None
+        for x in demo_X:
+            start = time.perf_counter()
+            database = store.scene_ids(in_database=True)
+            X = store.descriptors(database, preset)
+            prior.kneighbors(x[None, :], X, NEIGHBOURS)
+            elapsed = 1000.0 * (time.perf_counter() - start)
+            first = elapsed if first is None else first
+            times.append(elapsed)
+    return {"neighbours_ms": float(np.median(times[1:] or times)), "neighbours_first_ms": first}
+
+
+def measure(
+    scenes: int, sessions: int, out: Path | None, seed: int, keep: Path, reuse: bool = False
+) -> dict:
+    folder = Path(tempfile.mkdtemp(prefix="teachbot-lifelong-", dir=keep))
+    path = out if out is not None else folder / "lifelong.sqlite"
+    # the database imported into a copy of this one: kept beside --out
+    other = path.with_name(path.stem + "-import.sqlite") if out is not None else folder / "i.sqlite"
+    import_scenes = min(scenes, IMPORT_SCENES)
+    if reuse:
+        if not (path.exists() and other.exists()):
+            raise SystemExit(f"--reuse needs {path} and {other} from an earlier run")
+        say(f"re-measuring the databases {path} and {other} of an earlier run")
+        built, simulated = {}, {}
+    else:
+        if path.exists() or other.exists():
+            raise SystemExit(f"{path} or {other} exists; choose another --out (or --reuse)")
+        say(f"N = {scenes}: generating {scenes} scenes (and, alongside, {import_scenes} to import)")
+        with ProcessPoolExecutor(max_workers=2) as pool:
+            main = pool.submit(build_database, path, scenes, seed, "lmnn")
+            imported = pool.submit(build_database, other, import_scenes, seed + 1, None)
+            built = main.result()
+            imported.result()
+        seconds = built["generate_seconds"], built["prior_fit_seconds"]
+        say(f"  built in {seconds[0]:.0f} s + prior {seconds[1]:.0f} s")
+        say(f"running {sessions} oracle sessions")
+        simulated = simulate_sessions(path, sessions, seed)
+        say(f"  {simulated['sessions_seconds']:.0f} s")
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+
+    from teachbot.store import Store
+
+    with Store.open(path, create=False) as store:
+        labels = store.label_counts(store.scene_ids(in_database=True))
+        sessions = len(store.session_ids())
+        scenes = store.count("scenes") - store.count("sessions") * DEMOS_PER_SESSION
+        last_session = store.session_ids()[-1] if sessions else None
+    say("teachbot retrain --json")
+    retrain_seconds, retrain_mb, retrain_out = timed_child(
+        ["retrain", "--json", "--db", str(path)], env
+    )
+    report = json.loads(retrain_out)
+    say(f"  {retrain_seconds:.1f} s, {retrain_mb:.0f} MB, kept {report['kept']}")
+    retrieval = neighbour_retrieval(path)
+    list_seconds, _, _ = timed_child(["sessions", "list", "--json", "--db", str(path)], env)
+    show_seconds = float("nan")
+    if last_session is not None:
+        show_seconds, _, _ = timed_child(
+            ["sessions", "show", str(last_session), "--json", "--db", str(path)], env
+        )
+    target = folder / "import-target.sqlite"
+    shutil.copyfile(path, target)
+    with Store.open(other, create=False) as store:
+        import_scenes = store.count("scenes")
+    import_seconds, _, import_out = timed_child(
+        ["db", "import", str(other), "--db", str(target), "--json"], env
+    )
+    row = {
+        "scenes": scenes,
+        "sessions": sessions,
+        "labels": labels["grouped_scenes"] + labels["pairs"],
+        "label_detail": labels,
+        "retrain_seconds": retrain_seconds,
+        "retrain_peak_mb": retrain_mb,
+        "retrain_kept": report["kept"],
+        "retrain_knn_success": report["knn_success"],
+        **retrieval,
+        "sessions_list_seconds": list_seconds,
+        "sessions_show_seconds": show_seconds,
+        "import_scenes": import_scenes,
+        "import_seconds": import_seconds,
+        "import_report": json.loads(import_out).get("scenes"),
+        "build": {**built, **simulated},
+    }
+    say(json.dumps({k: v for k, v in row.items() if k not in ("label_detail", "build")}))
+    if out is None:
+        shutil.rmtree(folder, ignore_errors=True)
+    return row
+
+
+def exponents(rows: list[dict]) -> dict:
+    """Slope of log cost against log N for each cost (needs two sizes or more)."""
+    result = {}
+    sizes = np.log([r["scenes"] for r in rows])
+    for cost in COSTS:
+        values = np.array([r[cost] for r in rows], dtype=float)
+        ok = np.isfinite(values) & (values > 0)
+        if ok.sum() >= 2 and len(set(sizes[ok])) >= 2:
+            result[cost] = float(np.polyfit(sizes[ok], np.log(values[ok]), 1)[0])
+    return result
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenes", type=int, action="append")
+    parser.add_argument("--sessions", type=int)
+    parser.add_argument("--out", type=Path)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", action="store_true", dest="as_json")
+    parser.add_argument(
+        "--reuse", action="store_true", help="measure the --out database of an earlier run again"
+    )
+    args = parser.parse_args()
+    sizes = args.scenes or list(DEFAULT_SIZES)
+    if args.out is not None and len(sizes) > 1:
+        parser.error("--out keeps one database: give one --scenes")
+    if args.reuse and args.out is None:
+        parser.error("--reuse needs --out")
+    keep = Path(tempfile.gettempdir())
+    rows = []
+    for n in sizes:
+        sessions = args.sessions if args.sessions is not None else n // 25
+        rows.append(measure(n, sessions, args.out, args.seed, keep, args.reuse))
+    result = {
+        "rows": rows,
+        "exponents": exponents(rows),
+        "machine": {"cpus": os.cpu_count(), "load_average": os.getloadavg()},
+    }
+    results = Path(__file__).parent / "results"
+    results.mkdir(exist_ok=True)
+    name = "lifelong.json" if len(sizes) > 1 else f"lifelong-{sizes[0]}.json"
+    (results / name).write_text(json.dumps(result, indent=2) + "\n")
+    if args.as_json:
+        print(json.dumps(result, indent=2))
+        return
+    header = ["scenes", "sessions", "labels", *COSTS]
+    print(" | ".join(header))
+    for r in rows:
+        print(" | ".join(f"{r[h]:.3g}" if isinstance(r[h], float) else str(r[h]) for h in header))
+    print("growth exponents:", json.dumps(result["exponents"]))
+
+
+if __name__ == "__main__":
+    main()
