@@ -118,6 +118,9 @@ class Store:
         # (preset, leaf, definition) -> {scene id: vector}: a stored descriptor never
         # changes for its key, so a long-lived store (the TUI) reads each one once
         self._descriptor_cache: dict[tuple[str, float, str], dict[int, np.ndarray]] = {}
+        # the last matrix returned, per key: D grows at its end, so the next request for
+        # D (neighbour retrieval) only stacks the new rows under it
+        self._last_matrix: dict[tuple[str, float, str], tuple[np.ndarray, np.ndarray]] = {}
 
     # ------------------------------------------------------------------ opening
 
@@ -385,7 +388,10 @@ class Store:
             )
 
     def descriptors(
-        self, scene_ids: Sequence[int], preset: str = DEFAULT_PRESET, leaf: float = DEFAULT_LEAF
+        self,
+        scene_ids: Sequence[int],
+        preset: str = DEFAULT_PRESET,
+        leaf: float = DEFAULT_LEAF,
     ) -> np.ndarray:
         """Descriptors of scenes (N, K), from the cache or computed and cached.
 
@@ -393,7 +399,29 @@ class Store:
         """
         definition = json.dumps(get_preset(preset).to_json(), sort_keys=True)
         name = get_preset(preset).name
-        cached = self._descriptor_cache.setdefault((name, float(leaf), definition), {})
+        key = (name, float(leaf), definition)
+        ids = np.asarray(scene_ids, dtype=np.int64)
+        last_ids, last_matrix = self._last_matrix.get(key, (np.zeros(0, np.int64), None))
+        if (
+            not self._depth
+            and last_matrix is not None
+            and len(ids) >= len(last_ids) > 0
+            and np.array_equal(ids[: len(last_ids)], last_ids)
+        ):
+            rest = self._read_descriptors(ids[len(last_ids) :].tolist(), preset, leaf, key)
+            matrix = np.concatenate([last_matrix, rest]) if len(rest) else last_matrix
+            self._last_matrix[key] = (ids, matrix)
+            return matrix.copy()
+        matrix = self._read_descriptors(scene_ids, preset, leaf, key)
+        if not self._depth and len(ids) > _FEW:
+            self._last_matrix[key] = (ids, matrix.copy())
+        return matrix
+
+    def _read_descriptors(
+        self, scene_ids: Sequence[int], preset: str, leaf: float, key: tuple[str, float, str]
+    ) -> np.ndarray:
+        name, _, definition = key
+        cached = self._descriptor_cache.setdefault(key, {})
         if self._depth:  # inside a transaction that may yet roll back: read, do not keep
             cached = dict(cached)
         wanted = [i for i in dict.fromkeys(scene_ids) if i not in cached]
@@ -526,7 +554,7 @@ class Store:
         grouped = labels.groups >= 0
         return {
             "grouped_scenes": int(grouped.sum()),
-            "groups": int(len(np.unique(labels.groups[grouped]))),
+            "groups": len(np.unique(labels.groups[grouped])),
             "pairs": labels.pair_count,
             "pairs_by_source": sources,
         }
