@@ -39,6 +39,8 @@ import numpy as np
 
 DEFAULT_SIZES = (546, 5000, 20000, 50000)
 IMPORT_SCENES = 20000
+CHUNK = 2500  # scenes per generator run
+WORKERS = 8  # processes generating scenes and running sessions
 DEMOS_PER_SESSION = 2
 NEIGHBOURS = 8
 COSTS = ("retrain_seconds", "retrain_peak_mb", "neighbours_ms", "sessions_list_seconds")
@@ -59,19 +61,40 @@ def generate(scenes: int, held_out_per_relation: int, seed: int):
     return dataset, np.asarray(dataset.descriptors(), dtype=np.float64)
 
 
-def build_database(path: Path, scenes: int, seed: int, prior_kind: str | None) -> dict:
+def _chunk(scenes: int, seed: int):
+    dataset, X = generate(scenes, 0, seed)
+    return dataset.scenes, X
+
+
+def chunk_sizes(scenes: int) -> list[int]:
+    """N split into generator runs of at most `CHUNK` scenes (each ≥ 6, one per relation)."""
+    count = -(-scenes // CHUNK)
+    return [scenes // count + (1 if c < scenes % count else 0) for c in range(count)]
+
+
+def build_database(
+    pool: ProcessPoolExecutor, path: Path, scenes: int, seed: int, prior_kind: str | None
+) -> dict:
     """A database of ``scenes`` generated base scenes; returns timings.
 
-    ``prior_kind`` None stores a Euclidean prior (a database only imported from).
+    The scenes come from generator runs of at most `CHUNK` scenes with seeds derived from
+    ``seed``, run in ``pool`` (several processes share the work on a busy machine); every
+    scene is generated, none copied.  ``prior_kind`` None stores a Euclidean prior (a
+    database only imported from).
     """
     from teachbot.metrics import baseline
     from teachbot.store import Store
     from teachbot.store.building import fit_prior, populate, relation_labels
 
     start = time.perf_counter()
-    dataset, X = generate(scenes, 0, seed)
+    sizes = chunk_sizes(scenes)
+    parts = list(pool.map(_chunk, sizes, [seed * 1000 + c for c in range(len(sizes))]))
+    all_scenes = [scene for part, _ in parts for scene in part]
+    for number, scene in enumerate(all_scenes):
+        scene.name = f"{scene.name}-{number}"  # unique names across the runs
+    X = np.concatenate([x for _, x in parts])
     generated = time.perf_counter() - start
-    relations = [s.relation for s in dataset.scenes]
+    relations = [s.relation for s in all_scenes]
     start = time.perf_counter()
     prior = (
         baseline("euclidean")
@@ -80,30 +103,59 @@ def build_database(path: Path, scenes: int, seed: int, prior_kind: str | None) -
     )
     fitted = time.perf_counter() - start
     with Store.create_empty(path) as store:
-        populate(store, dataset.scenes, X, prior)
-    return {"generate_seconds": generated, "prior_fit_seconds": fitted}
+        populate(store, all_scenes, X, prior)
+    return {"generate_seconds": generated, "prior_fit_seconds": fitted, "runs": len(sizes)}
 
 
-def simulate_sessions(path: Path, sessions: int, seed: int) -> dict:
-    """S oracle sessions on held-out relations, each with its own two demos."""
+def simulate_sessions(pool: ProcessPoolExecutor, path: Path, sessions: int, seed: int) -> dict:
+    """S oracle sessions on held-out relations, each with its own two demos.
+
+    The sessions run in the pool's processes at once, on the one database (SQLite WAL:
+    each answer is its own short transaction, as in ``teachbot teach``).
+    """
+    from teachbot.datasets.synthetic import HELD_OUT_RELATIONS
+
+    start = time.perf_counter()
+    workers = pool._max_workers
+    shares = [list(range(w, sessions, workers)) for w in range(workers)]
+    results = list(
+        pool.map(
+            _sessions_worker,
+            [path] * workers,
+            shares,
+            [seed] * workers,
+            [len(HELD_OUT_RELATIONS)] * workers,
+        )
+    )
+    decisions = {"prior": 0, "local": 0}
+    for r in results:
+        for key in decisions:
+            decisions[key] += r[key]
+    return {"sessions_seconds": time.perf_counter() - start, "decisions": decisions}
+
+
+def _sessions_worker(path: Path, numbers: list[int], seed: int, relations: int) -> dict:
     from teachbot.datasets.synthetic import BASE_RELATIONS, HELD_OUT_RELATIONS
     from teachbot.store import Store
     from teachbot.teaching import TeachingSession
 
-    per_relation = -(-sessions * DEMOS_PER_SESSION // len(HELD_OUT_RELATIONS))
-    start = time.perf_counter()
-    dataset, X = generate(len(BASE_RELATIONS), per_relation, seed + 1000)
-    generated = time.perf_counter() - start
+    decisions = {"prior": 0, "local": 0}
+    if not numbers:
+        return decisions
+    # this worker's demos: its own generator run of held-out scenes
+    per_relation = DEMOS_PER_SESSION * max(
+        sum(1 for n in numbers if n % relations == r) for r in range(relations)
+    )
+    dataset, X = generate(len(BASE_RELATIONS), per_relation, seed * 1000 + 500 + numbers[0])
     demos = {r: [] for r in HELD_OUT_RELATIONS}
     for index, scene in enumerate(dataset.scenes):
         if dataset.held_out[index]:
+            scene.name = f"{scene.name}-w{numbers[0]}"
             demos[scene.relation].append(index)
-    start = time.perf_counter()
-    decisions = {"prior": 0, "local": 0}
     with Store.open(path, create=False) as store:
-        for number in range(sessions):
-            relation = HELD_OUT_RELATIONS[number % len(HELD_OUT_RELATIONS)]
-            turn = number // len(HELD_OUT_RELATIONS)
+        for count, number in enumerate(numbers):
+            relation = HELD_OUT_RELATIONS[number % relations]
+            turn = sum(1 for n in numbers[:count] if n % relations == number % relations)
             chosen = demos[relation][turn * DEMOS_PER_SESSION : (turn + 1) * DEMOS_PER_SESSION]
             session = TeachingSession.start(
                 store,
@@ -117,17 +169,16 @@ def simulate_sessions(path: Path, sessions: int, seed: int) -> dict:
                 session.answer(store.scene_relations([query.scene_id])[0] == relation)
             decisions["prior" if session.decide().use_prior else "local"] += 1
             session.finish()
-            if (number + 1) % 100 == 0:
-                say(f"  {number + 1}/{sessions} sessions")
-    return {
-        "demo_generate_seconds": generated,
-        "sessions_seconds": time.perf_counter() - start,
-        "decisions": decisions,
-    }
+            if (count + 1) % 50 == 0:
+                say(f"  worker of session {numbers[0]}: {count + 1}/{len(numbers)} sessions")
+    return decisions
 
 
-def timed_child(args: list[str], env: dict) -> tuple[float, float, str]:
-    """(wall seconds, peak resident MB, stdout) of ``python -m teachbot ARGS`` (wait4)."""
+def timed_child(args: list[str], env: dict) -> tuple[float, float, str, float]:
+    """(wall s, peak resident MB, stdout, CPU s) of ``python -m teachbot ARGS`` (wait4).
+
+    CPU seconds (user + system) hardly depend on other processes' load; wall seconds do.
+    """
     with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
         start = time.perf_counter()
         process = subprocess.Popen(
@@ -140,7 +191,8 @@ def timed_child(args: list[str], env: dict) -> tuple[float, float, str]:
         err.seek(0)
         if process.returncode != 0:
             raise RuntimeError(f"teachbot {' '.join(args)} failed: {err.read().strip()[-2000:]}")
-        return wall, usage.ru_maxrss / 1024.0, out.read()
+        cpu = usage.ru_utime + usage.ru_stime
+        return wall, usage.ru_maxrss / 1024.0, out.read(), cpu
 
 
 def neighbour_retrieval(path: Path) -> dict:
@@ -183,15 +235,13 @@ def measure(
         if path.exists() or other.exists():
             raise SystemExit(f"{path} or {other} exists; choose another --out (or --reuse)")
         say(f"N = {scenes}: generating {scenes} scenes (and, alongside, {import_scenes} to import)")
-        with ProcessPoolExecutor(max_workers=2) as pool:
-            main = pool.submit(build_database, path, scenes, seed, "lmnn")
-            imported = pool.submit(build_database, other, import_scenes, seed + 1, None)
-            built = main.result()
-            imported.result()
+        with ProcessPoolExecutor(max_workers=WORKERS) as pool:
+            build_database(pool, other, import_scenes, seed + 1, None)
+            built = build_database(pool, path, scenes, seed, "lmnn")
+            say(f"running {sessions} oracle sessions in {WORKERS} processes")
+            simulated = simulate_sessions(pool, path, sessions, seed)
         seconds = built["generate_seconds"], built["prior_fit_seconds"]
         say(f"  built in {seconds[0]:.0f} s + prior {seconds[1]:.0f} s")
-        say(f"running {sessions} oracle sessions")
-        simulated = simulate_sessions(path, sessions, seed)
         say(f"  {simulated['sessions_seconds']:.0f} s")
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
 
@@ -200,26 +250,28 @@ def measure(
     with Store.open(path, create=False) as store:
         labels = store.label_counts(store.scene_ids(in_database=True))
         sessions = len(store.session_ids())
-        scenes = store.count("scenes") - store.count("sessions") * DEMOS_PER_SESSION
+        scenes = store.query("SELECT COUNT(*) FROM scenes WHERE session_id IS NULL")[0][0]
         last_session = store.session_ids()[-1] if sessions else None
     say("teachbot retrain --json")
-    retrain_seconds, retrain_mb, retrain_out = timed_child(
+    retrain_seconds, retrain_mb, retrain_out, retrain_cpu = timed_child(
         ["retrain", "--json", "--db", str(path)], env
     )
     report = json.loads(retrain_out)
     say(f"  {retrain_seconds:.1f} s, {retrain_mb:.0f} MB, kept {report['kept']}")
     retrieval = neighbour_retrieval(path)
-    list_seconds, _, _ = timed_child(["sessions", "list", "--json", "--db", str(path)], env)
-    show_seconds = float("nan")
+    list_seconds, _, _, list_cpu = timed_child(
+        ["sessions", "list", "--json", "--db", str(path)], env
+    )
+    show_seconds = show_cpu = float("nan")
     if last_session is not None:
-        show_seconds, _, _ = timed_child(
+        show_seconds, _, _, show_cpu = timed_child(
             ["sessions", "show", str(last_session), "--json", "--db", str(path)], env
         )
     target = folder / "import-target.sqlite"
     shutil.copyfile(path, target)
     with Store.open(other, create=False) as store:
         import_scenes = store.count("scenes")
-    import_seconds, _, import_out = timed_child(
+    import_seconds, _, import_out, import_cpu = timed_child(
         ["db", "import", str(other), "--db", str(target), "--json"], env
     )
     row = {
@@ -229,13 +281,17 @@ def measure(
         "label_detail": labels,
         "retrain_seconds": retrain_seconds,
         "retrain_peak_mb": retrain_mb,
+        "retrain_cpu_seconds": retrain_cpu,
         "retrain_kept": report["kept"],
         "retrain_knn_success": report["knn_success"],
         **retrieval,
         "sessions_list_seconds": list_seconds,
+        "sessions_list_cpu_seconds": list_cpu,
         "sessions_show_seconds": show_seconds,
+        "sessions_show_cpu_seconds": show_cpu,
         "import_scenes": import_scenes,
         "import_seconds": import_seconds,
+        "import_cpu_seconds": import_cpu,
         "import_report": json.loads(import_out).get("scenes"),
         "build": {**built, **simulated},
     }

@@ -60,29 +60,34 @@ def nearest_pairs(
         scale = float(np.max(sq_r)) + float(np.max(np.einsum("ij,ij->i", Q32, Q32)))
         screen = (radius * (1 + 1e-4) + 1e-5 * scale).astype(np.float32)
     step = max(1, BLOCK_ELEMENTS // nr)
+    sq_q = np.einsum("ij,ij->i", Q32, Q32)
     qs, rs = [], []
     for start in range(0, nq, step):
         stop = min(nq, start + step)
-        q = Q32[start:stop]
-        D = np.einsum("ij,ij->i", q, q)[:, None] + sq_r[None, :] - 2.0 * (q @ R32.T)
+        D = Q32[start:stop] @ R32.T  # in place from here: no block-sized temporaries
+        D *= -2.0
+        D += sq_r[None, :]
+        D += sq_q[start:stop, None]
         if forbid is not None:
             D[forbid(start, stop)] = np.inf
         if exclude is not None:
             rows = np.flatnonzero(exclude[start:stop] >= 0)
             D[rows, exclude[start:stop][rows]] = np.inf
-        if radius is None:
-            hits = np.isfinite(D)
+        if radius is None and forbid is None and nr - (exclude is not None) >= k:
+            few = np.zeros(stop - start, dtype=bool)  # every row has k candidates
         else:
-            hits = D < screen[start:stop, None]
-        counts = hits.sum(axis=1)
-        few = counts <= k
+            hits = np.isfinite(D) if radius is None else D < screen[start:stop, None]
+            few = np.count_nonzero(hits, axis=1) <= k
         if np.any(few):
             a, b = np.nonzero(hits[few])
             qs.append(np.flatnonzero(few)[a] + start)
             rs.append(b)
         many = np.flatnonzero(~few)
-        if len(many):
+        if len(many) == len(D):
+            part = np.argpartition(D, k - 1, axis=1)[:, :k]
+        elif len(many):
             part = np.argpartition(D[many], k - 1, axis=1)[:, :k]
+        if len(many):
             qs.append(np.repeat(many + start, k))
             rs.append(part.ravel())
     q = np.concatenate(qs).astype(np.int64)
