@@ -38,7 +38,8 @@ def test_default_database_session_review_and_retrain(tmp_path, capsys):
         assert store.metric_info(prior_id).kind == "lmnn"
         assert len(store.scene_ids()) == 546
         assert {r for r in store.scene_relations(store.scene_ids())}.isdisjoint(HELD_OUT_RELATIONS)
-        assert store.count("labels") == 546 * 545 // 2
+        assert store.count("labels") == 0  # dataset labels are the scenes' label groups
+        assert store.label_counts(store.scene_ids())["grouped_scenes"] == 546
     assert sorted(p.name for p in path.parent.iterdir()) == ["teachbot.sqlite"]  # no leftovers
 
     dataset = default_dataset(0)
@@ -96,11 +97,11 @@ def test_default_database_session_review_and_retrain(tmp_path, capsys):
         }
     ]
 
-    retrained = cli(capsys, "retrain", "--json", "--db", str(path))
-    assert retrained["previous_prior"]["id"] == prior_id
+    retrained = cli(capsys, "retrain", "--force", "--json", "--db", str(path))
+    assert retrained["previous_prior"]["id"] == prior_id and retrained["kept"] == "new"
     assert retrained["prior"]["id"] != prior_id and retrained["prior_changed"]
-    assert retrained["grew"] == {"scenes": 3, "labels": 3 + 3 * queries}
-    assert retrained["database"]["scenes"] == 549
+    assert retrained["database"] == {"scenes": 549, "labelled_scenes": 549}
+    assert retrained["trained_on"]["scenes"] == retrained["split"]["train"]
     assert 0 <= retrained["knn_success"]["before"] <= 1
     assert 0 <= retrained["knn_success"]["after"] <= 1
     with Store.open(path, create=False) as store:

@@ -121,7 +121,7 @@ def test_sql_in_names_round_trips_as_text(db_location, name, capsys):
         scene_id = store.add_scene(block_scene(name, 2.0), relation=name, source=name)
         assert store.scene(scene_id).name == name and store.scene(scene_id).relation == name
         assert TeachingSession.resume(store, session.id).teacher == name
-        assert store.count("labels") > 66 and store.count("sessions") == 1
+        assert store.count("labels") > 0 and store.count("sessions") == 1
     listing = cli(capsys, "sessions", "list", "--json", "--db", str(db_location))
     assert [(row["relation"], row["teacher"]) for row in listing] == [(name, name)]
     shown = cli(capsys, "sessions", "show", str(session.id), "--json", "--db", str(db_location))
@@ -290,9 +290,9 @@ def test_an_old_server_schema_is_migrated(server_location):
     finally:
         connection.close()
     with Store.open(server_location, create=False) as store:
-        assert store.schema_version == SCHEMA_VERSION == 2
+        assert store.schema_version == SCHEMA_VERSION == 3
         versions = store.query("SELECT version FROM migrations ORDER BY version")
-        assert versions == [(1,), (2,)]
+        assert versions == [(1,), (2,), (3,)]
         columns = store.query(
             "SELECT column_name FROM information_schema.columns"
             " WHERE table_schema = current_schema() AND table_name = 'metrics'"
