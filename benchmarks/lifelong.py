@@ -44,7 +44,8 @@ WORKERS = 8  # processes generating scenes and running sessions
 DEMOS_PER_SESSION = 2
 NEIGHBOURS = 8
 COSTS = ("retrain_seconds", "retrain_peak_mb", "neighbours_ms", "sessions_list_seconds")
-COSTS += ("sessions_show_seconds", "import_seconds")
+COSTS += ("sessions_show_seconds", "import_seconds", "retrain_cpu_seconds")
+COSTS += ("sessions_list_cpu_seconds", "sessions_show_cpu_seconds", "import_cpu_seconds")
 
 
 def say(message: str) -> None:
