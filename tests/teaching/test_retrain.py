@@ -105,3 +105,21 @@ def test_a_better_metric_replaces_the_prior_and_counts_only_what_it_trained_on(
         assert set(trained["pairs_by_source"]) <= {"teacher", "implied"}
         assert sum(trained["pairs_by_source"].values()) == trained["pairs"]
         assert report["grew"] == {"scenes": -2, "labels": trained["labels"] - 16}
+
+
+def test_descriptors_read_again_and_grown_match_a_fresh_read(tmp_path):
+    from teachbot.store import database as database_module
+
+    store, ids = make_store(tmp_path / "d.sqlite", np.arange(3000.0), ["a"] * 3000)
+    with store:
+        first = store.descriptors(ids)
+        assert len(ids) > database_module._FEW  # the whole-matrix memo is in play
+        new_id = store.add_scene(block_scene("late", 0.5), relation="a")
+        store.put_descriptors([new_id], line_descriptors([7.5]))
+        grown = store.descriptors([*ids, new_id])
+        reordered = store.descriptors(ids[::-1])
+    with Store.open(tmp_path / "d.sqlite", create=False) as fresh:
+        np.testing.assert_array_equal(first, fresh.descriptors(ids))
+        np.testing.assert_array_equal(grown, fresh.descriptors([*ids, new_id]))
+        np.testing.assert_array_equal(reordered, fresh.descriptors(ids[::-1]))
+    assert grown[-1, 0] == 7.5
