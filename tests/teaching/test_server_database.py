@@ -195,7 +195,8 @@ def test_two_retrains_at_once_make_one_new_prior(db_location):
             with pytest.raises(InputError, match="another retrain is running"):
                 retrain(other, "lmnn")
         assert len(other.prior_history()) == 1
-        retrain(other, "lmnn")  # once the first is done, the next one runs
+        # once the first is done, the next one runs (forced: the stand-in scores the same)
+        retrain(other, "lmnn", force=True)
         assert len(store.prior_history()) == 2
 
 
