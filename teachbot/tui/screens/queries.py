@@ -12,6 +12,7 @@ from textual.screen import Screen
 from textual.widgets import Footer, Header, Static
 
 from teachbot.errors import InputError
+from teachbot.tui.records import middle_ellipsis
 from teachbot.tui.widgets import AnswerTable, QueryProgress, SceneCard, answer_text
 
 
@@ -38,6 +39,8 @@ class QueriesScreen(Screen[None]):
         Binding("question_mark", "help", "help"),
         Binding("q", "app.quit", "quit"),
     ]
+
+    _changing = False  # the answers list has the keys: the cards show the picked query
 
     def compose(self) -> ComposeResult:
         yield Header()
@@ -68,25 +71,11 @@ class QueriesScreen(Screen[None]):
         answered = session.counts["total"] - session.counts["unanswered"]
         position = (current.index + 1) if current is not None else len(queries)
         self.query_one(QueryProgress).show(position, len(queries), answered, eps_text(session))
-        demo_card = self.query_one("#demo-card", SceneCard)
-        neighbour_card = self.query_one("#neighbour-card", SceneCard)
         question = self.query_one("#question", Static)
-        relation = session.relation
+        relation = middle_ellipsis(session.relation, 36)  # the question stays on one line
         if current is not None:
-            demo = session.demos[current.demo_index]
-            demo_title = f"demo {current.demo_index + 1} of {len(session.demos)}"
-            neighbour_title = f"neighbour {current.rank + 1} of demo {current.demo_index + 1}"
-            backend = self.app.backend
-            demo_id = session.demo_ids[current.demo_index]
-            demo_card.show(backend.stored_summary(demo, demo_id, session.preset), demo_title)
-            neighbour_card.show(
-                backend.stored_summary(current.scene, current.scene_id, session.preset),
-                neighbour_title,
-            )
+            self.show_query(current)
             question.update(f"Does the [b]neighbour[/b] show [b]'{relation}'[/b] like the demo?")
-            self.app.show_in_viewer(
-                lambda viewer: viewer.show_pair(demo, current.scene, demo_title, neighbour_title)
-            )
         else:
             question.update(
                 f"All {len(queries)} queries answered.  [b]enter[/b] decide  "
@@ -97,11 +86,47 @@ class QueriesScreen(Screen[None]):
             for q in queries
             if q.answer is not None
         ]
-        self.query_one(AnswerTable).show(rows, keep_cursor=keep_cursor)
+        table = self.query_one(AnswerTable)
+        table.show(rows, keep_cursor=keep_cursor)
+        number = table.selected_query() if self._changing else None
+        if number is not None:  # changing an answer: keep showing the picked query
+            self.show_query(queries[number - 1], picked=True)
+            question.update(
+                f"Query {number}: does the [b]neighbour[/b] show [b]'{relation}'[/b]?"
+                "  [b]y[/b] / [b]n[/b] change  [b]esc[/b] back"
+            )
+
+    def show_query(self, query: Any, picked: bool = False) -> None:
+        """Show ``query``'s demo and neighbour in the cards (and in the 3-D view)."""
+        session, backend = self.session, self.app.backend
+        demo = session.demos[query.demo_index]
+        demo_title = f"demo {query.demo_index + 1} of {len(session.demos)}"
+        neighbour_title = f"neighbour {query.rank + 1} of demo {query.demo_index + 1}"
+        if picked:
+            neighbour_title = f"query {query.index + 1}: {neighbour_title}"
+        demo_id = session.demo_ids[query.demo_index]
+        self.query_one("#demo-card", SceneCard).show(
+            backend.stored_summary(demo, demo_id, session.preset), demo_title
+        )
+        self.query_one("#neighbour-card", SceneCard).show(
+            backend.stored_summary(query.scene, query.scene_id, session.preset), neighbour_title
+        )
+        self.app.show_in_viewer(
+            lambda viewer: viewer.show_pair(demo, query.scene, demo_title, neighbour_title)
+        )
+
+    def on_data_table_row_highlighted(self, event: AnswerTable.RowHighlighted) -> None:
+        # While the teacher is changing answers, the cards show the picked query's scenes.
+        table = self.query_one(AnswerTable)
+        if not self._changing:
+            return
+        number = table.selected_query()
+        if number is not None:
+            self.show_query(self.session.queries[number - 1], picked=True)
 
     def _objects(self, query: Any) -> str:
         summary = self.app.backend.stored_summary(query.scene, query.scene_id, self.session.preset)
-        return f"{summary.reference} ← {summary.object}"
+        return middle_ellipsis(f"{summary.object} by the {summary.reference}", 36)
 
     # ------------------------------------------------------------------ actions
 
@@ -143,14 +168,20 @@ class QueriesScreen(Screen[None]):
         if table.has_focus:
             self.action_back_to_query()
         elif table.row_count:
+            self._changing = True
             table.can_focus = True
             table.focus()
+            number = table.selected_query()
+            if number is not None:
+                self.show_query(self.session.queries[number - 1], picked=True)
             self.notify("↑ ↓ pick, y / n change, esc back", timeout=3)
 
     def action_back_to_query(self) -> None:
         # The answers list takes the keys only while the teacher is changing an answer.
+        self._changing = False
         self.set_focus(None)
         self.query_one(AnswerTable).can_focus = False
+        self.refresh_view(keep_cursor=True)
 
     def action_decide(self) -> None:
         if not self.session.finished_asking:
