@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ipaddress
 import time
 from pathlib import Path
 
@@ -12,6 +13,7 @@ from teachbot.errors import InputError
 from teachbot.geometry import Pose
 from teachbot.scene import Placement, Scene, load_scene
 from teachbot.viewer import Viewer, open_viewer, parse_zmq_url
+from teachbot.viewer.server import LOCAL_HOST
 
 MAX_COLUMNS = 6
 PING_SECONDS = 1.0
@@ -54,6 +56,21 @@ def session_view(db_path: Path, session_id: int) -> tuple[list[Scene], list[str]
     return scenes, captions
 
 
+def check_listen_host(host: str) -> str:
+    """``host`` if it is an IP address this machine could listen on.
+
+    Raises
+    ------
+    InputError
+        For names and anything that is not an IPv4 / IPv6 address.
+    """
+    try:
+        return str(ipaddress.ip_address(host.strip()))
+    except ValueError:
+        problem = f"--listen expects an IP address such as 127.0.0.1, got {host!r}"
+        raise InputError(problem) from None
+
+
 def _wait(viewer: Viewer) -> None:
     """Keep the server up until Ctrl-C (or until it stops answering)."""
     try:
@@ -81,12 +98,22 @@ def _wait(viewer: Viewer) -> None:
     metavar="URL",
     help="zmq URL of a running meshcat-server (tcp://127.0.0.1:6000) instead of starting one.",
 )
+@click.option(
+    "--listen",
+    "listen_host",
+    default=LOCAL_HOST,
+    show_default=True,
+    metavar="HOST",
+    help="Address the page listens on. Anything but 127.0.0.1 lets other machines see the "
+    "view (anyone who has the printed URL with its secret token).",
+)
 @click.option("--session", "session_id", type=int, default=None, help="Replay a saved session.")
 @db_option
 def view(
     scenes: tuple[Path, ...],
     html_path: Path | None,
     meshcat_url: str | None,
+    listen_host: str,
     session_id: int | None,
     db_path: Path | None,
 ) -> None:
@@ -106,6 +133,12 @@ def view(
         raise InputError("nothing to show: give scene files or --session ID")
     if meshcat_url is not None:
         parse_zmq_url(meshcat_url)
+    listen_host = check_listen_host(listen_host)
+    if listen_host != LOCAL_HOST:
+        info(
+            f"warning: the 3-D view listens on {listen_host}: other machines that can reach "
+            "it and have the URL can see these scenes"
+        )
     if session_id is not None:
         shown, captions = session_view(db_path or default_db_path(), session_id)
     else:
@@ -115,7 +148,9 @@ def view(
             scene.reference_model()
             scene.object_model()
 
-    viewer = open_viewer(url=meshcat_url, notify=lambda message: info(f"viewer: {message}"))
+    viewer = open_viewer(
+        url=meshcat_url, notify=lambda message: info(f"viewer: {message}"), listen=listen_host
+    )
     if not viewer.available:
         raise click.ClickException(f"no 3-D view: {viewer.message}")
     try:

@@ -17,7 +17,13 @@ from teachbot.viewer.base import (
     NullViewer,
     Viewer,
 )
-from teachbot.viewer.server import ViewerUnavailable, parse_zmq_url, probe, start_server
+from teachbot.viewer.server import (
+    LOCAL_HOST,
+    ViewerUnavailable,
+    parse_zmq_url,
+    probe,
+    start_server,
+)
 
 __all__ = [
     "CANDIDATE_OPACITY",
@@ -41,7 +47,10 @@ def __getattr__(name: str):
 
 
 def open_viewer(
-    enabled: bool = True, url: str | None = None, notify: Callable[[str], None] | None = None
+    enabled: bool = True,
+    url: str | None = None,
+    notify: Callable[[str], None] | None = None,
+    listen: str = LOCAL_HOST,
 ) -> Viewer:
     """Open a 3-D view, or explain why there is none.
 
@@ -54,6 +63,9 @@ def open_viewer(
         and left running on close.  Without it, a server of our own is started.
     notify : callable, optional
         Called once with a one-line message if the view fails later (server gone).
+    listen : str
+        Address our own server's web page listens on; 127.0.0.1 (this machine only) unless
+        the user asks for more (``teachbot view --listen``).
 
     Returns
     -------
@@ -74,7 +86,7 @@ def open_viewer(
         if url is not None:
             zmq_url, web_url = url.strip(), probe(url)
         else:
-            server = start_server()
+            server = start_server(listen=listen)
             zmq_url, web_url = server.zmq_url, server.web_url
         viewer = MeshcatViewer(zmq_url, web_url, server=server, notify=notify)
     except ViewerUnavailable as exc:

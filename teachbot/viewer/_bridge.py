@@ -6,18 +6,26 @@ ones picked by the operating system (never the shared defaults 6000 / 7000), the
 printed as ``zmq_url=...`` / ``web_url=...`` lines, and it exits on its own when the process
 that started it is gone (so even a killed teachbot leaves no server behind).  Its websockets
 also send without delay (TCP_NODELAY): a switch is about ten small messages.
+
+It is also closed to other people: the web server listens on one address only (127.0.0.1
+unless ``--listen`` says otherwise; meshcat's own ``listen(port)`` binds every interface) and
+the zmq socket always on 127.0.0.1.  Every page, file and websocket is under a secret path
+``/TOKEN/`` made for this run; a request without it gets 404, with a wrong one 403.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import hmac
 import importlib.util
 import os
+import secrets
 import socket
 import sys
 import types
 import warnings
+from pathlib import Path
 
 warnings.filterwarnings(
     "ignore", message="zmq.eventloop.ioloop is deprecated", category=DeprecationWarning
@@ -25,12 +33,21 @@ warnings.filterwarnings(
 
 PORT_ATTEMPTS = 20
 PARENT_CHECK_MS = 500
+ZMQ_HOST = "127.0.0.1"
+TOKEN_BYTES = 24
+# The page meshcat ships connects to ws://HOST/ (no token); ours to the tokened websocket.
+_CONNECT_CALL = "viewer.connect();"
 
 
 def _free_port(host: str) -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as probe:
         probe.bind((host, 0))
         return probe.getsockname()[1]
+
+
+def _token_ok(given: str, token: str) -> bool:
+    return hmac.compare_digest(given.encode("utf-8", "replace"), token.encode("ascii"))
 
 
 def _import_bridge_class():
@@ -65,21 +82,73 @@ def _import_bridge_class():
     return zmqserver.ZMQWebSocketBridge
 
 
-def _make_bridge(host: str):
-    import zmq
+def _guarded_bridge_class(token: str, host: str):
+    """meshcat's bridge with every route under ``/TOKEN/`` and the web server on ``host`` only."""
+    import tornado.web
 
     ZMQWebSocketBridge = _import_bridge_class()
+    from meshcat.servers import zmqserver
 
+    viewer_root = Path(zmqserver.VIEWER_ROOT)
+
+    class TokenCheck:
+        def prepare(self):
+            if not _token_ok(self.path_kwargs.get("token", ""), token):
+                raise tornado.web.HTTPError(403)
+            return super().prepare()
+
+    class Page(TokenCheck, tornado.web.RequestHandler):
+        def get(self, token: str) -> None:
+            page = (viewer_root / zmqserver.VIEWER_HTML).read_text(encoding="utf-8")
+            connect = f'viewer.connect("ws://" + location.host + "/{token}/websocket");'
+            self.set_header("Content-Type", "text/html; charset=utf-8")
+            self.set_header("Cache-Control", "no-store")
+            self.write(page.replace(_CONNECT_CALL, connect))
+
+    class Files(TokenCheck, zmqserver.StaticFileHandlerNoCache):
+        async def get(self, token: str, path: str, include_body: bool = True) -> None:
+            await super().get(path, include_body)
+
+    class Socket(TokenCheck, zmqserver.WebSocketHandler):
+        def open(self, token: str) -> None:
+            return super().open()
+
+    class GuardedBridge(ZMQWebSocketBridge):
+        def make_app(self):
+            app = tornado.web.Application(
+                [
+                    (r"/(?P<token>[^/]+)/static/(?:index\.html)?", Page),
+                    (r"/(?P<token>[^/]+)/static/(?P<path>.+)", Files, {"path": str(viewer_root)}),
+                    (r"/(?P<token>[^/]+)/websocket", Socket, {"bridge": self}),
+                ]
+            )
+            listen = app.listen
+
+            def listen_on_host(port, **kwargs):
+                return listen(port, address=host, **kwargs)
+
+            app.listen = listen_on_host
+            return app
+
+    return GuardedBridge
+
+
+def _make_bridge(host: str, token: str):
+    import zmq
+
+    bridge_class = _guarded_bridge_class(token, host)
     last_error: Exception | None = None
     for _ in range(PORT_ATTEMPTS):
         try:
             # "*" lets zmq pick the port itself (no race); the web port is picked just
             # before binding, so another process may take it first: then try again.
-            bridge = ZMQWebSocketBridge(zmq_url=f"tcp://{host}:*", host=host, port=_free_port(host))
+            bridge = bridge_class(zmq_url=f"tcp://{ZMQ_HOST}:*", host=host, port=_free_port(host))
         except OSError as exc:
             last_error = exc
             continue
         bridge.zmq_url = bridge.zmq_socket.getsockopt(zmq.LAST_ENDPOINT).decode()
+        shown_host = f"[{host}]" if ":" in host else host
+        bridge.web_url = f"http://{shown_host}:{bridge.fileserver_port}/{token}/static/"
         return bridge
     raise OSError(f"no free port for the meshcat web server ({last_error})")
 
@@ -87,13 +156,13 @@ def _make_bridge(host: str):
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--parent", type=int, default=None, help="exit when this process is gone")
-    parser.add_argument("--host", default="127.0.0.1")
+    parser.add_argument("--host", default="127.0.0.1", help="address the web server listens on")
     parser.add_argument("--log", default=None, help="this server's log file, removed if orphaned")
     args = parser.parse_args(argv)
 
     import tornado.ioloop
 
-    bridge = _make_bridge(args.host)
+    bridge = _make_bridge(args.host, secrets.token_urlsafe(TOKEN_BYTES))
     print(f"zmq_url={bridge.zmq_url}", flush=True)
     print(f"web_url={bridge.web_url}", flush=True)
 

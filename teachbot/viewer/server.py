@@ -30,6 +30,7 @@ BRIDGE_SCRIPT = Path(__file__).with_name("_bridge.py")
 START_TIMEOUT = 20.0
 STOP_TIMEOUT = 3.0
 PROBE_TIMEOUT = 2.0
+LOCAL_HOST = "127.0.0.1"
 _ZMQ_URL = re.compile(r"^tcp://(?P<host>[^:/\s]+):(?P<port>\d{1,5})$")
 
 
@@ -200,8 +201,11 @@ def _last_line(log_path: Path) -> str:
     return lines[-1].strip() if lines else ""
 
 
-def start_server(timeout: float = START_TIMEOUT) -> ServerProcess:
+def start_server(timeout: float = START_TIMEOUT, listen: str = LOCAL_HOST) -> ServerProcess:
     """Launch a meshcat server on free ports and wait until it prints its URLs.
+
+    The web server listens on ``listen`` only (127.0.0.1 by default), the zmq socket on
+    127.0.0.1; the web URL carries this run's secret token (see `_bridge`).
 
     Raises
     ------
@@ -211,7 +215,7 @@ def start_server(timeout: float = START_TIMEOUT) -> ServerProcess:
     fd, name = tempfile.mkstemp(prefix="teachbot-meshcat-", suffix=".log")
     log_path = Path(name)
     command = [sys.executable, "-u", str(BRIDGE_SCRIPT), "--parent", str(os.getpid())]
-    command += ["--log", str(log_path)]
+    command += ["--log", str(log_path), "--host", listen]
     with os.fdopen(fd, "wb") as log:
         process = subprocess.Popen(
             command, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, close_fds=True
