@@ -16,6 +16,9 @@ import sys
 import click
 
 from teachbot.errors import InputError
+from teachbot.text import clean_text
+
+ERROR_LIMIT = 1000  # characters of an error line (a message may quote a whole bad value)
 
 # name -> (module, attribute, one-line help shown by `teachbot --help`)
 COMMANDS: dict[str, tuple[str, str, str]] = {
@@ -77,7 +80,8 @@ def main(argv: list[str] | None = None) -> None:
     except click.exceptions.Exit as exc:
         sys.exit(exc.exit_code)
     except InputError as exc:
-        click.echo(f"error: {exc}", err=True)
+        # Messages quote files and names: one printable line, never raw escapes.
+        click.echo(f"error: {clean_text(exc, ERROR_LIMIT)}", err=True)
         sys.exit(2)
     except KeyboardInterrupt:
         click.echo("interrupted", err=True)
@@ -86,5 +90,5 @@ def main(argv: list[str] | None = None) -> None:
         if os.environ.get("TEACHBOT_DEBUG"):
             raise
         hint = "(set TEACHBOT_DEBUG=1 for a traceback)"
-        click.echo(f"error: {type(exc).__name__}: {exc} {hint}", err=True)
+        click.echo(f"error: {type(exc).__name__}: {clean_text(exc, ERROR_LIMIT)} {hint}", err=True)
         sys.exit(1)

@@ -9,6 +9,7 @@ from rich.table import Table
 from teachbot.cli.common import db_option, default_db_path, emit_json, info, json_option
 from teachbot.store import Store
 from teachbot.store.review import session_report, session_summary
+from teachbot.text import plain_text
 
 
 def _percent(value: float | None) -> str:
@@ -60,13 +61,13 @@ def list_sessions(db_path, as_json: bool) -> None:
     for row in rows:
         table.add_row(
             str(row["id"]),
-            row["relation"],
-            row["teacher"],
-            row["status"],
-            row["started"][:16].replace("T", " "),
+            plain_text(row["relation"]),
+            plain_text(row["teacher"]),
+            plain_text(row["status"]),
+            plain_text(row["started"][:16].replace("T", " ")),
             f"{row['answered']}/{row['queries']}",
             _percent(row["eps_nn"]),
-            row["decision"] or "—",
+            plain_text(row["decision"] or "—"),
         )
     Console().print(table)
 
@@ -91,18 +92,18 @@ def show_session(session_id: int, db_path, as_json: bool) -> None:
     console = Console()
     counts = report["counts"]
     console.print(
-        f"[bold]Session {report['id']}[/bold]: '{report['relation']}' taught by "
-        f"{report['teacher']} — {report['status']}\n"
-        f"started {report['started']}, ended {report['ended'] or '—'}; "
-        f"{report['neighbours']} neighbours per demo, preset {report['preset']}\n"
+        f"[bold]Session {report['id']}[/bold]: '{plain_text(report['relation'])}' taught by "
+        f"{plain_text(report['teacher'])} — {plain_text(report['status'])}\n"
+        f"started {plain_text(report['started'])}, ended {plain_text(report['ended'] or '—')}; "
+        f"{report['neighbours']} neighbours per demo, preset {plain_text(report['preset'])}\n"
         f"answers: {counts['yes']} yes, {counts['no']} no, {counts['skipped']} skipped, "
         f"{counts['unanswered']} unanswered; ε_NN {_percent(report['eps_nn'])}; "
-        f"decision: {report['decision'] or '—'}"
+        f"decision: {plain_text(report['decision'] or '—')}"
     )
     metric = report["metric"]
     if metric:
         kind = "prior" if metric["is_prior"] else "local"
-        console.print(f"metric: #{metric['id']} {metric['kind']} ({kind})")
+        console.print(f"metric: #{metric['id']} {plain_text(metric['kind'])} ({kind})")
     demos = Table(title="Demonstrations")
     for column in ("#", "scene", "name", "reference", "object"):
         demos.add_column(column)
@@ -110,9 +111,9 @@ def show_session(session_id: int, db_path, as_json: bool) -> None:
         demos.add_row(
             str(demo["index"]),
             str(demo["scene_id"]),
-            demo["name"],
-            demo["reference"],
-            demo["object"],
+            plain_text(demo["name"]),
+            plain_text(demo["reference"]),
+            plain_text(demo["object"]),
         )
     console.print(demos)
     queries = Table(title="Queries")
@@ -123,10 +124,10 @@ def show_session(session_id: int, db_path, as_json: bool) -> None:
             str(q["index"]),
             str(q["demo_index"]),
             str(q["rank"] + 1),
-            f"{q['scene_id']} {q['scene']}",
-            q["scene_relation"] or "—",
+            f"{q['scene_id']} {plain_text(q['scene'])}",
+            plain_text(q["scene_relation"] or "—"),
             f"{q['distance']:.4f}",
-            q["answer"] or "—",
+            plain_text(q["answer"] or "—"),
         )
     console.print(queries)
     if report["results"]:
@@ -137,8 +138,8 @@ def show_session(session_id: int, db_path, as_json: bool) -> None:
             t = ", ".join(f"{v:.3f}" for v in r["pose"]["translation"])
             results.add_row(
                 str(r["id"]),
-                r["reference_model"],
-                r["object_model"],
+                plain_text(r["reference_model"]),
+                plain_text(r["object_model"]),
                 t,
                 f"{r['loss']:.4f}",
                 "yes" if r["collision_free"] else "no",
@@ -147,5 +148,6 @@ def show_session(session_id: int, db_path, as_json: bool) -> None:
         console.print(results)
     if report["labels"]:
         console.print(
-            "labels in Y: " + ", ".join(f"{n} {src}" for src, n in sorted(report["labels"].items()))
+            "labels in Y: "
+            + ", ".join(f"{n} {plain_text(src)}" for src, n in sorted(report["labels"].items()))
         )

@@ -27,7 +27,7 @@ from teachbot.descriptor import DEFAULT_PRESET, get_preset
 from teachbot.errors import InputError
 from teachbot.geometry import BUILTIN_PREFIX, DEFAULT_LEAF
 from teachbot.scene import Placement, Scene, scene_from_json
-from teachbot.store import schema
+from teachbot.store import schema, sqlite_files
 from teachbot.store.schema import LABEL_SOURCES, now
 
 BUSY_TIMEOUT_MS = 30_000
@@ -130,15 +130,16 @@ class Store:
         Raises
         ------
         InputError
-            Missing file (``create=False``), or a file that is not a teachbot database, is
-            corrupt, or has a newer schema.  Such a file is left byte-for-byte unchanged.
+            Missing file (``create=False``), a path that is no regular file (FIFO, device,
+            a folder under a file), a file or folder that cannot be written, or a file that
+            is not a teachbot database, is corrupt, or has a newer schema.  Such a file is
+            left byte-for-byte unchanged.
         """
         path = Path(path)
-        if path.is_dir():
-            raise InputError(f"{path} is a folder, not a database file")
-        if not path.exists():
+        if not sqlite_files.check_database_path(path):
             if not create:
                 raise InputError(f"no database at {path}")
+            sqlite_files.check_creatable(path)
             from teachbot.store.building import ensure_default_database
 
             ensure_default_database(path, progress=progress)
@@ -146,11 +147,14 @@ class Store:
 
     @classmethod
     def _open_existing(cls, path: Path) -> Store:
+        sqlite_files.check_database_path(path)
         schema.check_file_header(path)
+        sqlite_files.check_writable(path)
         connection = None
         try:
             connection = cls._connect(path)
             schema.validate_connection(connection, path)
+            sqlite_files.check_columns(connection, path)
             connection.execute("PRAGMA journal_mode = WAL")
             schema.migrate(connection)
         except BaseException as exc:

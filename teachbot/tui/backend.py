@@ -17,6 +17,7 @@ from teachbot.errors import InputError
 from teachbot.geometry import Pose, load_model
 from teachbot.scene import Placement, Scene
 from teachbot.teaching import EPS_STAR_PERCENT, TeachingSession
+from teachbot.text import plain_text
 from teachbot.tui.records import (
     DemoSet,
     Placed,
@@ -174,7 +175,8 @@ class TeachBackend:
         report = session_report(self.store, session_id)
         counts = report["counts"]
         lines = [
-            f"session {session_id}: '{report['relation']}' taught by {report['teacher']},"
+            f"session {session_id}: '{plain_text(report['relation'])}'"
+            f" taught by {plain_text(report['teacher'])},"
             f" started {report['started'][:19].replace('T', ' ')}, {report['status']}",
             f"{len(report['demos'])} demos · {len(report['queries'])} queries:"
             f" {counts['yes']} yes, {counts['no']} no, {counts['skipped']} skipped,"
@@ -189,8 +191,9 @@ class TeachBackend:
         for result in report["results"][-1:]:
             score = "not scored" if result["score"] is None else f"score {result['score']:g}"
             lines.append(
-                f"placed {model_name(result['object_model'])} by"
-                f" {model_name(result['reference_model'])}: loss {result['loss']:.3f}, {score}"
+                f"placed {plain_text(model_name(result['object_model']))} by"
+                f" {plain_text(model_name(result['reference_model']))}:"
+                f" loss {result['loss']:.3f}, {score}"
             )
         return lines
 
@@ -202,9 +205,9 @@ class TeachBackend:
             (
                 str(q["index"] + 1),
                 str(q["demo_index"] + 1),
-                q["scene"],
-                q["scene_relation"] or "—",
-                q["answer"] or "·",
+                plain_text(q["scene"]),
+                plain_text(q["scene_relation"] or "—"),
+                plain_text(q["answer"] or "·"),
             )
             for q in session_report(self.store, session_id)["queries"]
         ]
@@ -212,10 +215,12 @@ class TeachBackend:
     def summary_lines(self, session: TeachingSession, summary: Any) -> tuple[list[str], list[str]]:
         """(what was saved, what the robot now knows) after `TeachingSession.finish`."""
         if summary is None:
-            return ([f"Session {session.id} '{session.relation}' is {session.state}."], [])
+            relation = plain_text(session.relation)
+            return ([f"Session {session.id} '{relation}' is {session.state}."], [])
         labels = summary.labels
         saved = [
-            f"Session {summary.session_id}: '{summary.relation}', taught by {session.teacher}.",
+            f"Session {summary.session_id}: '{plain_text(summary.relation)}',"
+            f" taught by {plain_text(session.teacher)}.",
             f"{len(summary.demo_ids)} demos joined the database.",
             f"{labels.get('teacher', 0)} labels from your answers and the demos,"
             f" {labels.get('implied', 0)} implied by them.",
@@ -232,7 +237,7 @@ class TeachBackend:
         relations = {r for r in self.store.scene_relations(scene_ids) if r}
         knows = [
             f"The robot now knows {len(scene_ids)} scenes of {len(relations)} relations,"
-            f" '{summary.relation}' among them.",
+            f" '{plain_text(summary.relation)}' among them.",
             "[b]teachbot retrain[/b] re-learns the prior metric from every saved session.",
         ]
         return saved, knows

@@ -12,6 +12,7 @@ from textual.app import ComposeResult
 from textual.containers import Horizontal, Vertical
 from textual.widgets import DataTable, Label, ProgressBar, Sparkline
 
+from teachbot.text import plain_text
 from teachbot.tui.records import SceneSummary
 
 _HISTOGRAM_LABELS = {"theta": "θ", "phi": "φ", "distance": "d"}
@@ -62,7 +63,10 @@ class SceneCard(Vertical):
             for block in _HISTOGRAM_LABELS:
                 self.query_one(f".histogram-{block}", Sparkline).data = []
             return
-        objects.update(f"{summary.reference} ← {summary.object}  [dim]{summary.name}[/]")
+        objects.update(
+            f"{plain_text(summary.reference)} ← {plain_text(summary.object)}"
+            f"  [dim]{plain_text(summary.name)}[/]"
+        )
         x, y, z = summary.offset
         offset.update(f"at x {x:+.2f}  y {y:+.2f}  z {z:+.2f} m")
         for block in _HISTOGRAM_LABELS:

@@ -10,6 +10,7 @@ from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
 from textual.widgets import Footer, Header, Label, ProgressBar, Static
 
+from teachbot.text import plain_text
 from teachbot.tui.backend import EPS_THRESHOLD
 
 
@@ -53,7 +54,7 @@ class DecisionScreen(Screen[None]):
         skipped = f", {counts['skipped']} skipped" if counts["skipped"] else ""
         self.query_one("#eps-line", Static).update(
             f"[b]ε_NN = {eps}[/b]   {counts['yes']} of {answered} neighbours show"
-            f" '{session.relation}'{skipped}"
+            f" '{plain_text(session.relation)}'{skipped}"
         )
         self.query_one("#eps-gauge", ProgressBar).update(
             progress=round(100 * (session.eps_nn or 0))

@@ -12,6 +12,7 @@ from textual.screen import Screen
 from textual.widgets import Footer, Header, Input, Label, ProgressBar, Select, Static
 
 from teachbot.errors import InputError
+from teachbot.text import plain_text
 from teachbot.tui.widgets import SceneCard
 
 SCORES = {"1": (1.0, "good"), "5": (0.5, "half right"), "0": (0.0, "wrong")}
@@ -75,7 +76,7 @@ class PlacementScreen(Screen[None]):
     def on_mount(self) -> None:
         session = self.app.session
         self.query_one("#placement-title", Static).update(
-            f"Place two [b]new[/b] objects so that [b]'{session.relation}'[/b] holds "
+            f"Place two [b]new[/b] objects so that [b]'{plain_text(session.relation)}'[/b] holds "
             "(tab moves between the choices)"
         )
         self.query_one("#search-bar", ProgressBar).display = False

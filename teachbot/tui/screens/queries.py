@@ -12,6 +12,7 @@ from textual.screen import Screen
 from textual.widgets import Footer, Header, Static
 
 from teachbot.errors import InputError
+from teachbot.text import plain_text
 from teachbot.tui.widgets import AnswerTable, QueryProgress, SceneCard, answer_text
 
 
@@ -71,7 +72,7 @@ class QueriesScreen(Screen[None]):
         demo_card = self.query_one("#demo-card", SceneCard)
         neighbour_card = self.query_one("#neighbour-card", SceneCard)
         question = self.query_one("#question", Static)
-        relation = session.relation
+        relation = plain_text(session.relation)
         if current is not None:
             demo = session.demos[current.demo_index]
             demo_title = f"demo {current.demo_index + 1} of {len(session.demos)}"

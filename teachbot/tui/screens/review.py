@@ -10,6 +10,8 @@ from textual.containers import Vertical
 from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Header, Static
 
+from teachbot.text import plain_text
+
 
 class ReviewScreen(Screen[None]):
     """A table of sessions; the highlighted one's details below it."""
@@ -40,12 +42,12 @@ class ReviewScreen(Screen[None]):
         for row in self.rows:
             table.add_row(
                 str(row.id),
-                row.relation,
-                row.teacher,
-                row.status,
+                plain_text(row.relation),
+                plain_text(row.teacher),
+                plain_text(row.status),
                 f"{row.answered}/{row.queries}",
                 "—" if row.eps_nn is None else f"{row.eps_nn:.0%}",
-                row.decision or "—",
+                plain_text(row.decision or "—"),
                 "—" if row.score is None else f"{row.score:g}",
                 key=str(row.id),
             )

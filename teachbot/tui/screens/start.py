@@ -13,6 +13,7 @@ from textual.widgets.option_list import Option
 
 from teachbot.errors import InputError
 from teachbot.scene import Scene
+from teachbot.text import plain_text
 
 
 class StartScreen(Screen[None]):
@@ -101,7 +102,8 @@ class StartScreen(Screen[None]):
         if self._unfinished:
             row = self._unfinished[0]
             offer.update(
-                f"[b]Unfinished:[/b] session {row.id} '{row.relation}' by {row.teacher}, "
+                f"[b]Unfinished:[/b] session {row.id} '{plain_text(row.relation)}'"
+                f" by {plain_text(row.teacher)}, "
                 f"{row.answered} of {row.queries} answered — press [b]r[/b] to resume"
             )
             offer.display = True
@@ -119,7 +121,7 @@ class StartScreen(Screen[None]):
         demo_set = self._demo_sets[event.option_index]
         self._demos = list(demo_set.scenes)
         self.query_one("#relation", Input).value = demo_set.relation
-        self._set_status(f"{len(self._demos)} demos of '{demo_set.relation}' chosen.")
+        self._set_status(f"{len(self._demos)} demos of '{plain_text(demo_set.relation)}' chosen.")
         self.query_one("#relation", Input).focus()
 
     def on_input_submitted(self, event: Input.Submitted) -> None:
@@ -154,7 +156,7 @@ class StartScreen(Screen[None]):
         if not teacher:
             self._set_status("[red]Type your name.[/]")
             return
-        self._set_status(f"Starting '{relation}' with {len(self._demos)} demos…")
+        self._set_status(f"Starting '{plain_text(relation)}' with {len(self._demos)} demos…")
         self.app.begin_session(self._demos, relation, teacher)
 
     # ------------------------------------------------------------------ actions
