@@ -17,6 +17,9 @@ import numpy as np
 from teachbot.errors import InputError
 
 LEAF = -1
+# A GB-LMNN file has tens to hundreds of trees; a million one-node trees took 26 s to load
+# and 11 s per distance matrix.
+MAX_TREES = 5000
 
 
 @dataclass(frozen=True)
@@ -111,6 +114,8 @@ class TreeEnsemble:
             raise InputError(f"tree values must be a ({nodes}, {outputs}) float array")
         if threshold.dtype.kind != "f" or not np.all(np.isfinite(value)):
             raise InputError("tree thresholds and values must be finite floats")
+        if len(offsets) - 1 > MAX_TREES:
+            raise InputError(f"{len(offsets) - 1} trees (at most {MAX_TREES})")
         if (
             len(offsets) < 1
             or offsets[0] != 0
