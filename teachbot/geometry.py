@@ -7,6 +7,8 @@ model's own points as ``R p + t``; quaternions are written ``[w, x, y, z]``.
 from __future__ import annotations
 
 import importlib
+import math
+import os
 import threading
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -27,6 +29,19 @@ SURFACE_DENSITY = 1.0 / 0.0025**2
 MIN_SURFACE_POINTS = 2_000
 MAX_SURFACE_POINTS = 40_000
 QUATERNION_NORM_TOLERANCE = 1e-3
+# Voxel leaf range: below 1 cm every surface sample becomes its own voxel and a descriptor
+# costs |P_k|·|P_l| ≈ 40,000² pairs (--leaf 1e-5 ran 92 s at 17 GB); above 50 cm an object
+# is a single point.
+MIN_LEAF = 0.01
+MAX_LEAF = 0.5
+# Objects are household-sized: a mesh whose largest extent is outside this range (m) is
+# a unit mistake (millimetres, kilometres) or degenerate.
+MIN_EXTENT = 1e-4
+MAX_EXTENT = 100.0
+# Mesh files are checked before they are parsed; both limits can be raised with the
+# environment variables TEACHBOT_MAX_MESH_BYTES and TEACHBOT_MAX_MESH_FACES.
+MAX_MESH_BYTES = 200 * 1024 * 1024
+MAX_MESH_FACES = 2_000_000
 
 
 # --------------------------------------------------------------------------- poses
@@ -148,6 +163,26 @@ def tilt_degrees(rotation: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(rotation[..., 2, 2], -1.0, 1.0)))
 
 
+def check_leaf(leaf: object, what: str = "leaf") -> float:
+    """``leaf`` as a float if it is a voxel size in [`MIN_LEAF`, `MAX_LEAF`] metres.
+
+    Raises
+    ------
+    InputError
+        Not a finite number in that range.
+    """
+    try:
+        value = float(leaf)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise InputError(f"{what} must be a number of metres, got {leaf!r}") from None
+    if not (math.isfinite(value) and MIN_LEAF <= value <= MAX_LEAF):
+        raise InputError(
+            f"{what} must be between {MIN_LEAF:g} and {MAX_LEAF:g} m, got {leaf!r} "
+            "(smaller voxels make every descriptor cost minutes and gigabytes)"
+        )
+    return value
+
+
 # --------------------------------------------------------------------------- point clouds
 
 
@@ -229,11 +264,18 @@ class ObjectModel:
             raise ModelLoadError(f"{name}: the mesh has no faces")
         if not np.all(np.isfinite(mesh.vertices)):
             raise ModelLoadError(f"{name}: the mesh has non-finite vertices")
+        check_mesh_shape(name, mesh)
         return cls(name=name, mesh=mesh, points=sample_surface(mesh, seed=seed))
 
     def downsampled(self, leaf: float = DEFAULT_LEAF) -> np.ndarray:
-        """Voxel-downsampled surface points for the descriptor (cached per leaf size)."""
-        key = round(float(leaf), 9)
+        """Voxel-downsampled surface points for the descriptor (cached per leaf size).
+
+        Raises
+        ------
+        InputError
+            ``leaf`` outside [`MIN_LEAF`, `MAX_LEAF`] (see `check_leaf`).
+        """
+        key = round(check_leaf(leaf), 9)
         with self._lock:
             if key not in self._downsampled:
                 self._downsampled[key] = voxel_downsample(self.points, key)
@@ -265,6 +307,26 @@ class ObjectModel:
     @property
     def bounds(self) -> np.ndarray:
         return np.asarray(self.mesh.bounds, dtype=float)
+
+
+def check_mesh_shape(name: str, mesh: trimesh.Trimesh) -> None:
+    """Refuse a mesh with no surface or of no household size (see `MIN_EXTENT`).
+
+    Raises
+    ------
+    ModelLoadError
+        Zero area (all vertices equal, or every face degenerate), or a largest extent
+        outside [`MIN_EXTENT`, `MAX_EXTENT`] metres.
+    """
+    extent = float(np.max(np.ptp(np.asarray(mesh.vertices, dtype=float), axis=0)))
+    if not MIN_EXTENT <= extent <= MAX_EXTENT:
+        raise ModelLoadError(
+            f"{name}: the mesh is {extent:.3g} m across; objects must be between "
+            f"{MIN_EXTENT:g} and {MAX_EXTENT:g} m (is it in metres?)"
+        )
+    area = float(mesh.area)
+    if not (math.isfinite(area) and area > 0):
+        raise ModelLoadError(f"{name}: the mesh has no surface (every triangle is degenerate)")
 
 
 # Built-in models: name -> factory returning a trimesh.Trimesh.  The household library in
@@ -349,6 +411,16 @@ def _builtin_mesh(name: str) -> trimesh.Trimesh:
     return _BUILTIN_FACTORIES[name]()
 
 
+def _limit(variable: str, default: int) -> int:
+    value = os.environ.get(variable)
+    if not value:
+        return default
+    try:
+        return max(1, int(value))
+    except ValueError:
+        raise InputError(f"{variable} must be a whole number, got {value!r}") from None
+
+
 def _read_mesh(path: Path) -> trimesh.Trimesh:
     if not path.is_file():
         raise ModelLoadError(f"{path}: mesh file not found")
@@ -357,12 +429,21 @@ def _read_mesh(path: Path) -> trimesh.Trimesh:
             f"{path}: unsupported mesh format '{path.suffix}' "
             f"(use one of {', '.join(MESH_SUFFIXES)})"
         )
+    from teachbot.mesh_files import check_mesh_file
+
+    max_faces = _limit("TEACHBOT_MAX_MESH_FACES", MAX_MESH_FACES)
+    check_mesh_file(path, _limit("TEACHBOT_MAX_MESH_BYTES", MAX_MESH_BYTES), max_faces)
     try:
         loaded = trimesh.load(path, force="mesh", process=True)
     except Exception as exc:  # trimesh raises many kinds for broken files
         raise ModelLoadError(f"{path}: cannot read mesh ({type(exc).__name__}: {exc})") from exc
     if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
         raise ModelLoadError(f"{path}: the file holds no triangles")
+    if len(loaded.faces) > max_faces:  # formats whose face count is not read beforehand
+        raise ModelLoadError(
+            f"{path}: {len(loaded.faces)} triangles (at most {max_faces}; "
+            "TEACHBOT_MAX_MESH_FACES raises the limit)"
+        )
     return loaded
 
 

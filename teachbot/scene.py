@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -27,6 +29,24 @@ from teachbot.geometry import (
 )
 
 FORMAT = "teachbot-scene/1"
+# Poses are in metres on a table: anything farther than this from the origin is a mistake
+# (a translation of 1e308 overflowed and stored a descriptor of zeros).
+MAX_COORDINATE = 100.0
+# A scene file from someone else should not make teachbot read files outside its folder
+# without saying so: `teachbot --allow-outside-meshes` (or this variable = 1) allows it.
+ALLOW_OUTSIDE_ENV = "TEACHBOT_ALLOW_OUTSIDE_MESHES"
+_allow_outside_meshes = False
+
+
+def allow_outside_meshes(allowed: bool = True) -> None:
+    """Let scene files name meshes outside their own folder, for this process."""
+    global _allow_outside_meshes
+    _allow_outside_meshes = bool(allowed)
+
+
+def outside_meshes_allowed() -> bool:
+    """Whether scene files may name meshes outside their folder (option or environment)."""
+    return _allow_outside_meshes or os.environ.get(ALLOW_OUTSIDE_ENV, "") in ("1", "yes", "true")
 
 
 @dataclass(frozen=True)
@@ -131,7 +151,12 @@ def _numbers(value: Any, size: int, path: object, name: str) -> list[float]:
 
 
 def _placement(
-    data: Any, key: str, path: object, base_dir: Path | None, check_model: bool
+    data: Any,
+    key: str,
+    path: object,
+    base_dir: Path | None,
+    check_model: bool,
+    mesh_root: Path | None = None,
 ) -> Placement:
     if not isinstance(data, dict):
         raise SceneFormatError(
@@ -141,6 +166,12 @@ def _placement(
     if not isinstance(model, str) or not model:
         raise SceneFormatError(path, f"{key}.model", "must be a non-empty string")
     translation = _numbers(data.get("translation", [0.0, 0.0, 0.0]), 3, path, f"{key}.translation")
+    if any(abs(v) > MAX_COORDINATE for v in translation):
+        raise SceneFormatError(
+            path,
+            f"{key}.translation",
+            f"must be within {MAX_COORDINATE:g} m of the origin, got {translation}",
+        )
     rotation = _numbers(_field(data, "rotation", path, f"{key}."), 4, path, f"{key}.rotation")
     norm = math.sqrt(sum(v * v for v in rotation))
     try:
@@ -155,15 +186,36 @@ def _placement(
         mesh_path = (
             Path(model) if base_dir is None or Path(model).is_absolute() else base_dir / model
         )
+        root = mesh_root if mesh_root is not None else base_dir
+        if root is not None and not outside_meshes_allowed():
+            _check_inside(mesh_path, Path(root), path, f"{key}.model")
         if not mesh_path.is_file():
             raise SceneFormatError(path, f"{key}.model", f"mesh file not found: {mesh_path}")
     return Placement(model, pose)
 
 
+def _check_inside(mesh_path: Path, base_dir: Path, path: object, name: str) -> None:
+    folder = base_dir.resolve()
+    if not mesh_path.resolve().is_relative_to(folder):
+        raise SceneFormatError(
+            path,
+            name,
+            f"the mesh {mesh_path} is outside the scene's folder {folder}; "
+            "teachbot --allow-outside-meshes reads it anyway",
+        )
+
+
 def scene_from_json(
-    data: Any, path: object = "<scene>", base_dir: Path | None = None, check_models: bool = True
+    data: Any,
+    path: object = "<scene>",
+    base_dir: Path | None = None,
+    check_models: bool = True,
+    mesh_root: Path | None = None,
 ) -> Scene:
     """Build a `Scene` from parsed JSON, validating every field.
+
+    With ``check_models``, mesh files must exist and lie inside ``mesh_root`` (default
+    ``base_dir``, the scene file's folder) unless `outside_meshes_allowed`.
 
     Raises
     ------
@@ -187,16 +239,21 @@ def scene_from_json(
     return Scene(
         name=name,
         reference=_placement(
-            _field(data, "reference", path), "reference", path, base_dir, check_models
+            _field(data, "reference", path), "reference", path, base_dir, check_models, mesh_root
         ),
-        object=_placement(_field(data, "object", path), "object", path, base_dir, check_models),
+        object=_placement(
+            _field(data, "object", path), "object", path, base_dir, check_models, mesh_root
+        ),
         base_dir=base_dir,
         **optional,
     )
 
 
-def load_scene(path: str | Path) -> Scene:
+def load_scene(path: str | Path, mesh_root: str | Path | None = None) -> Scene:
     """Read a ``teachbot-scene/1`` JSON file.
+
+    Its mesh files must lie inside ``mesh_root`` (default: the file's folder; a dataset
+    passes its root, whose scenes name ``../objects/…``) unless `outside_meshes_allowed`.
 
     Raises
     ------
@@ -216,7 +273,35 @@ def load_scene(path: str | Path) -> Scene:
         raise SceneFormatError(
             path, None, f"not valid JSON (line {exc.lineno}: {exc.msg})"
         ) from None
-    return scene_from_json(data, path, path.resolve().parent)
+    root = None if mesh_root is None else Path(mesh_root)
+    return scene_from_json(data, path, path.resolve().parent, mesh_root=root)
+
+
+def load_scene_paths(paths: Sequence[str | Path]) -> list[Scene]:
+    """Scenes from files and folders (each folder's ``*.json`` files, sorted).
+
+    Every path is taken whole: spaces are part of the name.
+
+    Raises
+    ------
+    InputError
+        A path does not exist, or a folder holds no ``.json`` file.
+    SceneFormatError
+        A scene file is invalid.
+    """
+    files: list[Path] = []
+    for given in paths:
+        path = Path(given).expanduser()
+        if path.is_dir():
+            found = sorted(path.glob("*.json"))
+            if not found:
+                raise InputError(f"no .json scene files in {path}")
+            files.extend(found)
+        elif path.is_file():
+            files.append(path)
+        else:
+            raise InputError(f"no such file or folder: {path}")
+    return [load_scene(path) for path in files]
 
 
 def save_scene(scene: Scene, path: str | Path) -> Path:

@@ -59,12 +59,22 @@ class LazyGroup(click.Group):
 
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="teachbot")
-def cli() -> None:
+@click.option(
+    "--allow-outside-meshes",
+    is_flag=True,
+    help="Let scene files name mesh files outside their own folder (refused by default: "
+    "a scene from someone else should not make teachbot read files elsewhere on disk).",
+)
+def cli(allow_outside_meshes: bool) -> None:
     """Teach a robot spatial relations between objects from a few demonstrations.
 
     Start with `teachbot teach`: it opens the teaching app on the built-in database
     (created on first use in sessions/teachbot.sqlite, or $TEACHBOT_DB, or --db PATH).
     """
+    if allow_outside_meshes:
+        from teachbot.scene import allow_outside_meshes as allow
+
+        allow(True)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -74,6 +84,12 @@ def main(argv: list[str] | None = None) -> None:
     except click.exceptions.Abort:
         click.echo("aborted", err=True)
         sys.exit(1)
+    except click.UsageError as exc:
+        # One line, like every other bad input: the message and where to read more.
+        command = exc.ctx.command_path if exc.ctx is not None else "teachbot"
+        message = clean_text(exc.format_message(), ERROR_LIMIT)
+        click.echo(f"error: {message} (see `{command} --help`)", err=True)
+        sys.exit(exc.exit_code)
     except click.ClickException as exc:
         exc.show()
         sys.exit(exc.exit_code)

@@ -29,7 +29,14 @@ db_option = click.option(
 json_option = click.option(
     "--json", "as_json", is_flag=True, help="Print JSON alone on stdout (messages go to stderr)."
 )
-seed_option = click.option("--seed", type=int, default=0, show_default=True, help="Random seed.")
+MAX_SEED = 2**32 - 1  # numpy's legacy RandomState takes seeds in [0, 2**32)
+seed_option = click.option(
+    "--seed",
+    type=click.IntRange(0, MAX_SEED),
+    default=0,
+    show_default=True,
+    help=f"Random seed (0 to {MAX_SEED}).",
+)
 
 
 def emit_json(payload: Any) -> None:

@@ -79,7 +79,7 @@ def dataset() -> None:
 @seed_option
 @click.option(
     "--scenes",
-    type=int,
+    type=click.IntRange(1, 100_000),
     default=546,
     show_default=True,
     help="Scenes of the six base relations (spread evenly).",
@@ -87,7 +87,7 @@ def dataset() -> None:
 @click.option(
     "--held-out",
     "held_out",
-    type=int,
+    type=click.IntRange(0, 10_000),
     default=30,
     show_default=True,
     help="Scenes of each of the five held-out relations.",
@@ -163,7 +163,7 @@ def import_freiburg_command(directory: Path, out: Path | None, as_json: bool) ->
 )
 @click.option(
     "--per-relation",
-    type=int,
+    type=click.IntRange(1, 100),
     default=4,
     show_default=True,
     help="Example scenes shown per relation.",

@@ -10,8 +10,7 @@ import numpy as np
 
 from teachbot.cli.common import emit_json, json_option
 from teachbot.descriptor import DEFAULT_PRESET, PRESETS, get_preset
-from teachbot.errors import InputError
-from teachbot.geometry import DEFAULT_LEAF
+from teachbot.geometry import DEFAULT_LEAF, MAX_LEAF, MIN_LEAF, check_leaf
 from teachbot.scene import load_scene
 
 _BLOCK_TITLES = {
@@ -63,7 +62,7 @@ def format_descriptor(values: np.ndarray, preset_name: str) -> str:
     type=float,
     default=DEFAULT_LEAF,
     show_default=True,
-    help="Voxel size (m) the object clouds are downsampled to.",
+    help=f"Voxel size (m) the object clouds are downsampled to ({MIN_LEAF:g} to {MAX_LEAF:g}).",
 )
 @json_option
 def describe(scenes: tuple[Path, ...], preset: str, leaf: float, as_json: bool) -> None:
@@ -74,8 +73,7 @@ def describe(scenes: tuple[Path, ...], preset: str, leaf: float, as_json: bool) 
       teachbot describe examples/cylinder_on_box.json
       teachbot describe examples/*.json --json
     """
-    if not leaf > 0:
-        raise InputError(f"--leaf must be positive, got {leaf}")
+    leaf = check_leaf(leaf, "--leaf")
     results = []
     for path in scenes:
         scene = load_scene(path)

@@ -80,7 +80,7 @@ def _load_base(dataset_dir: Path | None, seed: int):
 @click.option(
     "--splits",
     "split_count",
-    type=int,
+    type=click.IntRange(1, 1000),
     default=15,
     show_default=True,
     help="Number of the dataset's train/test splits to use.",
@@ -88,7 +88,7 @@ def _load_base(dataset_dir: Path | None, seed: int):
 @click.option(
     "--k",
     "k",
-    type=int,
+    type=click.IntRange(1, 1000),
     default=5,
     show_default=True,
     help="Training scenes retrieved per test scene (success: a majority similar).",

@@ -27,7 +27,7 @@ def _metric_list(text: str) -> list[str]:
 @click.command()
 @click.option(
     "--orders",
-    type=int,
+    type=click.IntRange(1, 10_000),
     default=50,
     show_default=True,
     help="Random orders of the demos to average over (fewer: faster, noisier).",
@@ -45,7 +45,12 @@ def _metric_list(text: str) -> list[str]:
     default=None,
     help="Write the mAP curve (PNG, SVG or PDF).",
 )
-@click.option("--workers", type=int, default=None, help="Processes [default: all cores].")
+@click.option(
+    "--workers",
+    type=click.IntRange(1, 256),
+    default=None,
+    help="Processes [default: all cores].",
+)
 @click.option(
     "--full-retrain",
     is_flag=True,

@@ -45,10 +45,13 @@ PLACEMENT_OPTIONS = {"match_tilt": True, "require_support": True, "require_stabl
 
 
 def load_demo_files(paths: tuple[Path, ...]):
-    """The scenes given with ``--demos`` (files or folders of ``.json`` files)."""
-    from teachbot.tui.records import load_scene_files
+    """The scenes given with ``--demos`` (files or folders of ``.json`` files).
 
-    return load_scene_files(" ".join(str(p) for p in paths))
+    Each path is one argument, spaces and all (they used to be joined and split again).
+    """
+    from teachbot.scene import load_scene_paths
+
+    return load_scene_paths(paths)
 
 
 @click.command()

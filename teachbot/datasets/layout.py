@@ -365,7 +365,7 @@ def load_dataset(directory: str | Path) -> Dataset:
         path = root / SCENES_DIR / f"{name}.json"
         if not path.is_file():
             raise InputError(f"{path}: scene file not found (listed in {root / LABELS_FILE})")
-        scene = load_scene(path)
+        scene = load_scene(path, mesh_root=root)  # scenes name ../objects/NAME
         scene.relation = relation
         scenes.append(scene)
     splits = read_splits(root / SPLITS_DIR, {name for name, _, _ in rows})
