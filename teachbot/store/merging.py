@@ -8,41 +8,123 @@ with the same kind and bytes is the same metric, and a label already stated by t
 source for the same pair keeps this database's value.  Imported metrics never become the
 prior; run ``teachbot retrain`` afterwards.
 
-The other file is validated like any ``--db`` and read from a private copy, so it is never
-modified (not even migrated to this schema version).
+The other file is validated like any ``--db``, then every row of it like a row of our own
+(`teachbot.store.import_checks`), before anything is written: one bad row refuses the whole
+import in one line naming the user's file and the row.  It is read into memory (a file
+with a write-ahead log through a private copy that exists only while the log is folded in),
+so it is never modified (not even migrated to this schema version), and a killed import
+leaves no copy behind: one left by a killed process is removed by the next import.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import shutil
+import sqlite3
 import tempfile
 from pathlib import Path
 from typing import Any
 
+from teachbot.descriptor import get_preset
 from teachbot.errors import InputError
-from teachbot.store import schema
+from teachbot.store import database, schema, sqlite_files
 from teachbot.store.database import Store
+from teachbot.store.import_checks import check_rows, query_rows
+
+COPY_PREFIX = "teachbot-import-"
 
 
-def _rows(store: Store, sql: str, parameters=()) -> list[dict[str, Any]]:
-    with store._lock:
-        cursor = store.connection.execute(sql, parameters)
-        names = [d[0] for d in cursor.description]
-        return [dict(zip(names, row, strict=True)) for row in cursor.fetchall()]
+_rows = query_rows
 
 
-def _copy_of(path: Path, folder: Path) -> Path:
-    copy = folder / "import.sqlite"
-    shutil.copyfile(path, copy)
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def remove_stale_copies(folder: Path | None = None) -> list[Path]:
+    """Remove the private copies of imports whose process is gone (killed); returns them."""
+    folder = Path(folder or tempfile.gettempdir())
+    removed = []
+    for candidate in folder.glob(f"{COPY_PREFIX}*"):
+        pid_text = candidate.name[len(COPY_PREFIX) :].split("-", 1)[0]
+        pid = int(pid_text) if pid_text.isdigit() else None
+        if pid is not None and pid != os.getpid() and not _process_alive(pid):
+            shutil.rmtree(candidate, ignore_errors=True)
+            removed.append(candidate)
+    return removed
+
+
+def _snapshot(path: Path) -> bytes:
+    """The other database's content, with its write-ahead log folded in, as bytes.
+
+    Without a log the file is read as it is.  With one, the file and its log are copied
+    aside (SQLite writes while it folds a log in, and the user's file must not change), the
+    copy is switched to a rollback journal, read and removed at once.
+    """
     wal = Path(str(path) + "-wal")
-    if wal.exists():  # committed transactions not yet checkpointed into the main file
+    if not wal.exists() or wal.stat().st_size == 0:
+        return path.read_bytes()
+    folder = Path(tempfile.mkdtemp(prefix=f"{COPY_PREFIX}{os.getpid()}-"))
+    try:
+        copy = folder / "import.sqlite"
+        shutil.copyfile(path, copy)
         shutil.copyfile(wal, Path(str(copy) + "-wal"))
-    return copy
+        connection = sqlite3.connect(copy, isolation_level=None)
+        try:
+            connection.execute("PRAGMA journal_mode = DELETE")
+        finally:
+            connection.close()
+        return copy.read_bytes()
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def _open_in_memory(path: Path) -> Store:
+    """The other database as an in-memory store, checked and migrated there."""
+    data = bytearray(_snapshot(path))
+    if len(data) >= 20:
+        data[18:20] = b"\x01\x01"  # rollback journal: an in-memory database keeps no log
+    connection = sqlite3.connect(":memory:", isolation_level=None, check_same_thread=False)
+    try:
+        connection.deserialize(bytes(data))
+        schema.validate_connection(connection, path)
+        sqlite_files.check_columns(connection, path)
+        schema.migrate(connection)
+    except sqlite3.DatabaseError as exc:
+        connection.close()
+        raise InputError(f"{path} is a corrupt or unreadable database ({exc})") from None
+    except BaseException:
+        connection.close()
+        raise
+    return Store(connection, path)
+
+
+def _descriptor_length(store: Store):
+    lengths: dict[str, int] = {}
+
+    def expected(preset: str) -> int:
+        if preset not in lengths:
+            rows = store.query(
+                "SELECT length(vector) FROM descriptors WHERE preset = ? LIMIT 1", (preset,)
+            )
+            lengths[preset] = rows[0][0] // 8 if rows else get_preset(preset).size
+        return lengths[preset]
+
+    return expected
 
 
 def import_database(store: Store, other_path: str | Path) -> dict[str, Any]:
     """Merge the database at ``other_path`` into ``store``.
+
+    Every row of the other database is checked first (`check_rows`); descriptors must
+    have the length of this database's descriptors of the same preset (or the preset's).
 
     Returns
     -------
@@ -53,17 +135,22 @@ def import_database(store: Store, other_path: str | Path) -> dict[str, Any]:
     Raises
     ------
     InputError
-        The other file is missing, not a teachbot database, corrupt, newer, or this one.
+        The other file is missing, not a teachbot database, corrupt, newer, this one, or
+        holds a row that fails a check (the message names the file and the row).
     """
     other_path = Path(other_path)
-    if not other_path.is_file():
+    remove_stale_copies()
+    if not sqlite_files.check_database_path(other_path):
         raise InputError(f"no database at {other_path}")
     if other_path.resolve() == Path(store.path).resolve():
         raise InputError("cannot import a database into itself")
     schema.check_file_header(other_path)
-    with tempfile.TemporaryDirectory(prefix="teachbot-import-") as folder:
-        with Store.open(_copy_of(other_path, Path(folder)), create=False) as other:
-            report = _merge(store, other)
+    with _open_in_memory(other_path) as other:
+        try:
+            check_rows(other, _descriptor_length(store), database._load_metric)
+        except InputError as exc:
+            raise InputError(f"{other_path}: {exc}; nothing was imported") from None
+        report = _merge(store, other)
     report["source"] = str(other_path)
     return report
 
