@@ -387,7 +387,10 @@ def load_model(spec: str | Path, base_dir: str | Path | None = None, seed: int =
         path = Path(spec_str)
         if base_dir is not None and not path.is_absolute():
             path = Path(base_dir) / path
-        key = str(path.resolve())
+        try:
+            key = str(path.resolve())
+        except (OSError, ValueError, RuntimeError) as exc:  # too long, NUL byte, symlink loop
+            raise ModelLoadError(f"{spec_str[:200]}: unusable mesh path ({exc})") from None
     with _MODEL_CACHE_LOCK:
         cached = _MODEL_CACHE.get((key, seed))
     if cached is not None:
@@ -422,7 +425,11 @@ def _limit(variable: str, default: int) -> int:
 
 
 def _read_mesh(path: Path) -> trimesh.Trimesh:
-    if not path.is_file():
+    try:
+        found = path.is_file()
+    except OSError as exc:
+        raise ModelLoadError(f"{path}: unusable mesh path ({exc.strerror or exc})") from None
+    if not found:
         raise ModelLoadError(f"{path}: mesh file not found")
     if path.suffix.lower() not in MESH_SUFFIXES:
         raise ModelLoadError(

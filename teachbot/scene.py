@@ -32,6 +32,7 @@ FORMAT = "teachbot-scene/1"
 # Poses are in metres on a table: anything farther than this from the origin is a mistake
 # (a translation of 1e308 overflowed and stored a descriptor of zeros).
 MAX_COORDINATE = 100.0
+MAX_MODEL_SPEC = 4096  # characters of a model spec (PATH_MAX on Linux)
 # A scene file from someone else should not make teachbot read files outside its folder
 # without saying so: `teachbot --allow-outside-meshes` (or this variable = 1) allows it.
 ALLOW_OUTSIDE_ENV = "TEACHBOT_ALLOW_OUTSIDE_MESHES"
@@ -163,8 +164,12 @@ def _placement(
             path, key, "must be an object with 'model', 'translation', 'rotation'"
         )
     model = _field(data, "model", path, f"{key}.")
-    if not isinstance(model, str) or not model:
-        raise SceneFormatError(path, f"{key}.model", "must be a non-empty string")
+    if not isinstance(model, str) or not model or len(model) > MAX_MODEL_SPEC:
+        raise SceneFormatError(
+            path,
+            f"{key}.model",
+            f"must be a non-empty string of at most {MAX_MODEL_SPEC} characters",
+        )
     translation = _numbers(data.get("translation", [0.0, 0.0, 0.0]), 3, path, f"{key}.translation")
     if any(abs(v) > MAX_COORDINATE for v in translation):
         raise SceneFormatError(
@@ -187,9 +192,13 @@ def _placement(
             Path(model) if base_dir is None or Path(model).is_absolute() else base_dir / model
         )
         root = mesh_root if mesh_root is not None else base_dir
-        if root is not None and not outside_meshes_allowed():
-            _check_inside(mesh_path, Path(root), path, f"{key}.model")
-        if not mesh_path.is_file():
+        try:
+            if root is not None and not outside_meshes_allowed():
+                _check_inside(mesh_path, Path(root), path, f"{key}.model")
+            found = mesh_path.is_file()
+        except (OSError, ValueError) as exc:  # a name too long, a NUL byte
+            raise SceneFormatError(path, f"{key}.model", f"unusable path ({exc})") from None
+        if not found:
             raise SceneFormatError(path, f"{key}.model", f"mesh file not found: {mesh_path}")
     return Placement(model, pose)
 
@@ -273,6 +282,8 @@ def load_scene(path: str | Path, mesh_root: str | Path | None = None) -> Scene:
         raise SceneFormatError(
             path, None, f"not valid JSON (line {exc.lineno}: {exc.msg})"
         ) from None
+    except (ValueError, RecursionError) as exc:  # nesting too deep, a 5,000-digit integer
+        raise SceneFormatError(path, None, f"not a scene file ({type(exc).__name__})") from None
     root = None if mesh_root is None else Path(mesh_root)
     return scene_from_json(data, path, path.resolve().parent, mesh_root=root)
 

@@ -315,7 +315,7 @@ def load_metric(source: str | Path | bytes) -> Metric:
         metric = make_metric(kind, **params)
     except (TypeError, ValueError):
         raise InputError(f"{where}: unexpected parameters for a '{kind}' metric") from None
-    sizes = header["block_sizes"]
+    sizes = header.get("block_sizes")
     if sizes is None:
         if group != "baseline":
             raise InputError(f"{where}: a learned metric needs 'block_sizes'")
