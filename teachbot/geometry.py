@@ -10,6 +10,7 @@ import importlib
 import math
 import os
 import threading
+import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -441,7 +442,11 @@ def _read_mesh(path: Path) -> trimesh.Trimesh:
     max_faces = _limit("TEACHBOT_MAX_MESH_FACES", MAX_MESH_FACES)
     check_mesh_file(path, _limit("TEACHBOT_MAX_MESH_BYTES", MAX_MESH_BYTES), max_faces)
     try:
-        loaded = trimesh.load(path, force="mesh", process=True)
+        # trimesh warns (on stderr) about values it cannot cast in absurd files; the checks
+        # below report such a mesh in one line instead.
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore")
+            loaded = trimesh.load(path, force="mesh", process=True)
     except Exception as exc:  # trimesh raises many kinds for broken files
         raise ModelLoadError(f"{path}: cannot read mesh ({type(exc).__name__}: {exc})") from exc
     if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:

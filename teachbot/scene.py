@@ -32,6 +32,7 @@ FORMAT = "teachbot-scene/1"
 # Poses are in metres on a table: anything farther than this from the origin is a mistake
 # (a translation of 1e308 overflowed and stored a descriptor of zeros).
 MAX_COORDINATE = 100.0
+MAX_SCENE_BYTES = 1024 * 1024  # a scene file is a few hundred bytes
 MAX_MODEL_SPEC = 4096  # characters of a model spec (PATH_MAX on Linux)
 # A scene file from someone else should not make teachbot read files outside its folder
 # without saying so: `teachbot --allow-outside-meshes` (or this variable = 1) allows it.
@@ -270,6 +271,10 @@ def load_scene(path: str | Path, mesh_root: str | Path | None = None) -> Scene:
         The file is missing, not JSON, or a field is invalid; the message names file and field.
     """
     path = Path(path)
+    if path.exists() and not path.is_file():  # a folder, or a FIFO that would block forever
+        raise SceneFormatError(path, None, "not a regular file")
+    if path.is_file() and path.stat().st_size > MAX_SCENE_BYTES:
+        raise SceneFormatError(path, None, f"larger than {MAX_SCENE_BYTES // 1024} KB")
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
