@@ -23,6 +23,8 @@ import os
 import shutil
 import sqlite3
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -120,6 +122,37 @@ def _descriptor_length(store: Store):
     return expected
 
 
+@contextmanager
+def open_checked(other_path: str | Path, expected_length=None) -> Iterator[Store]:
+    """Another teachbot file, in memory, after the file checks and every row's checks.
+
+    Parameters
+    ----------
+    other_path : path
+        The file the user named (never modified, never copied to stay on disk).
+    expected_length : callable, optional
+        ``expected_length(preset) -> int``, the descriptor length rows must have; by
+        default the length of the file's own first descriptor of that preset (all of one
+        preset must agree).
+
+    Raises
+    ------
+    InputError
+        Naming the user's file (and the row, for a bad row); nothing was imported.
+    """
+    other_path = Path(other_path)
+    remove_stale_copies()
+    if not sqlite_files.check_database_path(other_path):
+        raise InputError(f"no database at {other_path}")
+    schema.check_file_header(other_path)
+    with _open_in_memory(other_path) as other:
+        try:
+            check_rows(other, expected_length or _descriptor_length(other), database._load_metric)
+        except InputError as exc:
+            raise InputError(f"{other_path}: {exc}; nothing was imported") from None
+        yield other
+
+
 def import_database(store: Store, other_path: str | Path) -> dict[str, Any]:
     """Merge the database at ``other_path`` into ``store``.
 
@@ -139,17 +172,9 @@ def import_database(store: Store, other_path: str | Path) -> dict[str, Any]:
         holds a row that fails a check (the message names the file and the row).
     """
     other_path = Path(other_path)
-    remove_stale_copies()
-    if not sqlite_files.check_database_path(other_path):
-        raise InputError(f"no database at {other_path}")
     if other_path.resolve() == Path(store.path).resolve():
         raise InputError("cannot import a database into itself")
-    schema.check_file_header(other_path)
-    with _open_in_memory(other_path) as other:
-        try:
-            check_rows(other, _descriptor_length(store), database._load_metric)
-        except InputError as exc:
-            raise InputError(f"{other_path}: {exc}; nothing was imported") from None
+    with open_checked(other_path, _descriptor_length(store)) as other:
         report = _merge(store, other)
     report["source"] = str(other_path)
     return report
