@@ -13,7 +13,7 @@ from typing import Any
 from teachbot.descriptor import DEFAULT_PRESET, get_preset
 from teachbot.errors import InputError
 from teachbot.geometry import BUILTIN_PREFIX
-from teachbot.scene import Scene, load_scene
+from teachbot.scene import Scene, load_scene_paths
 
 
 @dataclass(frozen=True)
@@ -117,16 +117,6 @@ def load_scene_files(text: str) -> list[Scene]:
     parts = text.split()
     if not parts:
         raise InputError("type a scene file or a folder of scene files")
-    paths: list[Path] = []
-    for part in parts:
-        path = Path(part).expanduser()
-        if path.is_dir():
-            found = sorted(path.glob("*.json"))
-            if not found:
-                raise InputError(f"no .json scene files in {path}")
-            paths.extend(found)
-        elif path.is_file():
-            paths.append(path)
-        else:
-            raise InputError(f"no such file or folder: {path}")
-    return [load_scene(path) for path in paths]
+    if Path(text.strip()).expanduser().exists():  # one path with spaces in its name
+        parts = [text.strip()]
+    return load_scene_paths(parts)
