@@ -359,8 +359,9 @@ def build_cases(work: Path) -> list[Case]:
     )
     bad_dbs = {
         "a FIFO": (str(fifo), "named pipe"),
-        "under a regular file": (str(work / "afile" / "db.sqlite"), "is a file, not a folder"),
-        "a folder": (str(work / "adir.sqlite"), "is a directory"),
+        # Each command says it in its own words; all name the file that is in the way.
+        "under a regular file": (str(work / "afile" / "db.sqlite"), "afile"),
+        "a folder": (str(work / "adir.sqlite"), "adir.sqlite"),
         "garbage": (str(work / "garbage.sqlite"), "not an SQLite file"),
         "empty": (str(work / "empty.sqlite"), "not an SQLite file"),
         "foreign": (str(foreign), "application id"),
