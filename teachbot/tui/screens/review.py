@@ -11,6 +11,7 @@ from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Header, Static
 
 from teachbot.text import plain_text
+from teachbot.tui.records import score_words
 
 
 class ReviewScreen(Screen[None]):
@@ -48,7 +49,7 @@ class ReviewScreen(Screen[None]):
                 f"{row.answered}/{row.queries}",
                 "—" if row.eps_nn is None else f"{row.eps_nn:.0%}",
                 plain_text(row.decision or "—"),
-                "—" if row.score is None else f"{row.score:g}",
+                "—" if row.score is None else score_words(row.score),
                 key=str(row.id),
             )
         if not self.rows:
