@@ -36,8 +36,9 @@ def test_names_are_plain_text(db, capsys, command):
     assert code == 0, err
     assert "\x1b" not in out and "\x07" not in out
     assert "pwned" not in out
-    flat = " ".join(out.split())
-    assert "[/]eve" in flat.replace("│", "").replace(" ", "") or "[/]eve" in flat
+    flat = "".join(out.split()).replace("│", "")
+    # The markup is shown literally (the list shortens names in the middle).
+    assert "[b]on[/]" in flat and "[/]e" in flat
     assert len(out) < 20_000
 
 

@@ -9,6 +9,11 @@ from teachbot.scene import save_scene
 from teachbot.tui import TeachApp
 
 
+@pytest.fixture(autouse=True)
+def no_terminal_needed(monkeypatch):
+    monkeypatch.setattr("teachbot.cli.teach.require_terminal", lambda: None)  # tests have none
+
+
 def test_demo_paths_with_spaces(monkeypatch, db_path, tmp_path):
     from tui_scenes import demo_sets
 
