@@ -83,7 +83,7 @@ def dataset() -> None:
 @seed_option
 @click.option(
     "--scenes",
-    type=int,
+    type=click.IntRange(1, 100_000),
     default=546,
     show_default=True,
     help="Scenes of the six base relations (spread evenly).",
@@ -91,7 +91,7 @@ def dataset() -> None:
 @click.option(
     "--held-out",
     "held_out",
-    type=int,
+    type=click.IntRange(0, 10_000),
     default=30,
     show_default=True,
     help="Scenes of each of the five held-out relations.",
@@ -209,7 +209,7 @@ def import_freiburg_command(
 )
 @click.option(
     "--per-relation",
-    type=int,
+    type=click.IntRange(1, 100),
     default=4,
     show_default=True,
     help="Example scenes shown per relation.",

@@ -12,6 +12,7 @@ from teachbot.cli.common import db_option, default_db_path, emit_json, info, jso
 from teachbot.errors import InputError
 from teachbot.store import Store
 from teachbot.store.review import session_report, session_summary
+from teachbot.text import clean_text, escape_markup, plain_text
 from teachbot.tui.records import model_name, score_words
 
 
@@ -23,7 +24,8 @@ def _short(text: str, width: int) -> str:
     """Long names shortened in the middle, so a row stays on one line at 80 columns."""
     from teachbot.tui.records import middle_ellipsis
 
-    return middle_ellipsis(text, width)
+    # Names come from people and files: printable, shortened, then shown as text by Rich.
+    return escape_markup(middle_ellipsis(clean_text(text), width))
 
 
 def _open(db_path) -> Store:
@@ -96,18 +98,18 @@ def show_session(session_id: int, db_path, as_json: bool) -> None:
     console = Console()
     counts = report["counts"]
     console.print(
-        f"[bold]Session {report['id']}[/bold]: '{report['relation']}' taught by "
-        f"{report['teacher']} — {report['status']}\n"
-        f"started {report['started']}, ended {report['ended'] or '—'}; "
-        f"{report['neighbours']} neighbours per demo, preset {report['preset']}\n"
+        f"[bold]Session {report['id']}[/bold]: '{plain_text(report['relation'])}' taught by "
+        f"{plain_text(report['teacher'])} — {plain_text(report['status'])}\n"
+        f"started {plain_text(report['started'])}, ended {plain_text(report['ended'] or '—')}; "
+        f"{report['neighbours']} neighbours per demo, preset {plain_text(report['preset'])}\n"
         f"answers: {counts['yes']} yes, {counts['no']} no, {counts['skipped']} skipped, "
         f"{counts['unanswered']} unanswered; ε_NN {_percent(report['eps_nn'])}; "
-        f"decision: {report['decision'] or '—'}"
+        f"decision: {plain_text(report['decision'] or '—')}"
     )
     metric = report["metric"]
     if metric:
         kind = "prior" if metric["is_prior"] else "local"
-        console.print(f"metric: #{metric['id']} {metric['kind']} ({kind})")
+        console.print(f"metric: #{metric['id']} {plain_text(metric['kind'])} ({kind})")
     demos = Table(title="Demonstrations")
     for column in ("#", "scene", "name", "reference", "object"):
         demos.add_column(column)
@@ -115,9 +117,9 @@ def show_session(session_id: int, db_path, as_json: bool) -> None:
         demos.add_row(
             str(demo["index"] + 1),
             str(demo["scene_id"]),
-            demo["name"],
-            demo["reference"],
-            demo["object"],
+            plain_text(demo["name"]),
+            plain_text(demo["reference"]),
+            plain_text(demo["object"]),
         )
     console.print(demos)
     queries = Table(title="Queries")
@@ -128,10 +130,10 @@ def show_session(session_id: int, db_path, as_json: bool) -> None:
             str(q["index"] + 1),
             str(q["demo_index"] + 1),
             str(q["rank"] + 1),
-            f"{q['scene_id']} {q['scene']}",
-            q["scene_relation"] or "—",
+            f"{q['scene_id']} {plain_text(q['scene'])}",
+            plain_text(q["scene_relation"] or "—"),
             f"{q['distance']:.4f}",
-            q["answer"] or "—",
+            plain_text(q["answer"] or "—"),
         )
     console.print(queries)
     if report["results"]:
@@ -152,7 +154,8 @@ def show_session(session_id: int, db_path, as_json: bool) -> None:
         console.print(results)
     if report["labels"]:
         console.print(
-            "labels in Y: " + ", ".join(f"{n} {src}" for src, n in sorted(report["labels"].items()))
+            "labels in Y: "
+            + ", ".join(f"{n} {plain_text(src)}" for src, n in sorted(report["labels"].items()))
         )
     for placed in report.get("placements", []):
         labels = ", ".join(f"{n} {y}" for y, n in sorted(placed["labels"].items())) or "no labels"

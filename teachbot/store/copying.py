@@ -26,7 +26,6 @@ from pathlib import Path
 from typing import Any
 
 from teachbot.errors import InputError
-from teachbot.store import schema
 from teachbot.store.database import Store
 from teachbot.store.dialect import TABLES_WITH_ID, ServerConnection
 from teachbot.store.location import Location, ServerLocation, parse_location
@@ -181,16 +180,9 @@ def _copy_to_server(source: Store, location: ServerLocation) -> dict[str, int]:
 
 @contextmanager
 def open_file_read_only(path: Path) -> Iterator[Store]:
-    """A teachbot file opened from a private copy (so it is never modified, not even
-    migrated), after the same checks as any ``--db``."""
-    import tempfile
+    """A teachbot file opened in memory (so it is never modified, not even migrated),
+    after the same checks as any ``--db`` and every row's checks (`merging.open_checked`)."""
+    from teachbot.store.merging import open_checked
 
-    from teachbot.store.merging import _copy_of
-
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"no database at {path}")
-    schema.check_file_header(path)
-    with tempfile.TemporaryDirectory(prefix="teachbot-copy-") as folder:
-        with Store.open(_copy_of(path, Path(folder)), create=False) as store:
-            yield store
+    with open_checked(path) as store:
+        yield store

@@ -32,7 +32,7 @@ from teachbot.descriptor import DEFAULT_PRESET, get_preset
 from teachbot.errors import InputError
 from teachbot.geometry import BUILTIN_PREFIX, DEFAULT_LEAF
 from teachbot.scene import Placement, Scene, scene_from_json
-from teachbot.store import schema
+from teachbot.store import schema, sqlite_files
 from teachbot.store.dialect import ServerConnection
 from teachbot.store.location import ServerLocation, parse_location
 from teachbot.store.schema import LABEL_SOURCES, now
@@ -162,8 +162,10 @@ class Store:
         Raises
         ------
         InputError
-            Missing file (``create=False``), or a file that is not a teachbot database, is
-            corrupt, or has a newer schema.  Such a file is left byte-for-byte unchanged.
+            Missing file (``create=False``), a path that is no regular file (FIFO, device,
+            a folder under a file), a file or folder that cannot be written, or a file that
+            is not a teachbot database, is corrupt, or has a newer schema.  Such a file is
+            left byte-for-byte unchanged.
 
         A PostgreSQL URL (``postgresql://user@host/dbname``, or a `ServerLocation`) opens
         the knowledge base on that server instead (`teachbot.store.server`); an empty
@@ -173,11 +175,10 @@ class Store:
         if isinstance(location, ServerLocation):
             return cls._open_server(location, create, progress)
         path = Path(path)
-        if path.is_dir():
-            raise InputError(f"{path} is a folder, not a database file")
-        if not path.exists():
+        if not sqlite_files.check_database_path(path):
             if not create:
                 raise InputError(f"no database at {path}")
+            sqlite_files.check_creatable(path)
             from teachbot.store.building import ensure_default_database
 
             ensure_default_database(path, progress=progress)
@@ -185,11 +186,14 @@ class Store:
 
     @classmethod
     def _open_existing(cls, path: Path) -> Store:
+        sqlite_files.check_database_path(path)
         schema.check_file_header(path)
+        sqlite_files.check_writable(path)
         connection = None
         try:
             connection = cls._connect(path)
             schema.validate_connection(connection, path)
+            sqlite_files.check_columns(connection, path)
             connection.execute("PRAGMA journal_mode = WAL")
             schema.migrate(connection)
         except BaseException as exc:

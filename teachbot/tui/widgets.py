@@ -13,6 +13,7 @@ from textual.app import ComposeResult
 from textual.containers import Horizontal, Vertical
 from textual.widgets import DataTable, Label, ProgressBar, Static
 
+from teachbot.text import clean_text
 from teachbot.tui.pictures import ScenePicture
 from teachbot.tui.records import SceneSummary, middle_ellipsis
 
@@ -91,8 +92,8 @@ class SceneCard(Vertical):
             picture.show(None)
             return
         texts = (
-            f"red: {summary.object} — {summary.tilt}",
-            f"blue: {summary.reference} — the reference",
+            f"red: {clean_text(summary.object)} — {summary.tilt}",
+            f"blue: {clean_text(summary.reference)} — the reference",
             summary.contact,
         )
         for line, text in zip(lines, texts, strict=True):

@@ -20,6 +20,7 @@ from textual.screen import Screen
 from textual.widgets import Footer, Header, Input, Label, ProgressBar, Select, Static
 
 from teachbot.errors import InputError
+from teachbot.text import clean_text
 from teachbot.tui.records import SCORE_WORDS
 from teachbot.tui.widgets import FitLabel, SceneCard
 
@@ -173,7 +174,7 @@ class PlacementScreen(Screen[None]):
     def on_mount(self) -> None:
         session = self.app.session
         self.query_one("#placement-title", FitLabel).set_text(
-            f"Place two new objects so that '{session.relation}' holds", style="bold"
+            f"Place two new objects so that '{clean_text(session.relation)}' holds", style="bold"
         )
         self.query_one("#search-row").display = False
         self.query_one("#search-line").display = False

@@ -12,6 +12,7 @@ from textual.screen import Screen
 from textual.widgets import Footer, Header, Static
 
 from teachbot.errors import InputError
+from teachbot.text import clean_text, plain_text
 from teachbot.tui.records import middle_ellipsis
 from teachbot.tui.widgets import AnswerTable, QueryProgress, SceneCard, answer_text
 
@@ -72,7 +73,8 @@ class QueriesScreen(Screen[None]):
         position = (current.index + 1) if current is not None else len(queries)
         self.query_one(QueryProgress).show(position, len(queries), answered, eps_text(session))
         question = self.query_one("#question", Static)
-        relation = middle_ellipsis(session.relation, 36)  # the question stays on one line
+        # The question stays on one line; the name is shown as text.
+        relation = plain_text(middle_ellipsis(clean_text(session.relation), 36))
         if current is not None:
             self.show_query(current)
             question.update(f"Does the [b]neighbour[/b] show [b]'{relation}'[/b] like the demo?")

@@ -10,6 +10,7 @@ from textual.containers import Vertical
 from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Header, Static
 
+from teachbot.text import plain_text
 from teachbot.tui.records import score_words
 
 
@@ -42,12 +43,12 @@ class ReviewScreen(Screen[None]):
         for row in self.rows:
             table.add_row(
                 str(row.id),
-                row.relation,
-                row.teacher,
-                row.status,
+                plain_text(row.relation),
+                plain_text(row.teacher),
+                plain_text(row.status),
                 f"{row.answered}/{row.queries}",
                 "—" if row.eps_nn is None else f"{row.eps_nn:.0%}",
-                row.decision or "—",
+                plain_text(row.decision or "—"),
                 "—" if row.score is None else score_words(row.score),
                 key=str(row.id),
             )

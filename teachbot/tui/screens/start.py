@@ -14,6 +14,7 @@ from textual.widgets.option_list import Option
 
 from teachbot.errors import InputError
 from teachbot.scene import Scene
+from teachbot.text import clean_text, plain_text
 from teachbot.tui.records import middle_ellipsis
 from teachbot.tui.widgets import FitLabel
 
@@ -104,7 +105,7 @@ class StartScreen(Screen[None]):
         offer = self.query_one("#resume-offer", FitLabel)
         if self._unfinished:
             row = self._unfinished[0]
-            relation = middle_ellipsis(row.relation, 24)
+            relation = middle_ellipsis(clean_text(row.relation), 24)
             offer.set_text(
                 f"Unfinished: session {row.id} '{relation}' ({row.answered} of {row.queries}"
                 " answered) — r resumes",
@@ -125,7 +126,7 @@ class StartScreen(Screen[None]):
         demo_set = self._demo_sets[event.option_index]
         self._demos = list(demo_set.scenes)
         self.query_one("#relation", Input).value = demo_set.relation
-        self._set_status(f"{len(self._demos)} demos of '{demo_set.relation}' chosen.")
+        self._set_status(f"{len(self._demos)} demos of '{plain_text(demo_set.relation)}' chosen.")
         self.query_one("#relation", Input).focus()
 
     def on_input_submitted(self, event: Input.Submitted) -> None:
@@ -173,7 +174,7 @@ class StartScreen(Screen[None]):
         if not teacher:
             self._set_status("[red]Type your name.[/]")
             return
-        self._set_status(f"Starting '{relation}' with {len(self._demos)} demos…")
+        self._set_status(f"Starting '{plain_text(relation)}' with {len(self._demos)} demos…")
         self.app.begin_session(self._demos, relation, teacher)
 
     # ------------------------------------------------------------------ actions
