@@ -41,7 +41,8 @@ def retrain(method: str, force: bool, db_path, seed: int, as_json: bool) -> None
     The labelled scenes are split 75 / 25 (seeded by --seed).  The new metric is fitted
     on the 75 %; it and the current prior are scored by 5-NN success on the 25 % (a
     success: at least 3 of the 5 nearest training scenes similar).  The new metric becomes
-    the prior only if it scores higher (or with --force); older priors are kept.  The
+    the prior only if it scores higher (or with --force), and is then fitted again on
+    every labelled scene; older priors are kept.  The
     current prior may have been trained on the held-out scenes, so its figure can be
     optimistic.
 

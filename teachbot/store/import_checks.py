@@ -21,8 +21,9 @@ from typing import Any
 
 import numpy as np
 
+from teachbot.datasets.objects import instance_scale
 from teachbot.descriptor import get_preset
-from teachbot.errors import InputError
+from teachbot.errors import InputError, ModelLoadError
 from teachbot.geometry import BUILTIN_PREFIX, MESH_SUFFIXES, Pose, builtin_names, check_leaf
 from teachbot.scene import scene_from_json
 from teachbot.store.schema import ANSWERS, LABEL_SOURCES, SESSION_STATES
@@ -77,6 +78,11 @@ def check_model_spec(spec: Any) -> str | None:
     if not isinstance(spec, str) or not spec or len(spec) > MAX_TEXT:
         return "the model must be a non-empty string"
     if spec.startswith(BUILTIN_PREFIX):
+        try:  # an instance of a family, ``builtin:NAME@SXxSYxSZ``, or a plain model
+            if instance_scale(spec) is not None:
+                return None
+        except ModelLoadError as exc:
+            return str(exc)
         if spec[len(BUILTIN_PREFIX) :] not in builtin_names():
             return f"unknown built-in model {spec!r}"
         return None

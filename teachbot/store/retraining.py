@@ -7,10 +7,11 @@ at random (seeded) into a training part (75 %) and a held-out part (25 %); a met
 new kind is fitted on the training part, and it and the current prior are scored by 5-NN
 success on the held-out part (paper §7.A: a held-out scene is a success when at least 3 of
 its 5 nearest training scenes are similar to it).  The better one stays the prior — the
-new metric only when it scores strictly higher, or with ``force``.  The stored prior is
-exactly the metric whose held-out figure is reported (it never saw the held-out scenes);
-the current prior may have been trained on them, so its figure can be optimistic, which
-only makes keeping it the cautious choice.
+new metric only when it scores strictly higher, or with ``force``.  The split only decides:
+a new prior that is kept is then fitted again on every labelled scene, so that no teacher
+answer or scored placement is left out of it (the held-out figure is that of the same kind
+and settings fitted on 75 %).  The current prior may have been trained on the held-out
+scenes, so its figure can be optimistic, which only makes keeping it the cautious choice.
 """
 
 from __future__ import annotations
@@ -129,9 +130,6 @@ def retrain(
     test_count = max(1, round(TEST_FRACTION * len(ids)))
     test, train = np.sort(order[:test_count]), np.sort(order[test_count:])
     train_labels = labels.subset(train)
-    train_ids = [ids[t] for t in train]
-    sources = store.label_counts(train_ids)["pairs_by_source"]
-    trained_on = _counts(train_labels, sources)
 
     relations = store.scene_relations(ids)
     both = np.concatenate([test, train])
@@ -146,6 +144,10 @@ def retrain(
     trial = _make_metric(method).fit(X[train], train_labels)
     after = knn_success(trial, X[train], X[test], held_out)
     kept = "new" if force or after > before else "old"
+    # The held-out split only chooses between the two; a kept new prior then learns from every
+    # labelled scene, so that no teacher answer or scored placement is left out of it.
+    sources = store.label_counts(list(ids))["pairs_by_source"]
+    trained_on = _counts(labels, sources)
     report: dict[str, Any] = {
         "method": method,
         "kept": kept,
@@ -169,8 +171,10 @@ def retrain(
         report["prior"] = report["previous_prior"]
         report["prior_changed"] = False
         return report
+    say(f"fitting {method} on all {len(ids)} labelled scenes")
+    final = _make_metric(method).fit(X, labels)
     prior_id = store.add_metric(
-        trial,
+        final,
         prior=True,
         preset=preset,
         note=(
@@ -183,8 +187,8 @@ def retrain(
     sample = X[: min(len(X), 20)]
     report["prior"] = _describe(store.metric_info(prior_id))
     report["prior_changed"] = bool(
-        previous.name != trial.name
-        or not np.allclose(previous.pairwise(sample), trial.pairwise(sample))
+        previous.name != final.name
+        or not np.allclose(previous.pairwise(sample), final.pairwise(sample))
     )
     return report
 

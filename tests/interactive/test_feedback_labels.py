@@ -88,7 +88,7 @@ def test_wrong_placement_adds_y0_labels_and_retrain_ranks_that_pose_lower(setup,
                 assert labels == []  # half: stored, no label
             session.finish()
             assert placed[0] in store.scene_ids(in_database=True)
-            retrain(store, "gb-lmnn")
+            retrain(store, "gb-lmnn", force=True)
             _, after = store.prior_metric()
             ranks[score] = (before, _rank(after, setup, index))
     before, after_wrong = ranks[WRONG]

@@ -102,7 +102,7 @@ def test_default_database_session_review_and_retrain(tmp_path, capsys):
     assert retrained["prior"]["id"] != prior_id and retrained["prior_changed"]
     # 3 demos and the placement scored half: a scene without labels (issue 16)
     assert retrained["database"] == {"scenes": 550, "labelled_scenes": 549}
-    assert retrained["trained_on"]["scenes"] == retrained["split"]["train"]
+    assert retrained["trained_on"]["scenes"] == 549  # the kept prior learns from all of them
     assert 0 <= retrained["knn_success"]["before"] <= 1
     assert 0 <= retrained["knn_success"]["after"] <= 1
     with Store.open(path, create=False) as store:

@@ -98,13 +98,14 @@ def test_a_better_metric_replaces_the_prior_and_counts_only_what_it_trained_on(
         # D: 16 base scenes + 2 demos of the finished session (not the open session's demo)
         assert report["database"] == {"scenes": 18, "labelled_scenes": 18}
         assert report["split"] == {"seed": 1, "train": 14, "test": 4, "k": 5}
-        assert trained["scenes"] == 14 == store.metric(report["prior"]["id"]).fitted_on
+        # chosen on 14 / 4, then fitted on all 18 labelled scenes
+        assert trained["scenes"] == 18 == store.metric(report["prior"]["id"]).fitted_on
         assert trained["labels"] == trained["grouped_scenes"] + trained["pairs"]
         assert trained["groups"] == 2
         # the open session's answer (demo "open-0" with a base scene) is never counted
         assert set(trained["pairs_by_source"]) <= {"teacher", "implied"}
         assert sum(trained["pairs_by_source"].values()) == trained["pairs"]
-        assert report["grew"] == {"scenes": -2, "labels": trained["labels"] - 16}
+        assert report["grew"] == {"scenes": 2, "labels": trained["labels"] - 16}
 
 
 def test_descriptors_read_again_and_grown_match_a_fresh_read(tmp_path):
