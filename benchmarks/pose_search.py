@@ -32,7 +32,7 @@ import trimesh
 
 from teachbot.descriptor import describe
 from teachbot.geometry import ObjectModel, Pose, load_model
-from teachbot.imitation import DEFAULT_GRID, Grid, search_pose
+from teachbot.imitation import DEFAULT_GRID, Grid, SearchOptions, search_pose
 
 ROOT = Path(__file__).resolve().parent
 REFERENCE = ROOT.parent.parent / "shared" / "reference"
@@ -102,11 +102,13 @@ def _run_case(
     metric = _metric()
     demo = _demo(reference, obj, leaf)
     # Warm-up: loads the compiled kernel and builds the BVHs outside the timing.
-    search_pose(demo, metric, reference, obj, leaf=leaf, grid=np.zeros((1, 3)), rotations=2)
+    one_pose = Grid(x=(0.0, 0.0), y=(0.0, 0.0), z=(0.0, 0.0))
+    search_pose(demo, metric, reference, obj, SearchOptions(leaf=leaf, grid=one_pose, rotations=2))
     grid_times, total_times = [], []
     result = None
     for _ in range(repeat):
-        result = search_pose(demo, metric, reference, obj, leaf=leaf, grid=DEFAULT_GRID, top=5)
+        options = SearchOptions(leaf=leaf, grid=DEFAULT_GRID, top=5)
+        result = search_pose(demo, metric, reference, obj, options)
         grid_times.append(result.timings["grid"])
         total_times.append(result.seconds)
     assert result is not None
@@ -172,18 +174,16 @@ def run_relations(out: Path, step: float | None = None, variants: list[str] | No
         if unknown:
             raise SystemExit(f"unknown variants {unknown} (known: {', '.join(options_of)})")
         options_of = {name: options_of[name] for name in variants}
-    grid = {} if step is None else {"grid": Grid(step=step)}
+    grid = None if step is None else Grid(step=step)
     rows = []
     for case in imitation_cases(dataset):
         relation, ref_spec, obj_spec = case.relation, case.reference, case.object
         demos = X[case.demos]
         tilts = [dataset.scenes[i].object_tilt() for i in case.demos]
         reference, obj = load_model(ref_spec), load_model(obj_spec)
-        for name, options in options_of.items():
-            options = dict(options)
-            if options.pop("match_tilt", False):
-                options["demo_tilts"] = tilts
-            result = search_pose(demos, lmnn, reference, obj, top=5, **grid, **options)
+        for name, changes in options_of.items():
+            options = SearchOptions(grid=grid, top=5, **changes)
+            result = search_pose(demos, lmnn, reference, obj, options, demo_tilts=tilts)
             best = result.best
             top5 = [
                 classify_relation(

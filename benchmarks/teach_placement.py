@@ -28,11 +28,12 @@ RESULTS = ROOT / "results" / "teach_placement.json"
 
 
 def run(db: Path, out: Path) -> None:
-    from teachbot.cli.teach import PLACEMENT_OPTIONS, open_store_with_progress
+    from teachbot.cli.teach import open_store_with_progress
     from teachbot.datasets import classify_relation
+    from teachbot.imitation import SearchOptions
     from teachbot.tui.backend import TeachBackend
 
-    searches = {"teach": dict(PLACEMENT_OPTIONS), "paper-search": {}}
+    searches = {"teach": SearchOptions.placement(), "paper-search": SearchOptions.paper()}
     rows = []
     with tempfile.TemporaryDirectory() as folder:
         copy = Path(folder) / "teachbot.sqlite"
@@ -51,7 +52,7 @@ def run(db: Path, out: Path) -> None:
                     decision = session.decide()
                     reference, obj = backend.default_new_objects(session)
                     began = time.perf_counter()
-                    placed = backend.place(session, reference, obj, dict(options))
+                    placed = backend.place(session, reference, obj, options)
                     seconds = time.perf_counter() - began
                     shown = classify_relation(placed.scene) if placed.scene else None
                     best = placed.search.best

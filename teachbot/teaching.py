@@ -29,9 +29,8 @@ from __future__ import annotations
 
 import json
 import uuid
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
-from typing import Any, Final
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -40,41 +39,38 @@ from teachbot.geometry import DEFAULT_LEAF, ObjectModel
 from teachbot.scene import Scene
 from teachbot.store import Store
 from teachbot.store.schema import now
+from teachbot.teaching_records import (
+    ANSWERS_FROM_DB,
+    SKIPPED,
+    Decision,
+    Query,
+    Summary,
+    answer_to_db,
+)
+from teachbot.teaching_rules import (
+    EPS_STAR_PERCENT,
+    NEIGHBOURS,
+    SCORES,
+    implied_labels,
+    keeps_prior,
+    local_similarity,
+    round_robin,
+)
 
-NEIGHBOURS = 8  # Q, neighbours retrieved per demo (paper §6.1)
-EPS_STAR_PERCENT = 77  # ε*: the prior is kept when ε_NN ≥ 77 %
-SCORES = (0.0, 0.5, 1.0)
-
-
-class _Skipped:
-    """The answer of a skipped query (a singleton, distinct from True / False / None)."""
-
-    _instance = None
-
-    def __new__(cls) -> _Skipped:
-        if cls._instance is None:
-            cls._instance = super().__new__(cls)
-        return cls._instance
-
-    def __repr__(self) -> str:
-        return "SKIPPED"
-
-    def __bool__(self) -> bool:
-        raise TypeError("SKIPPED is neither yes nor no; compare with `is SKIPPED`")
-
-
-SKIPPED: Final = _Skipped()
-
-_TO_DB = {True: "yes", False: "no"}
-_FROM_DB = {"yes": True, "no": False, "skipped": SKIPPED, None: None}
-
-
-def _db_answer(answer: Any) -> str | None:
-    if answer is SKIPPED:
-        return "skipped"
-    if answer is None:
-        return None
-    return _TO_DB[bool(answer)]
+__all__ = [
+    "EPS_STAR_PERCENT",
+    "NEIGHBOURS",
+    "SCORES",
+    "SKIPPED",
+    "Decision",
+    "Query",
+    "Summary",
+    "TeachingSession",
+    "implied_labels",
+    "keeps_prior",
+    "local_similarity",
+    "round_robin",
+]
 
 
 def _fit_local_metric(prior: Any, X: np.ndarray, Y: np.ndarray) -> Any:
@@ -82,129 +78,6 @@ def _fit_local_metric(prior: Any, X: np.ndarray, Y: np.ndarray) -> Any:
     from teachbot.metrics.local import fit_local_metric
 
     return fit_local_metric(prior, X, Y)
-
-
-# --------------------------------------------------------------------------- the rules
-
-
-def keeps_prior(yes: int, answered: int) -> bool:
-    """ε_NN = yes / answered ≥ 0.77, decided on integers (exactly 77 % keeps the prior)."""
-    if answered <= 0:
-        raise InputError("no neighbour was answered yes or no: ε_NN is undefined")
-    return yes * 100 >= EPS_STAR_PERCENT * answered
-
-
-def round_robin(
-    neighbour_ids: np.ndarray, distances: np.ndarray
-) -> list[tuple[int, int, int, float]]:
-    """Order D_NN for asking: by rank, then by demo; each scene once (at its first occurrence).
-
-    Parameters
-    ----------
-    neighbour_ids : (D, Q) scene ids, row d the neighbours of demo d, nearest first.
-    distances : (D, Q) their distances under the prior.
-
-    Returns
-    -------
-    list of (demo_index, scene_id, rank, distance)
-    """
-    order, seen = [], set()
-    demos, ranks = neighbour_ids.shape
-    for rank in range(ranks):
-        for demo in range(demos):
-            scene_id = int(neighbour_ids[demo, rank])
-            if scene_id not in seen:
-                seen.add(scene_id)
-                order.append((demo, scene_id, rank, float(distances[demo, rank])))
-    return order
-
-
-def local_similarity(demo_count: int, answers: Sequence[bool]) -> np.ndarray:
-    """Y* of the local problem over D* = the demos followed by the answered neighbours.
-
-    demo–demo 1; demo–neighbour = the answer; neighbour–neighbour by transitivity:
-    yes,yes → 1; yes,no → 0; no,no → 1 (the paper's fill-in, for the local problem only).
-    The matrix is completely specified (no NaN), diagonal 1.
-    """
-    yes = np.array([bool(a) for a in answers], dtype=bool)
-    n = demo_count + len(yes)
-    Y = np.ones((n, n))
-    neighbours = slice(demo_count, n)
-    Y[:demo_count, neighbours] = yes[None, :]
-    Y[neighbours, :demo_count] = yes[:, None]
-    Y[neighbours, neighbours] = (yes[:, None] == yes[None, :]).astype(float)
-    return Y
-
-
-def implied_labels(answers: Mapping[int, bool]) -> list[tuple[int, int, int]]:
-    """Labels between neighbours that the answers imply and that are valid in the global Y.
-
-    yes,yes → 1 (both show the new relation); yes,no → 0.  no,no implies nothing: two scenes
-    that both differ from the new relation may differ from each other too.
-
-    Parameters
-    ----------
-    answers : scene id → answer (yes = True), answered neighbours only.
-    """
-    items = sorted(answers.items())
-    labels = []
-    for index, (j, yes_j) in enumerate(items):
-        for k, yes_k in items[index + 1 :]:
-            if yes_j and yes_k:
-                labels.append((j, k, 1))
-            elif yes_j != yes_k:
-                labels.append((j, k, 0))
-    return labels
-
-
-# --------------------------------------------------------------------------- results
-
-
-@dataclass(frozen=True)
-class Query:
-    """One neighbour asked of the teacher.
-
-    Attributes
-    ----------
-    index : position in asking order.
-    demo_index : the demo it was retrieved for (first).
-    scene_id, scene : the neighbour scene of D.
-    rank : 0-based rank among that demo's neighbours.
-    distance : its prior-metric distance to that demo.
-    answer : True (yes), False (no), None (unanswered) or `SKIPPED`.
-    """
-
-    index: int
-    demo_index: int
-    scene_id: int
-    scene: Scene
-    rank: int
-    distance: float
-    answer: Any
-
-
-@dataclass(frozen=True)
-class Decision:
-    """Which metric the session uses: the prior (ε_NN ≥ 0.77) or a local one."""
-
-    eps_nn: float
-    use_prior: bool
-    metric: Any
-    metric_id: int
-
-
-@dataclass(frozen=True)
-class Summary:
-    """What `TeachingSession.finish` added to the database."""
-
-    session_id: int
-    relation: str
-    demo_ids: list[int]
-    eps_nn: float | None
-    decision: str | None
-    metric_id: int | None
-    score: float | None
-    labels: dict[str, int]  # source → labels of this session now in Y
 
 
 # --------------------------------------------------------------------------- the session
@@ -317,7 +190,7 @@ class TeachingSession:
                     self._scenes[scene_id],
                     row["rank"],
                     row["distance"],
-                    _FROM_DB[row["answer"]],
+                    ANSWERS_FROM_DB[row["answer"]],
                 )
             )
         self._queries = queries
@@ -463,12 +336,12 @@ class TeachingSession:
             db.execute(
                 "UPDATE queries SET answer = ?, answered_at = ?"
                 " WHERE session_id = ? AND position = ?",
-                (_db_answer(answer), stamp, self.id, query.index),
+                (answer_to_db(answer), stamp, self.id, query.index),
             )
             db.execute(
                 "INSERT INTO answer_log(session_id, position, previous, answer, at)"
                 " VALUES (?, ?, ?, ?, ?)",
-                (self.id, query.index, stored, _db_answer(answer), stamp),
+                (self.id, query.index, stored, answer_to_db(answer), stamp),
             )
             self._write_labels(query.scene_id, answer)
         self._reload()
@@ -519,7 +392,7 @@ class TeachingSession:
                 (previous, answered_at, self.id, position),
             )
             db.execute("DELETE FROM answer_log WHERE id = ?", (log_id,))
-            self._write_labels(self._queries[position].scene_id, _FROM_DB[previous])
+            self._write_labels(self._queries[position].scene_id, ANSWERS_FROM_DB[previous])
         self._reload()
         return self._queries[position]
 
@@ -579,57 +452,62 @@ class TeachingSession:
         self,
         reference_model: ObjectModel,
         object_model: ObjectModel,
+        options=None,
         progress=None,
         cancel=None,
-        match_tilt: bool = False,
-        **search_options,
     ):
         """Search the object's pose with the decided metric (`teachbot.imitation.search_pose`).
 
-        ``match_tilt``: keep only poses tilted like a demo's object (`demo_tilts`).  The best
-        candidate is stored as the session's result (state ``placed``); a cancelled search
-        that found nothing stores nothing.
+        ``options``: a `teachbot.imitation.SearchOptions` (default: the paper's search); its
+        preset and leaf are the session's, and with ``match_tilt`` the demos' tilts are
+        matched.  The best candidate is stored as the session's result (state ``placed``),
+        with the options it was searched with; a cancelled search that found nothing
+        stores nothing.
         """
         self._require("decided", "placed", "scored")
         try:
-            from teachbot.imitation import search_pose
+            from teachbot.imitation import SearchOptions, search_pose
         except ImportError as exc:
             raise RuntimeError(
                 f"the pose search (teachbot.imitation) is not available: {exc}"
             ) from None
+        options = (options or SearchOptions()).replace(preset=self.preset, leaf=self.leaf)
         decision = self.decision
         result = search_pose(
             self.demo_descriptors(),
             decision.metric,
             reference_model,
             object_model,
-            preset=self.preset,
-            leaf=self.leaf,
+            options,
+            demo_tilts=self.demo_tilts() if options.match_tilt else None,
             progress=progress,
             cancel=cancel,
-            demo_tilts=self.demo_tilts() if match_tilt else None,
-            **search_options,
         )
         if result.poses:
-            best = result.poses[0]
-            with self.store.transaction() as db:
-                db.execute(
-                    "INSERT INTO results(session_id, metric_id, reference_model, object_model,"
-                    " pose, loss, collision_free, created) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
-                    (
-                        self.id,
-                        decision.metric_id,
-                        reference_model.name,
-                        object_model.name,
-                        json.dumps(best.pose.to_json()),
-                        float(best.loss),
-                        int(bool(best.collision_free)),
-                        now(),
-                    ),
-                )
-                db.execute("UPDATE sessions SET status = 'placed' WHERE id = ?", (self.id,))
-            self._reload()
+            self._store_result(decision.metric_id, reference_model, object_model, result)
         return result
+
+    def _store_result(self, metric_id, reference_model, object_model, result) -> None:
+        best = result.poses[0]
+        with self.store.transaction() as db:
+            db.execute(
+                "INSERT INTO results(session_id, metric_id, reference_model, object_model,"
+                " pose, loss, collision_free, created, search_options)"
+                " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                (
+                    self.id,
+                    metric_id,
+                    reference_model.name,
+                    object_model.name,
+                    json.dumps(best.pose.to_json()),
+                    float(best.loss),
+                    int(bool(best.collision_free)),
+                    now(),
+                    json.dumps(result.options.to_json()),
+                ),
+            )
+            db.execute("UPDATE sessions SET status = 'placed' WHERE id = ?", (self.id,))
+        self._reload()
 
     def score(self, value: float) -> None:
         """The teacher's score of the latest result: 0, 0.5 or 1."""

@@ -176,7 +176,7 @@ def preview(directory: Path, out: Path, per_relation: int, seed: int) -> None:
     Example:
       teachbot dataset preview data/synthetic --out sheet.png
     """
-    from teachbot.datasets.layout import load_dataset
+    from teachbot.datasets import load_dataset
     from teachbot.datasets.preview import contact_sheet
 
     if per_relation < 1:

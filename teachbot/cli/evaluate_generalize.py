@@ -75,15 +75,17 @@ def generalize(
     Example:
       teachbot eval generalize --orders 5 --plot generalize.png
     """
-    from teachbot.evaluation.generalize import plot_generalize, run_generalize
+    from teachbot.evaluation.generalize import GeneralizeOptions, plot_generalize, run_generalize
 
-    if orders < 1:
-        raise InputError(f"--orders must be at least 1, got {orders}")
-    if workers is not None and workers < 1:
-        raise InputError(f"--workers must be at least 1, got {workers}")
+    options = GeneralizeOptions(
+        metrics=_metric_list(metric_names),
+        orders=orders,
+        seed=seed,
+        workers=workers,
+        fast_retrain=not full_retrain,
+    )
     if plot is not None and plot.suffix.lower() not in (".png", ".svg", ".pdf"):
         raise InputError(f"--plot must end in .png, .svg or .pdf, got {plot.name}")
-    kinds = _metric_list(metric_names)
 
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
@@ -93,11 +95,7 @@ def generalize(
     with Progress(*columns, console=console, disable=not console.is_terminal) as bar:
         task = bar.add_task("runs", total=None)
         result = run_generalize(
-            kinds,
-            orders,
-            seed,
-            workers=workers,
-            fast_retrain=not full_retrain,
+            options,
             progress=lambda done, total: bar.update(task, completed=done, total=total),
             message=lambda text: bar.console.print(text, markup=False, highlight=False),
         )

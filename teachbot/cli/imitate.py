@@ -5,7 +5,9 @@ from __future__ import annotations
 import os
 import sys
 import threading
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import click
 import numpy as np
@@ -18,6 +20,8 @@ from teachbot.imitation import (
     DEFAULT_GRID,
     TILT_TOLERANCE,
     Grid,
+    SearchOptionError,
+    SearchOptions,
     SearchResult,
     check_inputs,
     search_pose,
@@ -58,6 +62,19 @@ def resolve_metric(name: str | None, db_path: Path | None, preset: Preset, leaf:
 _BASELINES = ("euclidean", "kl", "correlation", "chi2", "bhattacharyya", "js")
 
 
+# Options of `SearchOptions` and the flags that set them (errors name the flag).
+_FLAGS = {
+    "leaf": "--leaf",
+    "rotations": "--rotations",
+    "seed": "--seed",
+    "top": "--top",
+    "upright_yaws": "--upright",
+    "tilt_tolerance": "--tilt-tolerance",
+    "grid": "--grid-x / --grid-y / --grid-z / --step",
+    "preset": "--preset",
+}
+
+
 def _grid(x, y, z, step) -> Grid | None:
     if x is None and y is None and z is None and step is None:
         return None
@@ -67,6 +84,48 @@ def _grid(x, y, z, step) -> Grid | None:
         z=tuple(z) if z else DEFAULT_GRID.z,
         step=step if step is not None else DEFAULT_GRID.step,
     )
+
+
+def search_options_from_flags(flags: Mapping[str, Any]) -> SearchOptions:
+    """The search options of ``teachbot imitate``'s flags (the paper's search plus them).
+
+    Raises
+    ------
+    InputError
+        A value out of its range, naming the flag.
+    """
+    try:
+        return SearchOptions.paper(
+            preset=flags["preset"],
+            leaf=flags["leaf"],
+            grid=_grid(flags["grid_x"], flags["grid_y"], flags["grid_z"], flags["step"]),
+            rotations=flags["rotations"],
+            seed=flags["seed"],
+            top=flags["top"],
+            refine=flags["refine"],
+            upright_yaws=flags["upright_yaws"],
+            require_support=flags["require_support"] or flags["require_stable"],
+            require_stable=flags["require_stable"],
+            match_tilt=flags["match_tilt"],
+            tilt_tolerance=flags["tilt_tolerance"],
+        )
+    except SearchOptionError as exc:
+        raise InputError(f"{_FLAGS.get(exc.option, exc.option)} {exc.problem}") from None
+
+
+def check_output_path(path: Path) -> None:
+    """Refuse an ``--out`` file that could not be written, before any work is done.
+
+    `save_scene` creates missing folders and replaces the file through a temporary one
+    beside it, so the nearest existing folder on the way must be a writable folder.
+    """
+    folder = path.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir():
+        raise InputError(f"cannot write --out {path}: {folder} is not a folder")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise InputError(f"cannot write --out {path}: folder {folder} is not writable")
 
 
 def _run_with_progress(search, as_json: bool) -> SearchResult:
@@ -234,27 +293,20 @@ def imitate(
       teachbot imitate --demo demo1.json --demo demo2.json \\
           --reference builtin:bowl --object builtin:cylinder --top 3 --out placed.json
     """
-    if top < 1:
-        raise InputError(f"--top must be at least 1, got {top}")
-    if not leaf > 0:
-        raise InputError(f"--leaf must be positive, got {leaf}")
-    if rotations < 1:
-        raise InputError(f"--rotations must be at least 1, got {rotations}")
-    if upright_yaws < 0:
-        raise InputError(f"--upright must be 0 or more, got {upright_yaws}")
-    if not tilt_tolerance >= 0:
-        raise InputError(f"--tilt-tolerance must be 0 or more, got {tilt_tolerance}")
-    grid = _grid(grid_x, grid_y, grid_z, step)
-    if grid is not None and len(grid.translations()) == 0:
-        raise InputError("the search grid is empty")
-    preset_obj = get_preset(preset)
+    # The search flags (--top … --tilt-tolerance, --seed) become options in one place.
+    options = search_options_from_flags(click.get_current_context().params)
+    if out is not None:
+        check_output_path(out)
     reference_model = load_model(reference_spec)
     object_model = load_model(object_spec)
     demos = [load_scene(path) for path in demo_paths]
+    options.estimate(reference_model, object_model, len(demos)).check()
+    preset_obj = get_preset(options.preset)
     descriptors = np.stack([scene.descriptor(preset_obj, leaf) for scene in demos])
     metric, origin = resolve_metric(metric_name, db_path, preset_obj, leaf, seed)
     check_inputs(descriptors, metric, preset_obj)  # a preset mismatch fails before any output
     info(f"metric: {origin}")
+    tilts = [scene.object_tilt() for scene in demos] if match_tilt else None
 
     def search(progress, cancel) -> SearchResult:
         return search_pose(
@@ -262,33 +314,35 @@ def imitate(
             metric,
             reference_model,
             object_model,
-            preset=preset_obj,
-            leaf=leaf,
-            grid=grid,
-            rotations=rotations,
-            seed=seed,
-            top=top,
-            refine=refine,
-            upright_yaws=upright_yaws,
-            require_support=require_support or require_stable,
-            require_stable=require_stable,
-            demo_tilts=[scene.object_tilt() for scene in demos] if match_tilt else None,
-            tilt_tolerance=tilt_tolerance,
+            options,
+            demo_tilts=tilts,
             progress=progress,
             cancel=cancel,
         )
 
     result = _run_with_progress(search, as_json)
     if out is not None and result.poses:
-        relations = {scene.relation for scene in demos}
-        scene = Scene(
-            name=out.stem,
-            reference=Placement(_relative_model(reference_spec, out), Pose()),
-            object=Placement(_relative_model(object_spec, out), result.poses[0].pose),
-            relation=relations.pop() if len(relations) == 1 else None,
-            source="teachbot imitate",
-        )
-        save_scene(scene, out)
+        _write_scene(result, demos, reference_spec, object_spec, out)
+    _report(result, out, as_json)
+
+
+def _write_scene(
+    result: SearchResult, demos: list[Scene], reference_spec: str, object_spec: str, out: Path
+) -> None:
+    """The best pose as a scene file (mesh paths relative to it)."""
+    relations = {scene.relation for scene in demos}
+    scene = Scene(
+        name=out.stem,
+        reference=Placement(_relative_model(reference_spec, out), Pose()),
+        object=Placement(_relative_model(object_spec, out), result.poses[0].pose),
+        relation=relations.pop() if len(relations) == 1 else None,
+        source="teachbot imitate",
+    )
+    save_scene(scene, out)
+
+
+def _report(result: SearchResult, out: Path | None, as_json: bool) -> None:
+    """Print the poses found (a table or JSON); exit 1 when there are none."""
     if as_json:
         emit_json(result.to_json())
     else:

@@ -145,6 +145,11 @@ def show_session(session_id: int, db_path, as_json: bool) -> None:
                 "—" if r["score"] is None else f"{r['score']:g}",
             )
         console.print(results)
+        from teachbot.imitation import options_summary
+
+        for r in report["results"]:
+            searched = options_summary(r["search_options"])
+            console.print(f"result {r['id']} searched with {searched}", markup=False)
     if report["labels"]:
         console.print(
             "labels in Y: " + ", ".join(f"{n} {src}" for src, n in sorted(report["labels"].items()))

@@ -39,11 +39,6 @@ def open_store_with_progress(path: Path):
     return store
 
 
-# How `teachbot teach` searches a placement unless --paper-search: as the demos held their
-# objects, and at rest (README, "Placing new objects").
-PLACEMENT_OPTIONS = {"match_tilt": True, "require_support": True, "require_stable": True}
-
-
 def load_demo_files(paths: tuple[Path, ...]):
     """The scenes given with ``--demos`` (files or folders of ``.json`` files)."""
     from teachbot.tui.records import load_scene_files
@@ -118,6 +113,7 @@ def teach(
     info(f"teachbot teach: opening {path}…")
     store = open_store_with_progress(path)
 
+    from teachbot.imitation import SearchOptions
     from teachbot.tui import TeachApp, TeachBackend, TeachOptions
     from teachbot.viewer import open_viewer
 
@@ -132,7 +128,9 @@ def teach(
         teacher=teacher,
         resume=resume,
         review=review,
-        search_options={} if paper_search else dict(PLACEMENT_OPTIONS),
+        # As the demos held their objects and at rest, unless --paper-search (README,
+        # "Placing new objects").
+        search_options=SearchOptions.paper() if paper_search else SearchOptions.placement(),
     )
     try:
         TeachApp(TeachBackend(store), viewer, options).run()

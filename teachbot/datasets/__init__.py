@@ -1,12 +1,6 @@
 """Household objects, the synthetic spatial-relations dataset and the Freiburg importer."""
 
-from teachbot.datasets.layout import (
-    Dataset,
-    default_dataset,
-    load_dataset,
-    make_splits,
-    write_dataset,
-)
+from teachbot.datasets.layout import Dataset, make_splits, write_dataset
 from teachbot.datasets.objects import HOUSEHOLD_OBJECTS, object_kind
 from teachbot.datasets.relations import (
     BASE_RELATIONS,
@@ -45,4 +39,8 @@ def __getattr__(name: str):
         from teachbot.datasets.freiburg import import_freiburg
 
         return import_freiburg
+    if name in ("default_dataset", "load_dataset"):
+        from teachbot.datasets import default
+
+        return getattr(default, name)
     raise AttributeError(f"module 'teachbot.datasets' has no attribute {name!r}")

@@ -21,7 +21,6 @@ import tempfile
 import threading
 from collections import Counter
 from collections.abc import Iterator
-from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -343,9 +342,10 @@ def read_splits(directory: Path, known: set[str]) -> list[Split]:
     return splits
 
 
-def load_dataset(directory: str | Path) -> Dataset:
-    """Read a dataset folder (see the module docstring), or a Freiburg dataset folder as
-    distributed (``scenes.txt`` and ``objects/``, read by `teachbot.datasets.import_freiburg`).
+def load_layout(directory: str | Path) -> Dataset:
+    """Read a dataset folder in the layout of the module docstring.
+
+    `teachbot.datasets.load_dataset` reads a Freiburg dataset folder as distributed too.
 
     Raises
     ------
@@ -355,10 +355,6 @@ def load_dataset(directory: str | Path) -> Dataset:
     root = Path(directory)
     if not root.is_dir():
         raise InputError(f"{root}: dataset folder not found")
-    if not (root / SCENES_DIR).is_dir() and (root / "scenes.txt").is_file():
-        from teachbot.datasets.freiburg import import_freiburg
-
-        return import_freiburg(root)  # the Freiburg dataset as distributed
     rows = read_labels(root / LABELS_FILE)
     scenes = []
     for name, relation, _ in rows:
@@ -370,11 +366,3 @@ def load_dataset(directory: str | Path) -> Dataset:
         scenes.append(scene)
     splits = read_splits(root / SPLITS_DIR, {name for name, _, _ in rows})
     return Dataset(scenes, [flag for _, _, flag in rows], splits, root)
-
-
-@lru_cache(maxsize=4)
-def default_dataset(seed: int = 0) -> Dataset:
-    """The synthetic dataset (546 base + 5 × 30 held-out scenes), generated once per process."""
-    from teachbot.datasets.synthetic import generate_dataset
-
-    return generate_dataset(seed=seed)

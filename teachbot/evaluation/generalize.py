@@ -24,7 +24,7 @@ import tempfile
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +32,7 @@ import numpy as np
 
 from teachbot.descriptor import DEFAULT_PRESET
 from teachbot.errors import InputError
+from teachbot.evaluation.generalize_result import GeneralizeResult, StepRecord, plot_generalize
 from teachbot.geometry import DEFAULT_LEAF
 from teachbot.scene import Scene
 
@@ -46,6 +47,20 @@ NEIGHBOURS = 8
 FAST_RETRAIN = {"max_iter": 30, "max_outer": 2, "lmnn_max_iter": 30, "n_estimators": 20}
 
 Progress = Callable[[int, int], None] | None
+
+__all__ = [
+    "DEFAULT_METRICS",
+    "GeneralizeOptions",
+    "GeneralizeResult",
+    "RelationTask",
+    "StepRecord",
+    "average_precision",
+    "build_tasks",
+    "choose_new_objects",
+    "plot_generalize",
+    "retrain_prior",
+    "run_generalize",
+]
 
 
 # --------------------------------------------------------------------------- scoring
@@ -227,203 +242,134 @@ def retrain_prior(kind: str, previous, X: np.ndarray, Y: np.ndarray, seed: int, 
 # --------------------------------------------------------------------------- one order
 
 
+@dataclass(frozen=True)
+class GeneralizeOptions:
+    """How the experiment runs.
+
+    Attributes
+    ----------
+    metrics : metric kinds (`teachbot.metrics.METRIC_NAMES`).
+    orders : random orders of the demos; more orders, less variance, more time.
+    seed : seeds the orders, the candidates and the learned metrics.
+    preset, leaf : the descriptor's preset and voxel leaf (m).
+    steps, per_step : steps × demos per step (paper: 6 × 5 = 30 demos per relation).
+    neighbours : Q, neighbours per demo.
+    workers : processes over (metric, order) jobs; None: all cores.
+    fast_retrain : re-learn the prior warm-started with a small budget (see `retrain_prior`).
+    """
+
+    metrics: tuple[str, ...] = DEFAULT_METRICS
+    orders: int = 50
+    seed: int = 0
+    preset: str = DEFAULT_PRESET
+    leaf: float = DEFAULT_LEAF
+    steps: int = STEPS
+    per_step: int = DEMOS_PER_STEP
+    neighbours: int = NEIGHBOURS
+    workers: int | None = None
+    fast_retrain: bool = True
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "metrics", tuple(self.metrics))
+        for name in ("orders", "steps", "per_step", "neighbours"):
+            if getattr(self, name) < 1:
+                raise InputError(f"--{name} must be at least 1, got {getattr(self, name)}")
+        if self.workers is not None and self.workers < 1:
+            raise InputError(f"--workers must be at least 1, got {self.workers}")
+        if not self.metrics:
+            raise InputError("--metrics needs at least one metric name")
+
+    @property
+    def demos(self) -> list[int]:
+        """Cumulative demos per relation after each step."""
+        return [self.per_step * (s + 1) for s in range(self.steps)]
+
+
 @dataclass
 class _Job:
     kind: str
     order: int
-    seed: int
     template: Path
     workdir: Path
     tasks: list[RelationTask]
-    preset: str
-    leaf: float
-    steps: int
-    per_step: int
-    neighbours: int
-    fast_retrain: bool
-
-
-@dataclass
-class StepRecord:
-    kind: str
-    order: int
-    step: int
-    relation: str
-    average_precision: float
-    eps_nn: float | None
-    used_prior: bool
-    seconds: float
+    options: GeneralizeOptions
 
 
 def _run_order(job: _Job) -> tuple[list[StepRecord], dict[str, float]]:
     """One random order of demos for one metric kind, on a private copy of the database."""
-    from teachbot.imitation import loss_of_descriptors
     from teachbot.store import Store
-    from teachbot.teaching import TeachingSession
 
+    options = job.options
     path = job.workdir / f"{job.kind}-{job.order}.sqlite"
     shutil.copyfile(job.template, path)
-    rng = np.random.default_rng([job.seed, job.order])  # the same orders for every metric
+    rng = np.random.default_rng([options.seed, job.order])  # the same orders for every metric
     orders = {t.relation: rng.permutation(len(t.scenes)) for t in job.tasks}
     records: list[StepRecord] = []
     timing = {"sessions": 0.0, "retrain": 0.0}
     with Store.open(path, create=False) as store:
-        for step in range(job.steps):
+        for step in range(options.steps):
             for task in job.tasks:
-                began = time.perf_counter()
-                chosen = orders[task.relation][step * job.per_step : (step + 1) * job.per_step]
+                chosen = orders[task.relation][
+                    step * options.per_step : (step + 1) * options.per_step
+                ]
                 if len(chosen) == 0:
                     continue
-                session = TeachingSession.start(
-                    store,
-                    task.relation,
-                    "oracle",
-                    [task.scenes[i] for i in chosen],
-                    job.neighbours,
-                    descriptors=task.descriptors[chosen],
-                    leaf=job.leaf,
-                )
-                while (query := session.current) is not None:
-                    session.answer(query.scene.relation == task.relation)
-                decision = session.decide()
-                losses = loss_of_descriptors(
-                    task.descriptors[chosen], decision.metric, task.candidate_descriptors
-                )
-                session.finish()
-                seconds = time.perf_counter() - began
-                timing["sessions"] += seconds
-                records.append(
-                    StepRecord(
-                        job.kind,
-                        job.order,
-                        step,
-                        task.relation,
-                        average_precision(losses, task.correct),
-                        decision.eps_nn,
-                        bool(decision.use_prior),
-                        seconds,
-                    )
-                )
-            if step < job.steps - 1 and not _is_baseline(job.kind):
+                records.append(_session_step(store, job, task, chosen, step))
+                timing["sessions"] += records[-1].seconds
+            if step < options.steps - 1 and not _is_baseline(job.kind):
                 began = time.perf_counter()
-                _, previous = store.prior_metric()
-                ids = store.scene_ids(in_database=True)
-                X = store.descriptors(ids, job.preset, job.leaf)
-                Y = store.similarity(ids)
-                prior = retrain_prior(job.kind, previous, X, Y, job.seed, job.fast_retrain)
-                store.add_metric(
-                    prior, prior=True, preset=job.preset, note=f"re-learned after step {step + 1}"
-                )
+                _relearn_prior(store, job.kind, options, step)
                 timing["retrain"] += time.perf_counter() - began
     path.unlink(missing_ok=True)
     return records, timing
 
 
-# --------------------------------------------------------------------------- the experiment
+def _session_step(
+    store, job: _Job, task: RelationTask, chosen: np.ndarray, step: int
+) -> StepRecord:
+    """One teaching session on the ``chosen`` demos, the oracle answering; its AP."""
+    from teachbot.imitation import loss_of_descriptors
+    from teachbot.teaching import TeachingSession
+
+    began = time.perf_counter()
+    session = TeachingSession.start(
+        store,
+        task.relation,
+        "oracle",
+        [task.scenes[i] for i in chosen],
+        job.options.neighbours,
+        descriptors=task.descriptors[chosen],
+        leaf=job.options.leaf,
+    )
+    while (query := session.current) is not None:
+        session.answer(query.scene.relation == task.relation)
+    decision = session.decide()
+    losses = loss_of_descriptors(
+        task.descriptors[chosen], decision.metric, task.candidate_descriptors
+    )
+    session.finish()
+    return StepRecord(
+        job.kind,
+        job.order,
+        step,
+        task.relation,
+        average_precision(losses, task.correct),
+        decision.eps_nn,
+        bool(decision.use_prior),
+        time.perf_counter() - began,
+    )
 
 
-@dataclass
-class GeneralizeResult:
-    """Mean average precision per metric and step, averaged over orders and relations."""
-
-    metrics: list[str]
-    relations: list[str]
-    objects: dict[str, tuple[str, str]]
-    demos: list[int]  # cumulative demos per relation after each step
-    records: list[StepRecord]
-    orders: int
-    seed: int
-    seconds: float
-    timings: dict[str, dict[str, float]] = field(default_factory=dict)
-
-    def mean_ap(self, kind: str) -> np.ndarray:
-        """(steps,) mAP over orders and relations."""
-        return np.array(
-            [
-                np.mean(
-                    [r.average_precision for r in self.records if r.kind == kind and r.step == s]
-                )
-                for s in range(len(self.demos))
-            ]
-        )
-
-    def spread(self, kind: str) -> np.ndarray:
-        """(steps,) standard error over orders of the relation-averaged AP."""
-        out = []
-        for s in range(len(self.demos)):
-            per_order = [
-                np.mean(
-                    [
-                        r.average_precision
-                        for r in self.records
-                        if r.kind == kind and r.step == s and r.order == o
-                    ]
-                )
-                for o in sorted({r.order for r in self.records if r.kind == kind})
-            ]
-            out.append(
-                np.std(per_order, ddof=1) / np.sqrt(len(per_order)) if len(per_order) > 1 else 0.0
-            )
-        return np.array(out)
-
-    def to_json(self) -> dict:
-        from teachbot.metrics import DISPLAY_NAMES
-
-        def display(kind: str) -> str:
-            return DISPLAY_NAMES.get(kind, kind) if isinstance(DISPLAY_NAMES, dict) else kind
-
-        per_metric = {}
-        for kind in self.metrics:
-            mine = [r for r in self.records if r.kind == kind]
-            per_metric[kind] = {
-                "name": display(kind),
-                "map": self.mean_ap(kind).round(4).tolist(),
-                "stderr": self.spread(kind).round(4).tolist(),
-                "per_relation": {
-                    rel: [
-                        round(
-                            float(
-                                np.mean(
-                                    [
-                                        r.average_precision
-                                        for r in mine
-                                        if r.relation == rel and r.step == s
-                                    ]
-                                )
-                            ),
-                            4,
-                        )
-                        for s in range(len(self.demos))
-                    ]
-                    for rel in self.relations
-                },
-                "local_metric_share": [
-                    round(float(np.mean([not r.used_prior for r in mine if r.step == s])), 3)
-                    for s in range(len(self.demos))
-                ],
-                "mean_eps_nn": [
-                    round(
-                        float(
-                            np.mean(
-                                [r.eps_nn for r in mine if r.step == s and r.eps_nn is not None]
-                            )
-                        ),
-                        3,
-                    )
-                    for s in range(len(self.demos))
-                ],
-                "seconds": self.timings.get(kind, {}),
-            }
-        return {
-            "experiment": "generalize",
-            "orders": self.orders,
-            "seed": self.seed,
-            "relations": self.relations,
-            "objects": {rel: list(pair) for rel, pair in self.objects.items()},
-            "demos": self.demos,
-            "metrics": per_metric,
-            "seconds": round(self.seconds, 2),
-        }
+def _relearn_prior(store, kind: str, options: GeneralizeOptions, step: int) -> None:
+    """The prior re-learned from the whole database after ``step``."""
+    _, previous = store.prior_metric()
+    ids = store.scene_ids(in_database=True)
+    X = store.descriptors(ids, options.preset, options.leaf)
+    Y = store.similarity(ids)
+    prior = retrain_prior(kind, previous, X, Y, options.seed, options.fast_retrain)
+    store.add_metric(
+        prior, prior=True, preset=options.preset, note=f"re-learned after step {step + 1}"
+    )
 
 
 def _base_database(path: Path, scenes, X, preset, leaf) -> None:
@@ -448,18 +394,9 @@ def _template(kind: str, path: Path, base: Path, X, Y, preset, seed) -> None:
 
 
 def run_generalize(
-    metrics: Sequence[str] = DEFAULT_METRICS,
-    orders: int = 50,
-    seed: int = 0,
+    options: GeneralizeOptions | None = None,
     *,
     dataset=None,
-    preset: str = DEFAULT_PRESET,
-    leaf: float = DEFAULT_LEAF,
-    steps: int = STEPS,
-    per_step: int = DEMOS_PER_STEP,
-    neighbours: int = NEIGHBOURS,
-    workers: int | None = None,
-    fast_retrain: bool = True,
     progress: Progress = None,
     message: Callable[[str], None] | None = None,
 ) -> GeneralizeResult:
@@ -467,21 +404,13 @@ def run_generalize(
 
     Parameters
     ----------
-    metrics : metric kinds (`teachbot.metrics.METRIC_NAMES`).
-    orders : random orders of the demos; more orders, less variance, more time.
-    seed : seeds the orders, the candidates and the learned metrics.
-    dataset : a `teachbot.datasets.Dataset` (default: `default_dataset(seed)`).
-    steps, per_step : steps × demos per step (paper: 6 × 5 = 30 demos per relation).
-    neighbours : Q, neighbours per demo.
-    workers : processes over (metric, order) jobs; default: all cores.
-    fast_retrain : re-learn the prior warm-started with a small budget (see `retrain_prior`).
+    options : GeneralizeOptions, optional
+        Metrics, orders, seed, steps …; default: the paper's setup, 50 orders.
+    dataset : a `teachbot.datasets.Dataset` (default: `default_dataset(options.seed)`).
     progress : ``progress(done, total)`` over (metric, order) jobs.
     message : ``message(text)`` for stage descriptions.
     """
-    from teachbot.store.building import relation_similarity
-
-    if orders < 1:
-        raise InputError(f"--orders must be at least 1, got {orders}")
+    options = GeneralizeOptions() if options is None else options
     started = time.perf_counter()
 
     def say(text: str) -> None:
@@ -492,128 +421,106 @@ def run_generalize(
         from teachbot.datasets import default_dataset
 
         say("generating the synthetic dataset")
-        dataset = default_dataset(seed=seed)
+        dataset = default_dataset(seed=options.seed)
+    tasks = _tasks(dataset, options, say)
+    with tempfile.TemporaryDirectory(prefix="teachbot-generalize-") as tmp:
+        jobs, timings = _jobs(Path(tmp), dataset, tasks, options, say)
+        records = _run_jobs(jobs, timings, options, progress, say)
+    records.sort(key=lambda r: (r.kind, r.order, r.step, r.relation))
+    return GeneralizeResult(
+        metrics=list(options.metrics),
+        relations=[t.relation for t in tasks],
+        objects={t.relation: (t.reference_model, t.object_model) for t in tasks},
+        demos=options.demos,
+        records=records,
+        orders=options.orders,
+        seed=options.seed,
+        seconds=time.perf_counter() - started,
+        timings=timings,
+    )
+
+
+def _tasks(dataset, options: GeneralizeOptions, say: Callable[[str], None]) -> list[RelationTask]:
+    """The held-out relations' tasks, checked to hold enough scenes for every step."""
     say("describing the held-out scenes and the candidate poses")
-    tasks = build_tasks(dataset, preset, leaf, seed)
+    tasks = build_tasks(dataset, options.preset, options.leaf, options.seed)
     for task in tasks:
         say(
             f"  {task.relation}: {task.reference_model} + {task.object_model}, "
             f"{len(task.scenes)} scenes, "
             f"{int(task.correct.sum())}/{len(task.correct)} correct candidates"
         )
-    if steps * per_step > min(len(t.scenes) for t in tasks):
+    if options.steps * options.per_step > min(len(t.scenes) for t in tasks):
         raise InputError(
-            f"{steps} steps × {per_step} demos exceed the held-out scenes per relation"
+            f"{options.steps} steps × {options.per_step} demos exceed the held-out scenes"
+            " per relation"
         )
+    return tasks
+
+
+def _jobs(
+    workdir: Path,
+    dataset,
+    tasks: list[RelationTask],
+    options: GeneralizeOptions,
+    say: Callable[[str], None],
+) -> tuple[list[_Job], dict[str, dict[str, float]]]:
+    """The base database, a template with each kind's prior, and a job per (kind, order)."""
+    from teachbot.store.building import relation_similarity
+
     base = [i for i, held in enumerate(dataset.held_out) if not held]
     base_scenes = [dataset.scenes[i] for i in base]
-    X_base = np.asarray(dataset.descriptors(preset=preset, leaf=leaf), dtype=float)[base]
+    X = np.asarray(dataset.descriptors(preset=options.preset, leaf=options.leaf), dtype=float)
+    X_base = X[base]
     Y_base = relation_similarity([s.relation for s in base_scenes])
+    say(f"writing the database of {len(base_scenes)} base scenes")
+    base_db = workdir / "base.sqlite"
+    _base_database(base_db, base_scenes, X_base, options.preset, options.leaf)
+    jobs, timings = [], {}
+    for kind in options.metrics:
+        began = time.perf_counter()
+        say(f"learning the {kind} prior on {len(base_scenes)} base scenes")
+        template = workdir / f"{kind}.template.sqlite"
+        _template(kind, template, base_db, X_base, Y_base, options.preset, options.seed)
+        timings[kind] = {
+            "prior": round(time.perf_counter() - began, 2),
+            "sessions": 0.0,
+            "retrain": 0.0,
+        }
+        jobs += [_Job(kind, o, template, workdir, tasks, options) for o in range(options.orders)]
+    return jobs, timings
 
-    workers = workers or max(1, os.cpu_count() or 1)
-    timings: dict[str, dict[str, float]] = {}
+
+def _run_jobs(
+    jobs: list[_Job],
+    timings: dict[str, dict[str, float]],
+    options: GeneralizeOptions,
+    progress: Progress,
+    say: Callable[[str], None],
+) -> list[StepRecord]:
+    """Every job in worker processes; their records, their times added to ``timings``."""
+    workers = options.workers or max(1, os.cpu_count() or 1)
+    say(f"running {len(jobs)} (metric, order) runs on {workers} processes")
     records: list[StepRecord] = []
-    with tempfile.TemporaryDirectory(prefix="teachbot-generalize-") as tmp:
-        workdir = Path(tmp)
-        jobs = []
-        say(f"writing the database of {len(base_scenes)} base scenes")
-        base_db = workdir / "base.sqlite"
-        _base_database(base_db, base_scenes, X_base, preset, leaf)
-        for kind in metrics:
-            began = time.perf_counter()
-            say(f"learning the {kind} prior on {len(base_scenes)} base scenes")
-            template = workdir / f"{kind}.template.sqlite"
-            _template(kind, template, base_db, X_base, Y_base, preset, seed)
-            timings[kind] = {
-                "prior": round(time.perf_counter() - began, 2),
-                "sessions": 0.0,
-                "retrain": 0.0,
-            }
-            jobs += [
-                _Job(
-                    kind,
-                    o,
-                    seed,
-                    template,
-                    workdir,
-                    tasks,
-                    preset,
-                    leaf,
-                    steps,
-                    per_step,
-                    neighbours,
-                    fast_retrain,
-                )
-                for o in range(orders)
-            ]
-        say(f"running {len(jobs)} (metric, order) runs on {workers} processes")
-        done = 0
-        if progress is not None:
-            progress(0, len(jobs))
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-            # The slowest kinds first, so that the processes finish together.
-            cost = {"gb-lmnn": 0, "chi2-lmnn": 1, "lmnn": 2}
-            jobs.sort(key=lambda job: (cost.get(job.kind, 3), job.order))
-            pending = {pool.submit(_run_order, job) for job in jobs}
-            while pending:
-                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for future in finished:
-                    job_records, timing = future.result()
-                    records += job_records
-                    kind = job_records[0].kind if job_records else None
-                    if kind is not None:
-                        for key, value in timing.items():
-                            timings[kind][key] = round(timings[kind][key] + value, 2)
-                    done += 1
-                    if progress is not None:
-                        progress(done, len(jobs))
-    records.sort(key=lambda r: (r.kind, r.order, r.step, r.relation))
-    return GeneralizeResult(
-        metrics=list(metrics),
-        relations=[t.relation for t in tasks],
-        objects={t.relation: (t.reference_model, t.object_model) for t in tasks},
-        demos=[per_step * (s + 1) for s in range(steps)],
-        records=records,
-        orders=orders,
-        seed=seed,
-        seconds=time.perf_counter() - started,
-        timings=timings,
-    )
-
-
-def plot_generalize(result: GeneralizeResult, path: str | Path) -> Path:
-    """mAP against cumulative demos per metric (the paper's Fig. 6), written to ``path``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from teachbot.metrics import DISPLAY_NAMES
-
-    fig, ax = plt.subplots(figsize=(5.5, 3.8))
-    for kind in result.metrics:
-        label = DISPLAY_NAMES.get(kind, kind) if isinstance(DISPLAY_NAMES, dict) else kind
-        ax.errorbar(
-            result.demos,
-            result.mean_ap(kind),
-            yerr=result.spread(kind),
-            marker="o",
-            capsize=3,
-            label=label,
-        )
-    ax.set_xlabel("demonstrations of the relation seen so far")
-    ax.set_ylabel("mean average precision")
-    ax.set_title(
-        f"Generalizing to new objects ({result.orders} orders × {len(result.relations)} relations)"
-    )
-    ax.set_ylim(0.0, 1.0)
-    ax.set_xticks(result.demos)
-    ax.grid(alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=150)
-    plt.close(fig)
-    return path
+    done = 0
+    if progress is not None:
+        progress(0, len(jobs))
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        # The slowest kinds first, so that the processes finish together.
+        cost = {"gb-lmnn": 0, "chi2-lmnn": 1, "lmnn": 2}
+        jobs = sorted(jobs, key=lambda job: (cost.get(job.kind, 3), job.order))
+        pending = {pool.submit(_run_order, job) for job in jobs}
+        while pending:
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in finished:
+                job_records, timing = future.result()
+                records += job_records
+                if job_records:
+                    kind = job_records[0].kind
+                    for key, value in timing.items():
+                        timings[kind][key] = round(timings[kind][key] + value, 2)
+                done += 1
+                if progress is not None:
+                    progress(done, len(jobs))
+    return records

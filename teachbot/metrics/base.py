@@ -161,13 +161,13 @@ class Metric(BaseEstimator):
 
     def save(self, path: str | Path) -> Path:
         """Write the metric to ``path`` (npz, no pickle, with a JSON header)."""
-        from teachbot.metrics.io import save_metric
+        from teachbot.metrics.saving import save_metric
 
         return save_metric(self, path)
 
     def to_bytes(self) -> bytes:
         """The saved file's content."""
-        from teachbot.metrics.io import metric_to_bytes
+        from teachbot.metrics.saving import metric_to_bytes
 
         return metric_to_bytes(self)
 

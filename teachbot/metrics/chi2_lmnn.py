@@ -25,7 +25,7 @@ from teachbot.metrics.base import (
     infer_block_sizes,
 )
 from teachbot.metrics.baselines import chi2_distances
-from teachbot.metrics.lmnn import check_lmnn_params, check_prior_strength, initial_map
+from teachbot.metrics.lmnn import Schedule, check_lmnn_params, check_prior_strength, initial_map
 from teachbot.metrics.triplets import Targets, TripletSet, candidate_triplets, find_targets
 
 # A block column is M[:, c] / Σ M[:, c] with M ≥ 0 (L-BFGS-B bounds): the identity is
@@ -156,17 +156,16 @@ class Chi2LMNN(Metric):
                 self.margin_ = float(typical) if typical > 0 else 1.0
             else:
                 self.margin_ = float(self.margin)
-            blocks, self.n_iter_, self.loss_ = _fit_blocks(
-                X,
-                targets,
-                initial,
-                self.block_sizes_,
+            schedule = Schedule(
                 self.margin_,
                 self.push_weight,
                 self.max_iter,
                 self.max_outer,
                 self.slack * self.margin_,
                 self.prior_strength,
+            )
+            blocks, self.n_iter_, self.loss_ = _fit_blocks(
+                X, targets, initial, self.block_sizes_, schedule
             )
         self.L_ = _assemble(blocks, self.block_sizes_)
         return self
@@ -218,41 +217,47 @@ def _assemble(blocks: list[np.ndarray], sizes: tuple[int, ...]) -> np.ndarray:
     return L
 
 
-def _fit_blocks(
-    X: np.ndarray,
-    targets: Targets,
-    initial: list[np.ndarray],
-    sizes: tuple[int, ...],
-    margin: float,
-    push_weight: float,
-    max_iter: int,
-    max_outer: int,
-    slack: float,
-    prior_strength: float = 0.0,
-) -> tuple[list[np.ndarray], int, float]:
-    """Minimise the χ²-LMNN loss over the column-stochastic blocks, from ``initial``.
+class _BlockProblem:
+    """The χ²-LMNN loss over column-stochastic blocks as a function of their flat entries.
 
     ``prior_strength`` = s > 0 adds s · T · ‖B − B0‖² / ‖B0‖² over the blocks (T target
     pairs, B0 the normalised ``initial``), as `LMNN`'s ``prior_strength`` does.
     """
-    n = len(X)
-    slices = block_slices(sizes)
-    shapes = [A.shape for A in initial]
-    cuts = np.cumsum([0] + [A.size for A in initial])
-    if targets.count == 0:
-        return initial, 0, 0.0
-    anchors = [_normalise_columns(A) for A in initial]
-    penalty_scale = prior_strength * targets.count / sum(float(np.sum(A**2)) for A in anchors)
 
-    def unpack(flat: np.ndarray) -> list[np.ndarray]:
-        return [flat[a:b].reshape(s) for a, b, s in zip(cuts[:-1], cuts[1:], shapes, strict=True)]
+    def __init__(
+        self,
+        X: np.ndarray,
+        initial: list[np.ndarray],
+        sizes: tuple[int, ...],
+        schedule: Schedule,
+        count: int,
+    ) -> None:
+        self.X = X
+        self.schedule = schedule
+        self.slices = block_slices(sizes)
+        self.shapes = [A.shape for A in initial]
+        self.cuts = np.cumsum([0] + [A.size for A in initial])
+        self.anchors = [_normalise_columns(A) for A in initial]
+        self.penalty_scale = (
+            schedule.prior_strength * count / sum(float(np.sum(A**2)) for A in self.anchors)
+        )
 
-    def mapped(blocks: list[np.ndarray]) -> np.ndarray:
+    def unpack(self, flat: np.ndarray) -> list[np.ndarray]:
+        cuts = self.cuts
+        return [
+            flat[a:b].reshape(s) for a, b, s in zip(cuts[:-1], cuts[1:], self.shapes, strict=True)
+        ]
+
+    def mapped(self, blocks: list[np.ndarray]) -> np.ndarray:
+        X = self.X
         return np.ascontiguousarray(
-            np.concatenate([X[:, sl] @ B.T for sl, B in zip(slices, blocks, strict=True)], axis=1)
+            np.concatenate(
+                [X[:, sl] @ B.T for sl, B in zip(self.slices, blocks, strict=True)], axis=1
+            )
         )
 
     def objective(
+        self,
         flat: np.ndarray,
         triplets: TripletSet,
         pa: np.ndarray,
@@ -261,17 +266,18 @@ def _fit_blocks(
         target_pos: np.ndarray,
         impostor_pos: np.ndarray,
     ) -> tuple[float, np.ndarray]:
-        raw = unpack(flat)
+        X, penalty_scale = self.X, self.penalty_scale
+        raw = self.unpack(flat)
         blocks = [_normalise_columns(M) for M in raw]
-        Z = mapped(blocks)
+        Z = self.mapped(blocks)
         d = _pair_chi2(Z, pa, pb)
         loss, flat_pairs, weight, _ = triplets.weights(
-            d[target_pos], d[impostor_pos], margin, push_weight
+            d[target_pos], d[impostor_pos], self.schedule.margin, self.schedule.push_weight
         )
         w = np.bincount(np.searchsorted(pairs, flat_pairs), weights=weight, minlength=len(pairs))
         grad_z = _pair_chi2_gradient(Z, pa, pb, w)
         grads = []
-        for sl, M, B, B0 in zip(slices, raw, blocks, anchors, strict=True):
+        for sl, M, B, B0 in zip(self.slices, raw, blocks, self.anchors, strict=True):
             G = grad_z[:, sl].T @ X[:, sl]  # ∂loss/∂B
             if penalty_scale > 0:
                 loss += penalty_scale * float(np.sum((B - B0) ** 2))
@@ -282,6 +288,23 @@ def _fit_blocks(
             grad = (G - np.sum(B * G, axis=0, keepdims=True)) / colsum
             grads.append((grad + 2.0 * _SCALE_PENALTY * excess).ravel())
         return loss, np.concatenate(grads)
+
+
+def _fit_blocks(
+    X: np.ndarray,
+    targets: Targets,
+    initial: list[np.ndarray],
+    sizes: tuple[int, ...],
+    schedule: Schedule,
+) -> tuple[list[np.ndarray], int, float]:
+    """Minimise the χ²-LMNN loss over the column-stochastic blocks, from ``initial``."""
+    n = len(X)
+    if targets.count == 0:
+        return initial, 0, 0.0
+    problem = _BlockProblem(X, initial, sizes, schedule, targets.count)
+    unpack, mapped, objective = problem.unpack, problem.mapped, problem.objective
+    margin, slack = schedule.margin, schedule.slack
+    max_iter, max_outer = schedule.max_iter, schedule.max_outer
 
     iterations, loss = 0, np.nan
     flat0 = np.concatenate([A.ravel() for A in initial])

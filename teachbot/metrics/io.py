@@ -23,9 +23,8 @@ import numpy as np
 
 from teachbot.errors import InputError
 from teachbot.metrics.base import Metric
+from teachbot.metrics.saving import FORMAT, VERSION, metric_to_bytes, save_metric
 
-FORMAT = "teachbot-metric"
-VERSION = 1
 # Uncompressed bytes a metric file may expand to (a GB-LMNN with thousands of trees is
 # a few MB; this only stops archives built to exhaust memory).
 MAX_UNCOMPRESSED = 256 * 1024 * 1024
@@ -43,45 +42,6 @@ _ARRAY_KEYS = {
         "tree_value",
     },
 }
-
-
-def _header(metric: Metric) -> dict[str, Any]:
-    params = metric.get_params(deep=False)
-    if params.get("blocks") is not None:
-        params["blocks"] = [int(b) for b in params["blocks"]]
-    sizes = metric.block_sizes
-    return {
-        "format": FORMAT,
-        "version": VERSION,
-        "kind": metric.name,
-        "params": params,
-        "block_sizes": None if sizes is None else [int(s) for s in sizes],
-    }
-
-
-def _plain(value: Any) -> Any:
-    """numpy scalars in parameters as plain JSON numbers."""
-    if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(f"parameter value {value!r} cannot be saved")
-
-
-def metric_to_bytes(metric: Metric) -> bytes:
-    """The npz content of ``metric`` (a learned metric must be fitted)."""
-    if metric.block_sizes is None and metric._needs_fit:
-        raise RuntimeError(f"{type(metric).__name__} is not fitted; nothing to save")
-    header = json.dumps(_header(metric), sort_keys=True, default=_plain).encode("utf-8")
-    arrays = metric._arrays() if metric.block_sizes is not None else {}
-    buffer = io.BytesIO()
-    np.savez_compressed(buffer, header=np.frombuffer(header, dtype=np.uint8), **arrays)
-    return buffer.getvalue()
-
-
-def save_metric(metric: Metric, path: str | Path) -> Path:
-    """Write ``metric`` to ``path``; returns the path."""
-    path = Path(path)
-    path.write_bytes(metric_to_bytes(metric))
-    return path
 
 
 def _read_archive(source: str | Path | bytes) -> dict[str, np.ndarray]:
@@ -146,8 +106,8 @@ def _parse_header(raw: np.ndarray, where: str) -> dict[str, Any]:
 
 def load_metric(source: str | Path | bytes) -> Metric:
     """A metric from a saved file (path) or its bytes; `InputError` if it is not one."""
-    from teachbot.metrics import make_metric
     from teachbot.metrics.baselines import BASELINE_NAMES
+    from teachbot.metrics.registry import make_metric
 
     where = "metric data" if isinstance(source, bytes | bytearray | memoryview) else str(source)
     arrays = _read_archive(source)
@@ -182,3 +142,6 @@ def load_metric(source: str | Path | bytes) -> Metric:
     except InputError as exc:
         raise InputError(f"{where}: {exc}") from None
     return metric
+
+
+__all__ = ["FORMAT", "VERSION", "load_metric", "metric_to_bytes", "save_metric"]

@@ -8,6 +8,7 @@ no triplet outside it violates the margin.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, Self
 
 import numpy as np
@@ -135,10 +136,7 @@ class LMNN(Metric):
             L0 = initial_map(self.init, X.shape[1])
             targets = find_targets(squared_euclidean(X @ L0.T), Y, self.k)
         with blas_single_thread():
-            self.L_, self.n_iter_, self.loss_ = fit_linear_lmnn(
-                X,
-                targets,
-                L0,
+            schedule = Schedule(
                 self.margin,
                 self.push_weight,
                 self.max_iter,
@@ -146,6 +144,7 @@ class LMNN(Metric):
                 self.slack,
                 self.prior_strength,
             )
+            self.L_, self.n_iter_, self.loss_ = fit_linear_lmnn(X, targets, L0, schedule)
         return self
 
     def get_params(self, deep: bool = True) -> dict[str, Any]:
@@ -187,26 +186,37 @@ def initial_map(init: Any, n_features: int) -> np.ndarray:
     return L0
 
 
+@dataclass(frozen=True)
+class Schedule:
+    """The LMNN loss's settings and the optimiser's budget (LMNN and χ²-LMNN alike).
+
+    ``prior_strength`` = s > 0 adds s · T · ‖L − L0‖² / ‖L0‖² (T target pairs), a pull of
+    the map towards where it started.
+    """
+
+    margin: float
+    push_weight: float
+    max_iter: int
+    max_outer: int
+    slack: float
+    prior_strength: float = 0.0
+
+
 def fit_linear_lmnn(
-    X: np.ndarray,
-    targets: Targets,
-    L0: np.ndarray,
-    margin: float,
-    push_weight: float,
-    max_iter: int,
-    max_outer: int,
-    slack: float,
-    prior_strength: float = 0.0,
+    X: np.ndarray, targets: Targets, L0: np.ndarray, schedule: Schedule
 ) -> tuple[np.ndarray, int, float]:
     """Minimise the LMNN loss over a linear map, starting from ``L0``.
-
-    ``prior_strength`` = s > 0 adds s · T · ‖L − L0‖² / ‖L0‖² (Frobenius, T target pairs),
-    a pull of L towards where it started (see `LMNN`).
 
     Returns
     -------
     L, iterations, loss
     """
+    margin, push_weight, slack = schedule.margin, schedule.push_weight, schedule.slack
+    max_iter, max_outer, prior_strength = (
+        schedule.max_iter,
+        schedule.max_outer,
+        schedule.prior_strength,
+    )
     n = len(X)
     L = L0.copy()
     shape = L.shape

@@ -15,11 +15,11 @@ import hashlib
 import json
 import sqlite3
 import threading
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -113,6 +113,11 @@ class Store:
 
     # ------------------------------------------------------------------ opening
 
+    # ``builder(path, progress=...)`` makes a missing database file; `teachbot.store` sets
+    # it to `building.ensure_default_database` (the builder uses `Store`, so this module
+    # does not import it).
+    default_builder: ClassVar[Callable[..., None] | None] = None
+
     @classmethod
     def open(cls, path: str | Path, create: bool = True, progress=None) -> Store:
         """Open a database, creating the default one when the file does not exist.
@@ -139,9 +144,9 @@ class Store:
         if not path.exists():
             if not create:
                 raise InputError(f"no database at {path}")
-            from teachbot.store.building import ensure_default_database
-
-            ensure_default_database(path, progress=progress)
+            if cls.default_builder is None:
+                raise RuntimeError("no builder of the default database (import teachbot.store)")
+            cls.default_builder(path, progress=progress)
         return cls._open_existing(path)
 
     @classmethod
@@ -566,14 +571,25 @@ class Store:
         with self._lock:
             cursor = self.connection.execute(
                 "SELECT id, metric_id, reference_model, object_model, pose, loss, collision_free,"
-                " score, created FROM results WHERE session_id = ? ORDER BY id",
+                " score, created, search_options FROM results WHERE session_id = ? ORDER BY id",
                 (session_id,),
             )
             names = [d[0] for d in cursor.description]
             rows = [dict(zip(names, row, strict=True)) for row in cursor.fetchall()]
         for row in rows:
             row["pose"] = json.loads(row["pose"])
+            row["search_options"] = _json_or_none(row["search_options"])
             row["collision_free"] = (
                 None if row["collision_free"] is None else bool(row["collision_free"])
             )
         return rows
+
+
+def _json_or_none(text: str | None) -> Any:
+    """A stored JSON value; None when absent or unreadable (review shows "not recorded")."""
+    if text is None:
+        return None
+    try:
+        return json.loads(text)
+    except ValueError:
+        return None

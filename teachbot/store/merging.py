@@ -233,7 +233,8 @@ def _merge_session_rows(store: Store, other: Store, session_map, scene_map, metr
         for r in _rows(other, "SELECT * FROM results WHERE session_id = ? ORDER BY id", (old_id,)):
             store.execute(
                 "INSERT INTO results(session_id, metric_id, reference_model, object_model, pose,"
-                " loss, collision_free, score, created) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                " loss, collision_free, score, created, search_options)"
+                " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (
                     new_id,
                     metric_map.get(r["metric_id"]),
@@ -244,6 +245,7 @@ def _merge_session_rows(store: Store, other: Store, session_map, scene_map, metr
                     r["collision_free"],
                     r["score"],
                     r["created"],
+                    r.get("search_options"),
                 ),
             )
 

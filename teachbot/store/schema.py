@@ -18,7 +18,7 @@ from pathlib import Path
 from teachbot.errors import InputError
 
 APPLICATION_ID = 0x54424F54  # "TBOT"
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 SQLITE_MAGIC = b"SQLite format 3\x00"
 
 ANSWERS = ("yes", "no", "skipped")
@@ -176,6 +176,12 @@ def _migrate_to_v2(connection: sqlite3.Connection) -> None:
     connection.execute("ALTER TABLE metrics ADD COLUMN training TEXT")
 
 
+def _migrate_to_v3(connection: sqlite3.Connection) -> None:
+    # How each placement was searched (`teachbot.imitation.SearchOptions.to_json`), so that
+    # review can say it; NULL for results stored before.
+    connection.execute("ALTER TABLE results ADD COLUMN search_options TEXT")
+
+
 # version -> (description, function bringing the schema from version - 1 to version)
 MIGRATIONS: dict[int, tuple[str, Callable[[sqlite3.Connection], None]]] = {
     1: (
@@ -183,6 +189,7 @@ MIGRATIONS: dict[int, tuple[str, Callable[[sqlite3.Connection], None]]] = {
         _migrate_to_v1,
     ),
     2: ("metrics.training: the scenes and labels a metric was trained on", _migrate_to_v2),
+    3: ("results.search_options: how each placement was searched", _migrate_to_v3),
 }
 
 

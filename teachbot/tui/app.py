@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, ClassVar, TypeVar
 
 from textual.app import App
@@ -18,6 +18,7 @@ from textual.binding import Binding, BindingType
 from textual.worker import Worker
 
 from teachbot.errors import InputError
+from teachbot.imitation import SearchOptions
 from teachbot.scene import Scene
 from teachbot.tui.backend import TeachBackend
 
@@ -38,8 +39,9 @@ class TeachOptions:
         Resume the latest unfinished session straight away.
     review : bool
         Open on the review of past sessions.
-    search_options : dict
-        Keyword arguments for the pose search (``TeachingSession.imitate``).
+    search_options : SearchOptions or None
+        How the pose search places objects (``TeachingSession.imitate``); None: the
+        paper's search.
     neighbours : int
         Nearest scenes asked about per demo (Q in the paper).
     """
@@ -49,7 +51,7 @@ class TeachOptions:
     teacher: str | None = None
     resume: bool = False
     review: bool = False
-    search_options: dict[str, Any] = field(default_factory=dict)
+    search_options: SearchOptions | None = None
     neighbours: int = 8
 
 

@@ -15,6 +15,7 @@ from typing import Any
 
 from teachbot.errors import InputError
 from teachbot.geometry import Pose, load_model
+from teachbot.imitation import SearchOptions, options_summary
 from teachbot.scene import Placement, Scene
 from teachbot.teaching import EPS_STAR_PERCENT, TeachingSession
 from teachbot.tui.records import (
@@ -192,6 +193,7 @@ class TeachBackend:
                 f"placed {model_name(result['object_model'])} by"
                 f" {model_name(result['reference_model'])}: loss {result['loss']:.3f}, {score}"
             )
+            lines.append(f"searched with {options_summary(result['search_options'])}")
         return lines
 
     def session_queries(self, session_id: int) -> list[tuple[str, str, str, str, str]]:
@@ -294,14 +296,14 @@ class TeachBackend:
         session: TeachingSession,
         reference_spec: str,
         object_spec: str,
-        search_options: dict[str, Any],
+        search_options: SearchOptions | None,
         progress: Callable[[int, int], None] | None = None,
         cancel: threading.Event | None = None,
     ) -> Placed:
         """Search where the object goes next to the reference (`TeachingSession.imitate`)."""
         reference = load_model(reference_spec)
         obj = load_model(object_spec)
-        search = session.imitate(reference, obj, progress=progress, cancel=cancel, **search_options)
+        search = session.imitate(reference, obj, search_options, progress=progress, cancel=cancel)
         best = search.best
         if best is None:
             return Placed(search, None, None)

@@ -7,6 +7,7 @@ import pytest
 
 from teachbot.descriptor import describe
 from teachbot.geometry import Pose, load_model
+from teachbot.scene import Placement, Scene, save_scene
 from tests.imitation.helpers import EuclideanMetric
 
 
@@ -30,3 +31,15 @@ def on_top_descriptor(box, cylinder):
     """The cylinder standing on the middle of the box."""
     pose = Pose(np.array([0.0, 0.0, 0.10]), np.array([1.0, 0.0, 0.0, 0.0]))
     return describe(box.downsampled(0.03), pose.apply(cylinder.downsampled(0.03)))[None]
+
+
+@pytest.fixture()
+def demo(tmp_path):
+    """A scene file: the cylinder standing on the built-in box ("on_top")."""
+    scene = Scene(
+        "demo",
+        Placement("builtin:box", Pose()),
+        Placement("builtin:cylinder", Pose(np.array([0.0, 0.0, 0.101]))),
+        relation="on_top",
+    )
+    return save_scene(scene, tmp_path / "demo.json")

@@ -23,17 +23,6 @@ class _FittedMetric(EuclideanMetric):
 
 
 @pytest.fixture()
-def demo(tmp_path):
-    scene = Scene(
-        "demo",
-        Placement("builtin:box", Pose()),
-        Placement("builtin:cylinder", Pose(np.array([0.0, 0.0, 0.101]))),
-        relation="on_top",
-    )
-    return save_scene(scene, tmp_path / "demo.json")
-
-
-@pytest.fixture()
 def fake_prior(monkeypatch):
     import teachbot.cli.imitate as imitate
 

@@ -29,7 +29,7 @@ datasets = pytest.importorskip("teachbot.datasets")
 
 
 from teachbot.geometry import Pose, load_model  # noqa: E402
-from teachbot.imitation import Grid, search_pose  # noqa: E402
+from teachbot.imitation import Grid, SearchOptions, search_pose  # noqa: E402
 from teachbot.scene import Placement, Scene  # noqa: E402
 from tests.imitation.helpers import EuclideanMetric, fcl_collide  # noqa: E402
 
@@ -82,11 +82,14 @@ def test_six_relations_with_new_objects(dataset, lmnn_prior, step):
             lmnn_prior,
             reference,
             obj,
-            grid=Grid(step=step),
-            top=1,
-            upright_yaws=UPRIGHT_YAWS,
-            require_support=True,
-            require_stable=True,
+            SearchOptions(
+                grid=Grid(step=step),
+                top=1,
+                upright_yaws=UPRIGHT_YAWS,
+                require_support=True,
+                require_stable=True,
+                match_tilt=True,
+            ),
             demo_tilts=[dataset.scenes[i].object_tilt() for i in demos],
         )
         assert result.poses, f"{relation}: no feasible pose"
@@ -104,7 +107,7 @@ def test_euclidean_stand_in_also_returns_collision_free_poses(dataset):
     _, demos, ref_spec, obj_spec = relation_cases(dataset)[0]
     reference, obj = load_model(ref_spec), load_model(obj_spec)
     result = search_pose(
-        X[demos[:5]], EuclideanMetric(), reference, obj, grid=Grid(step=0.05), top=3
+        X[demos[:5]], EuclideanMetric(), reference, obj, SearchOptions(grid=Grid(step=0.05), top=3)
     )
     assert len(result.poses) == 3
     for candidate in result.poses:

@@ -22,6 +22,7 @@ from teachbot.imitation import (
     DEFAULT_GRID,
     TILT_TOLERANCE,
     Grid,
+    SearchOptions,
     grid_for,
     is_feasible,
     is_stable,
@@ -37,7 +38,7 @@ from tests.imitation.helpers import COARSE, fcl_collide
 
 def test_returns_top_feasible_poses_best_first(box, cylinder, euclidean, on_top_descriptor):
     result = search_pose(
-        on_top_descriptor, euclidean, box, cylinder, grid=COARSE, rotations=4, top=5
+        on_top_descriptor, euclidean, box, cylinder, SearchOptions(grid=COARSE, rotations=4, top=5)
     )
     assert len(result.poses) == 5
     losses = [c.loss for c in result.poses]
@@ -50,7 +51,9 @@ def test_returns_top_feasible_poses_best_first(box, cylinder, euclidean, on_top_
 
 
 def test_best_pose_of_on_top_demo_is_above_the_box(box, cylinder, euclidean, on_top_descriptor):
-    best = search_pose(on_top_descriptor, euclidean, box, cylinder, grid=COARSE, rotations=4).best
+    best = search_pose(
+        on_top_descriptor, euclidean, box, cylinder, SearchOptions(grid=COARSE, rotations=4)
+    ).best
     lowest = best.pose.apply(cylinder.mesh.vertices)[:, 2].min()
     assert lowest >= 0.10 - 1e-6  # resting above the box top, not beside it
     assert abs(best.pose.translation[0]) <= 0.10 and abs(best.pose.translation[1]) <= 0.075
@@ -60,8 +63,8 @@ def test_same_seed_same_result_and_seed_changes_rotations(
     box, cylinder, euclidean, on_top_descriptor
 ):
     kwargs = dict(grid=COARSE, rotations=4, top=3, seed=7)
-    a = search_pose(on_top_descriptor, euclidean, box, cylinder, **kwargs)
-    b = search_pose(on_top_descriptor, euclidean, box, cylinder, **kwargs)
+    a = search_pose(on_top_descriptor, euclidean, box, cylinder, SearchOptions(**kwargs))
+    b = search_pose(on_top_descriptor, euclidean, box, cylinder, SearchOptions(**kwargs))
     assert [c.to_json() for c in a.poses] == [c.to_json() for c in b.poses]
     assert np.allclose(search_rotations(4, 7), search_rotations(4, 7))
     assert not np.allclose(search_rotations(4, 7)[2:], search_rotations(4, 8)[2:])
@@ -81,11 +84,8 @@ def test_progress_reaches_total_and_never_goes_back(box, cylinder, euclidean, on
         euclidean,
         box,
         cylinder,
-        grid=COARSE,
-        rotations=3,
-        chunk=100,
+        SearchOptions(grid=COARSE, rotations=3, chunk=100, workers=2),
         progress=progress,
-        workers=2,
     )
     total = 3 * len(COARSE.translations())
     assert calls[-1] == (total, total)
@@ -107,12 +107,9 @@ def test_cancel_stops_early(box, cylinder, euclidean, on_top_descriptor):
         euclidean,
         box,
         cylinder,
-        grid=COARSE,
-        rotations=4,
-        chunk=50,
+        SearchOptions(grid=COARSE, rotations=4, chunk=50, workers=1),
         progress=progress,
         cancel=cancel,
-        workers=1,
     )
     total = 4 * len(COARSE.translations())
     assert result.cancelled
@@ -124,10 +121,14 @@ def test_refine_never_loses_and_support_keeps_poses_resting(
     box, cylinder, euclidean, on_top_descriptor
 ):
     plain = search_pose(
-        on_top_descriptor, euclidean, box, cylinder, grid=COARSE, rotations=2, top=3
+        on_top_descriptor, euclidean, box, cylinder, SearchOptions(grid=COARSE, rotations=2, top=3)
     )
     refined = search_pose(
-        on_top_descriptor, euclidean, box, cylinder, grid=COARSE, rotations=2, top=3, refine=True
+        on_top_descriptor,
+        euclidean,
+        box,
+        cylinder,
+        SearchOptions(grid=COARSE, rotations=2, top=3, refine=True),
     )
     assert refined.best.loss <= plain.best.loss
     assert refined.evaluated > plain.evaluated
@@ -136,11 +137,9 @@ def test_refine_never_loses_and_support_keeps_poses_resting(
         euclidean,
         box,
         cylinder,
-        grid=COARSE,
-        rotations=2,
-        top=3,
-        require_support=True,
-        support_tolerance=0.005,
+        SearchOptions(
+            grid=COARSE, rotations=2, top=3, require_support=True, support_tolerance=0.005
+        ),
     )
     for candidate in supported.poses:
         assert is_feasible(
@@ -170,7 +169,7 @@ def test_below_table_inside_and_colliding_poses_are_infeasible(box, cylinder):
 
 def test_loss_of_poses_matches_search(box, cylinder, euclidean, on_top_descriptor):
     result = search_pose(
-        on_top_descriptor, euclidean, box, cylinder, grid=COARSE, rotations=3, top=3
+        on_top_descriptor, euclidean, box, cylinder, SearchOptions(grid=COARSE, rotations=3, top=3)
     )
     losses = loss_of_poses(
         on_top_descriptor, euclidean, box, cylinder, [c.pose for c in result.poses]
@@ -231,7 +230,7 @@ def test_bad_inputs_raise_input_error(box, cylinder, euclidean, on_top_descripto
     with pytest.raises(InputError):
         if change == "reversed range":
             kwargs["grid"] = Grid(z=(0.2, 0.0))
-        search_pose(demos, metric, box, cylinder, **kwargs)
+        search_pose(demos, metric, box, cylinder, SearchOptions(**kwargs))
 
 
 def test_loading_a_missing_model_is_input_error(tmp_path):
@@ -273,10 +272,7 @@ def test_support_search_returns_resting_poses(box, cylinder, euclidean, on_top_d
         euclidean,
         box,
         cylinder,
-        grid=COARSE,
-        rotations=4,
-        top=3,
-        require_support=True,
+        SearchOptions(grid=COARSE, rotations=4, top=3, require_support=True),
     )
     assert result.poses
     for candidate in result.poses:
@@ -325,15 +321,15 @@ def test_upright_pass_adds_finer_poses_and_never_loses(box, cylinder, euclidean,
         with lock:
             calls.append((done, total))
 
-    plain = search_pose(on_top_descriptor, euclidean, box, cylinder, grid=COARSE, rotations=2)
+    plain = search_pose(
+        on_top_descriptor, euclidean, box, cylinder, SearchOptions(grid=COARSE, rotations=2)
+    )
     upright = search_pose(
         on_top_descriptor,
         euclidean,
         box,
         cylinder,
-        grid=COARSE,
-        rotations=2,
-        upright_yaws=2,
+        SearchOptions(grid=COARSE, rotations=2, upright_yaws=2),
         progress=progress,
     )
     fine = Grid(COARSE.x, COARSE.y, COARSE.z, COARSE.step / 2).translations()
@@ -372,7 +368,12 @@ def test_tilt_representatives_cover_every_demo_tilt():
 def test_demo_tilts_keep_only_poses_tilted_like_a_demo(box, cylinder, euclidean, on_top_descriptor):
     # Of four rotations (tilts 0°, 90°, 31°, 44°) none is upside down: one replaces them.
     result = search_pose(
-        on_top_descriptor, euclidean, box, cylinder, grid=COARSE, rotations=4, demo_tilts=[180.0]
+        on_top_descriptor,
+        euclidean,
+        box,
+        cylinder,
+        SearchOptions(grid=COARSE, rotations=4, match_tilt=True),
+        demo_tilts=[180.0],
     )
     assert result.evaluated == len(COARSE.translations())
     assert len(result.poses) == 5
@@ -380,7 +381,12 @@ def test_demo_tilts_keep_only_poses_tilted_like_a_demo(box, cylinder, euclidean,
         assert tilt_degrees(candidate.pose.rotation_matrix) >= 180.0 - TILT_TOLERANCE
         assert not fcl_collide(box.mesh, Pose(), cylinder.mesh, candidate.pose)
     standing = search_pose(
-        on_top_descriptor, euclidean, box, cylinder, grid=COARSE, rotations=4, demo_tilts=[2.0]
+        on_top_descriptor,
+        euclidean,
+        box,
+        cylinder,
+        SearchOptions(grid=COARSE, rotations=4, match_tilt=True),
+        demo_tilts=[2.0],
     )
     assert standing.evaluated == len(COARSE.translations())  # the identity alone
     assert all(tilt_degrees(c.pose.rotation_matrix) <= 12.0 for c in standing.poses)
@@ -405,10 +411,8 @@ def test_bad_demo_tilts_raise(
             euclidean,
             box,
             cylinder,
-            grid=COARSE,
-            rotations=2,
+            SearchOptions(grid=COARSE, rotations=2, tilt_tolerance=tolerance, match_tilt=True),
             demo_tilts=tilts,
-            tilt_tolerance=tolerance,
         )
 
 

@@ -14,7 +14,7 @@ from standin import run_main
 
 from teachbot.datasets import HELD_OUT_RELATIONS, default_dataset
 from teachbot.geometry import tilt_degrees
-from teachbot.imitation import TILT_TOLERANCE, Grid
+from teachbot.imitation import TILT_TOLERANCE, Grid, SearchOptions
 from teachbot.store import Store
 from teachbot.teaching import TeachingSession
 
@@ -62,7 +62,8 @@ def test_default_database_session_review_and_retrain(tmp_path, capsys):
         assert decision.metric_id != prior_id and decision.metric.name == "lmnn"
         reference = dataset.scenes[held[3]].reference_model()
         obj = dataset.scenes[held[3]].object_model()
-        result = session.imitate(reference, obj, grid=Grid(step=0.05), rotations=3, match_tilt=True)
+        options = SearchOptions(grid=Grid(step=0.05), rotations=3, match_tilt=True)
+        result = session.imitate(reference, obj, options)
         assert result.poses and session.state == "placed"
         tilts = session.demo_tilts()
         assert tilts == [dataset.scenes[i].object_tilt() for i in demos]

@@ -101,13 +101,16 @@ def test_old_schema_is_migrated(tmp_path):
     path = tmp_path / "v1.sqlite"
     make_v1(path)
     with Store.open(path, create=False) as store:
-        assert store.schema_version == SCHEMA_VERSION == 2
+        assert store.schema_version == SCHEMA_VERSION == 3
         assert [r[0] for r in store.query("SELECT version FROM migrations ORDER BY version")] == [
             1,
             2,
+            3,
         ]
         columns = [r[1] for r in store.query("PRAGMA table_info(metrics)")]
         assert "training" in columns
+        columns = [r[1] for r in store.query("PRAGMA table_info(results)")]
+        assert "search_options" in columns
 
 
 def test_importing_an_old_schema_leaves_it_unchanged(two_databases, tmp_path):

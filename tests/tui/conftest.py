@@ -38,7 +38,7 @@ def make_app(db_path: Path):
         store = Store.open(path or db_path, create=False)
         stores.append(store)
         options.setdefault("teacher", "ada")
-        options.setdefault("search_options", dict(SEARCH_OPTIONS))
+        options.setdefault("search_options", SEARCH_OPTIONS)
         options.setdefault("neighbours", NEIGHBOURS)
         backend = TeachBackend(store, demo_sets=demo_sets)
         return TeachApp(backend, NullViewer(), TeachOptions(**options))

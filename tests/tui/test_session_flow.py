@@ -5,8 +5,8 @@ from __future__ import annotations
 from tui_helpers import run_async, settle
 from tui_scenes import SEARCH_OPTIONS
 
-from teachbot.cli.teach import PLACEMENT_OPTIONS
 from teachbot.geometry import tilt_degrees
+from teachbot.imitation import SearchOptions
 from teachbot.store import Store
 from teachbot.tui.screens.decision import DecisionScreen
 from teachbot.tui.screens.placement import PlacementScreen
@@ -99,7 +99,14 @@ async def test_whole_session_learning_a_local_metric(make_app, db_path, tmp_path
     trimesh.creation.box(extents=(0.05, 0.05, 0.05)).export(tmp_path / "cube.stl")
     monkeypatch.chdir(tmp_path)
     # The placement as `teachbot teach` searches it: the demos' tilts, settled, at rest.
-    app = make_app(search_options={**SEARCH_OPTIONS, **PLACEMENT_OPTIONS})
+    placement = SearchOptions.placement()
+    app = make_app(
+        search_options=SEARCH_OPTIONS.replace(
+            match_tilt=placement.match_tilt,
+            require_support=placement.require_support,
+            require_stable=placement.require_stable,
+        )
+    )
     async with app.run_test(size=(80, 24)) as pilot:
         await start_first_demo_set(pilot)
         queries = len(app.session.queries)
@@ -243,7 +250,7 @@ async def test_cancelling_a_placement(make_app):
     from teachbot.imitation import Grid
 
     # A larger grid in small slabs, so that esc arrives while the search runs.
-    search = {"grid": Grid(step=0.01), "rotations": 2, "workers": 1, "chunk": 64}
+    search = SearchOptions(grid=Grid(step=0.01), rotations=2, workers=1, chunk=64)
     app = make_app(search_options=search)
     async with app.run_test(size=(80, 24)) as pilot:
         await start_first_demo_set(pilot)

@@ -91,7 +91,7 @@ def test_review_screen(snap_compare, snapshot_app, db_path):
             done.answer(answer)
         done.decide()
         done.imitate(
-            load_model("builtin:tui_small_box"), load_model("builtin:tui_cup"), **SEARCH_OPTIONS
+            load_model("builtin:tui_small_box"), load_model("builtin:tui_cup"), SEARCH_OPTIONS
         )
         done.score(0.5)
         done.finish()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from teachbot.cli import main
+from teachbot.imitation import SearchOptions
 from teachbot.scene import save_scene
 from teachbot.tui import TeachApp
 
@@ -44,11 +45,9 @@ def test_options_reach_the_app(captured, db_path, tmp_path):
     assert app.options.relation == "high above" and app.options.teacher == "bo"
     assert app.viewer.url is None  # --no-viewer: the null viewer
     assert app.backend.path == db_path
-    assert app.options.search_options == {
-        "match_tilt": True,
-        "require_support": True,
-        "require_stable": True,
-    }
+    assert app.options.search_options == SearchOptions.placement()
+    options = app.options.search_options
+    assert options.match_tilt and options.require_support and options.require_stable
 
 
 def test_review_and_resume_flags(captured, db_path):
@@ -57,7 +56,7 @@ def test_review_and_resume_flags(captured, db_path):
     assert captured[0].options.review and not captured[0].options.resume
     assert captured[1].options.resume
     main(["teach", "--db", str(db_path), "--no-viewer", "--review", "--paper-search"])
-    assert captured[2].options.search_options == {}
+    assert captured[2].options.search_options == SearchOptions.paper() == SearchOptions()
 
 
 @pytest.mark.parametrize(

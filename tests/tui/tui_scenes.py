@@ -18,7 +18,7 @@ from teachbot.geometry import (
     open_cup_mesh,
     register_builtin,
 )
-from teachbot.imitation import Grid
+from teachbot.imitation import Grid, SearchOptions
 from teachbot.scene import Placement, Scene
 from teachbot.store import Store
 from teachbot.tui.records import DemoSet
@@ -97,12 +97,12 @@ def demo_sets() -> list[DemoSet]:
 
 
 # A tiny pose search: 5 × 5 × 3 translations × 2 rotations = 150 poses.
-SEARCH_OPTIONS = {
-    "grid": Grid(x=(-0.10, 0.10), y=(-0.10, 0.10), z=(0.0, 0.10), step=0.05),
-    "rotations": 2,
-    "top": 2,
-    "workers": 1,
-}
+SEARCH_OPTIONS = SearchOptions(
+    grid=Grid(x=(-0.10, 0.10), y=(-0.10, 0.10), z=(0.0, 0.10), step=0.05),
+    rotations=2,
+    top=2,
+    workers=1,
+)
 NEIGHBOURS = 3  # Q per demo: three demos ask at most nine queries
 
 

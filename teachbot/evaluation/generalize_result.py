@@ -1,0 +1,161 @@
+"""The generalization experiment's results: per-step records, mAP curves, JSON and the plot."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclass
+class StepRecord:
+    kind: str
+    order: int
+    step: int
+    relation: str
+    average_precision: float
+    eps_nn: float | None
+    used_prior: bool
+    seconds: float
+
+
+@dataclass
+class GeneralizeResult:
+    """Mean average precision per metric and step, averaged over orders and relations."""
+
+    metrics: list[str]
+    relations: list[str]
+    objects: dict[str, tuple[str, str]]
+    demos: list[int]  # cumulative demos per relation after each step
+    records: list[StepRecord]
+    orders: int
+    seed: int
+    seconds: float
+    timings: dict[str, dict[str, float]] = field(default_factory=dict)
+
+    def mean_ap(self, kind: str) -> np.ndarray:
+        """(steps,) mAP over orders and relations."""
+        return np.array(
+            [
+                np.mean(
+                    [r.average_precision for r in self.records if r.kind == kind and r.step == s]
+                )
+                for s in range(len(self.demos))
+            ]
+        )
+
+    def spread(self, kind: str) -> np.ndarray:
+        """(steps,) standard error over orders of the relation-averaged AP."""
+        out = []
+        for s in range(len(self.demos)):
+            per_order = [
+                np.mean(
+                    [
+                        r.average_precision
+                        for r in self.records
+                        if r.kind == kind and r.step == s and r.order == o
+                    ]
+                )
+                for o in sorted({r.order for r in self.records if r.kind == kind})
+            ]
+            out.append(
+                np.std(per_order, ddof=1) / np.sqrt(len(per_order)) if len(per_order) > 1 else 0.0
+            )
+        return np.array(out)
+
+    def to_json(self) -> dict:
+        from teachbot.metrics import DISPLAY_NAMES
+
+        def display(kind: str) -> str:
+            return DISPLAY_NAMES.get(kind, kind) if isinstance(DISPLAY_NAMES, dict) else kind
+
+        per_metric = {}
+        for kind in self.metrics:
+            mine = [r for r in self.records if r.kind == kind]
+            per_metric[kind] = {
+                "name": display(kind),
+                "map": self.mean_ap(kind).round(4).tolist(),
+                "stderr": self.spread(kind).round(4).tolist(),
+                "per_relation": {
+                    rel: [
+                        round(
+                            float(
+                                np.mean(
+                                    [
+                                        r.average_precision
+                                        for r in mine
+                                        if r.relation == rel and r.step == s
+                                    ]
+                                )
+                            ),
+                            4,
+                        )
+                        for s in range(len(self.demos))
+                    ]
+                    for rel in self.relations
+                },
+                "local_metric_share": [
+                    round(float(np.mean([not r.used_prior for r in mine if r.step == s])), 3)
+                    for s in range(len(self.demos))
+                ],
+                "mean_eps_nn": [
+                    round(
+                        float(
+                            np.mean(
+                                [r.eps_nn for r in mine if r.step == s and r.eps_nn is not None]
+                            )
+                        ),
+                        3,
+                    )
+                    for s in range(len(self.demos))
+                ],
+                "seconds": self.timings.get(kind, {}),
+            }
+        return {
+            "experiment": "generalize",
+            "orders": self.orders,
+            "seed": self.seed,
+            "relations": self.relations,
+            "objects": {rel: list(pair) for rel, pair in self.objects.items()},
+            "demos": self.demos,
+            "metrics": per_metric,
+            "seconds": round(self.seconds, 2),
+        }
+
+
+def plot_generalize(result: GeneralizeResult, path: str | Path) -> Path:
+    """mAP against cumulative demos per metric (the paper's Fig. 6), written to ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from teachbot.metrics import DISPLAY_NAMES
+
+    fig, ax = plt.subplots(figsize=(5.5, 3.8))
+    for kind in result.metrics:
+        label = DISPLAY_NAMES.get(kind, kind) if isinstance(DISPLAY_NAMES, dict) else kind
+        ax.errorbar(
+            result.demos,
+            result.mean_ap(kind),
+            yerr=result.spread(kind),
+            marker="o",
+            capsize=3,
+            label=label,
+        )
+    ax.set_xlabel("demonstrations of the relation seen so far")
+    ax.set_ylabel("mean average precision")
+    ax.set_title(
+        f"Generalizing to new objects ({result.orders} orders × {len(result.relations)} relations)"
+    )
+    ax.set_ylim(0.0, 1.0)
+    ax.set_xticks(result.demos)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+    return path

@@ -1,0 +1,131 @@
+"""The searched translations: an axis-aligned grid through the reference's origin."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from teachbot.errors import InputError
+from teachbot.geometry import ObjectModel
+
+# `grid_for` may grow the default grid's translation count by at most this factor.
+MAX_GRID_GROWTH = 3
+
+
+@dataclass(frozen=True)
+class Grid:
+    """An axis-aligned grid of object translations (m), bounds inclusive, through the origin.
+
+    The released code's default: x, y ∈ [−0.20, 0.20], z ∈ [0, 0.20], step 0.02
+    (21 × 21 × 11 = 4,851 translations).
+    """
+
+    x: tuple[float, float] = (-0.20, 0.20)
+    y: tuple[float, float] = (-0.20, 0.20)
+    z: tuple[float, float] = (0.0, 0.20)
+    step: float = 0.02
+
+    def __post_init__(self) -> None:
+        values = [*self.x, *self.y, *self.z, self.step]
+        if not all(math.isfinite(v) for v in values):
+            raise InputError(f"grid bounds and step must be finite, got {self}")
+        if not self.step > 0:
+            raise InputError(f"grid step must be positive, got {self.step}")
+        for axis, (lo, hi) in zip("xyz", (self.x, self.y, self.z), strict=True):
+            if hi < lo:
+                raise InputError(f"grid {axis} range is empty: [{lo}, {hi}]")
+
+    def _indices(self, bounds: tuple[float, float]) -> tuple[float, int, int]:
+        """(anchor, first, last): the axis holds anchor + step · k for k in [first, last]."""
+        lo, hi = bounds
+        anchor = 0.0 if lo <= 0.0 <= hi else lo
+        first = math.ceil((lo - anchor) / self.step - 1e-6)
+        last = math.floor((hi - anchor) / self.step + 1e-6)
+        return anchor, first, last
+
+    def axis(self, bounds: tuple[float, float]) -> np.ndarray:
+        """The grid's values within ``bounds``: multiples of the step when the range holds
+        0, the reference's origin (so the poses straight above its centre are on the grid
+        whatever the step), else ``lo`` plus multiples of it."""
+        anchor, first, last = self._indices(bounds)
+        return anchor + self.step * np.arange(first, last + 1)
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        """Values per axis, counted without building the axes (a tiny step stays cheap)."""
+        counts = []
+        for bounds in (self.x, self.y, self.z):
+            _, first, last = self._indices(bounds)
+            counts.append(max(0, last - first + 1))
+        return tuple(counts)  # type: ignore[return-value]
+
+    @property
+    def count(self) -> int:
+        """The number of translations (x · y · z values), without building them."""
+        return math.prod(self.shape)
+
+    def translations(self) -> np.ndarray:
+        """(T, 3) translations, x slowest and z fastest."""
+        xs, ys, zs = (self.axis(b) for b in (self.x, self.y, self.z))
+        grid = np.stack(np.meshgrid(xs, ys, zs, indexing="ij"), axis=-1)
+        return grid.reshape(-1, 3)
+
+    def scaled(self, factor: float, centre_xy: Sequence[float] = (0.0, 0.0)) -> Grid:
+        """The grid stretched by ``factor`` (bounds and step alike) around ``centre_xy``."""
+        cx, cy = (float(c) for c in centre_xy)
+        return Grid(
+            x=(cx + self.x[0] * factor, cx + self.x[1] * factor),
+            y=(cy + self.y[0] * factor, cy + self.y[1] * factor),
+            z=(self.z[0] * factor, self.z[1] * factor),
+            step=self.step * factor,
+        )
+
+    def halved(self) -> Grid:
+        """The same bounds at half the step (the upright pass's grid)."""
+        return Grid(self.x, self.y, self.z, self.step / 2)
+
+    def to_json(self) -> dict:
+        return {"x": list(self.x), "y": list(self.y), "z": list(self.z), "step": self.step}
+
+    @classmethod
+    def from_json(cls, data: dict) -> Grid:
+        try:
+            return cls(
+                x=_pair(data["x"]), y=_pair(data["y"]), z=_pair(data["z"]), step=float(data["step"])
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InputError(f"not a search grid: {exc}") from None
+
+
+def _pair(values) -> tuple[float, float]:
+    lo, hi = values
+    return float(lo), float(hi)
+
+
+DEFAULT_GRID = Grid()
+
+
+def grid_for(
+    reference_model: ObjectModel, object_model: ObjectModel, base: Grid = DEFAULT_GRID
+) -> Grid:
+    """The search grid for two objects: ``base``, grown when the objects need more room.
+
+    The object may sit anywhere within its own largest extent of the reference's bounding
+    box (beside it, on top of it): each bound of ``base`` is pushed out to cover that.  The
+    step stays ``base.step`` unless the grown grid holds more than `MAX_GRID_GROWTH` times
+    ``base``'s translations; then it grows just enough to stay within that.
+    """
+    bounds = reference_model.bounds
+    reach = float(np.max(object_model.extents))
+    x = (min(base.x[0], bounds[0, 0] - reach), max(base.x[1], bounds[1, 0] + reach))
+    y = (min(base.y[0], bounds[0, 1] - reach), max(base.y[1], bounds[1, 1] + reach))
+    z = (base.z[0], max(base.z[1], bounds[1, 2] + reach))
+    grown = Grid(x=x, y=y, z=z, step=base.step)
+    limit = MAX_GRID_GROWTH * base.count
+    count = grown.count
+    if count > limit:
+        grown = Grid(x=x, y=y, z=z, step=base.step * (count / limit) ** (1 / 3))
+    return grown

@@ -1,0 +1,330 @@
+"""How the pose search searches: one frozen options object, its presets, its bounds.
+
+`SearchOptions.paper()` is the paper's search (§6.2, the released code's grid and
+rotations): the library's default and `teachbot imitate`'s, which its flags build on.
+`SearchOptions.placement()` is how `teachbot teach` places objects unless
+``--paper-search``: tilted as the demos held their objects, settled onto their support and
+not tipping over (`teachbot imitate --match-tilt --require-stable` searches the same way).
+
+Every number is checked against a range when the options are made, and `estimate` says how
+many poses a search describes and how much memory it holds before any of it starts, so that
+a mistyped ``--step 1e-4`` is refused in a line instead of allocating hundreds of GiB.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from numbers import Integral, Real
+
+from teachbot.descriptor import DEFAULT_PRESET, PRESETS, Preset, get_preset
+from teachbot.errors import InputError
+from teachbot.geometry import DEFAULT_LEAF, ObjectModel
+from teachbot.imitation.grid import Grid, grid_for
+from teachbot.imitation.rotations import TILT_TOLERANCE, UPRIGHT_TILTS
+
+# Translations per descriptor call: small enough for prompt progress and cancel, large
+# enough that the kernel's per-rotation work is shared by many poses.
+DEFAULT_CHUNK = 1024
+# Feasibility checks per search at most (each costs a collision query, more with support).
+DEFAULT_MAX_CHECKS = 5000
+
+# Local refinement: around each of the best grid poses, a local grid of half the step
+# (5 × 5 × 5 offsets spanning ± one step) × the pose's rotation and a few small tilts of
+# it, in two rounds, the second around the first's winners at half the spacing again.
+REFINE_SEEDS = 5
+REFINE_OFFSETS = 5
+REFINE_TILTS = 4
+REFINE_TILT_DEGREES = 10.0
+REFINE_ROUNDS = 2
+REFINE_POSES = REFINE_ROUNDS * REFINE_SEEDS * (1 + REFINE_TILTS) * REFINE_OFFSETS**3
+
+# Bounds of the numeric options (inclusive).
+LIMITS: dict[str, tuple[float, float]] = {
+    "leaf": (0.002, 1.0),  # m; below 2 mm the clouds hold every dense surface sample
+    "rotations": (1, 10_000),
+    "seed": (0, 2**32 - 1),  # numpy's seed range
+    "top": (1, 1_000),
+    "upright_yaws": (0, 360),
+    "support_tolerance": (0.0, 1.0),  # m
+    "tilt_tolerance": (0.0, 180.0),  # degrees
+    "workers": (1, 256),
+    "chunk": (1, 65_536),
+    "max_checks": (1, 1_000_000),
+}
+MAX_GRID_COORDINATE = 100.0  # m from the reference, either way
+# What one search may cost, checked by `SearchEstimate.check` before it starts.  At the
+# descriptor kernel's ~10,000–50,000 poses/s on two cores, 20 million poses are 7–30 min.
+MAX_POSES = 20_000_000
+MAX_SEARCH_BYTES = 4 * 1024**3
+# Memory the search holds per described pose: its loss, rotation index and translation
+# (8 + 8 + 24 bytes) and the feasibility walk's masked copies and argsort (about 56 more);
+# per translation of a grid, the (T, 3) array and meshgrid's temporaries.
+BYTES_PER_POSE = 96
+BYTES_PER_TRANSLATION = 48
+
+
+class SearchOptionError(InputError):
+    """A search option out of its range; ``option`` names the field (the CLI names the flag)."""
+
+    def __init__(self, option: str, problem: str) -> None:
+        super().__init__(f"{option} {problem}")
+        self.option = option
+        self.problem = problem
+
+
+@dataclass(frozen=True)
+class SearchEstimate:
+    """What a search would cost: the poses it describes and the memory it holds (bytes)."""
+
+    poses: int
+    bytes: int
+    translations: int
+
+    def check(self) -> None:
+        """Refuse a search over `MAX_POSES` poses or `MAX_SEARCH_BYTES` of memory.
+
+        Raises
+        ------
+        InputError
+            Naming the estimate and the limit.
+        """
+        if self.poses > MAX_POSES or self.bytes > MAX_SEARCH_BYTES:
+            raise InputError(
+                f"the search would describe {self.poses:,} poses ({self.translations:,}"
+                f" translations) holding about {_gib(self.bytes)} of memory; the limit is"
+                f" {MAX_POSES:,} poses and {_gib(MAX_SEARCH_BYTES)}: use a larger grid step,"
+                " fewer rotations or upright yaws, or a smaller grid"
+            )
+
+
+def _gib(count: int) -> str:
+    return f"{count / 1024**3:.1f} GiB"
+
+
+@dataclass(frozen=True)
+class SearchOptions:
+    """How `search_pose` searches (paper §6.2 and what goes past it).
+
+    Attributes
+    ----------
+    preset : str or Preset
+        Descriptor preset the demos were described with.
+    leaf : float
+        Voxel leaf (m) of the clouds the descriptor sees.
+    grid : Grid or None
+        The translations; None: the default grid (x, y ∈ [−0.20, 0.20], z ∈ [0, 0.20],
+        step 0.02 m), grown when the objects are larger (`grid_for`).
+    rotations : int
+        Rotations per translation: identity, 90° about x, then uniform random (seeded).
+    seed : int
+        Seed of the random rotations and of the refinement: same seed, same result.
+    top : int
+        How many feasible poses to return.
+    refine : bool
+        Refine around the best grid poses with two rounds of finer local grids (half, then
+        a quarter of the grid step) that also tilt the rotation by a few degrees.
+    upright_yaws : int
+        0 (the paper's search): the grid × ``rotations`` only.  Otherwise a second pass
+        over gravity-aligned rotations (`upright_rotations`: standing and lying on its side,
+        each at this many yaws over a half turn) on a grid of half the step; its feasible
+        poses join the first pass's by loss.
+    require_support : bool
+        Settle poses onto their support; reject floating ones and those whose foot would
+        not rest where the drop stops them (`settle_pose`).
+    support_tolerance : float or None
+        Largest gap (m) that still counts as resting; None: the grid step.
+    require_stable : bool
+        Also reject settled poses whose centre of mass is not over their support points
+        (leaning on the reference counts as supported); implies ``require_support``.
+    match_tilt : bool
+        Keep only poses tilted as some demo tilted its object, within ``tilt_tolerance``
+        (the search then needs the demos' tilts, ``demo_tilts``).
+    tilt_tolerance : float
+        Degrees (see ``match_tilt``).
+    workers : int or None
+        Threads over chunks of translations; None: 1 when the descriptor kernel
+        parallelises itself (numba), else the number of cores.
+    chunk : int
+        Translations per descriptor call.
+    max_checks : int
+        At most this many poses are checked for feasibility (in order of loss).
+    """
+
+    preset: str | Preset = DEFAULT_PRESET
+    leaf: float = DEFAULT_LEAF
+    grid: Grid | None = None
+    rotations: int = 10
+    seed: int = 0
+    top: int = 5
+    refine: bool = False
+    upright_yaws: int = 0
+    require_support: bool = False
+    support_tolerance: float | None = None
+    require_stable: bool = False
+    match_tilt: bool = False
+    tilt_tolerance: float = TILT_TOLERANCE
+    workers: int | None = None
+    chunk: int = DEFAULT_CHUNK
+    max_checks: int = DEFAULT_MAX_CHECKS
+
+    def __post_init__(self) -> None:
+        try:
+            get_preset(self.preset)
+        except ValueError as exc:
+            raise SearchOptionError("preset", str(exc)) from None
+        for name in ("rotations", "seed", "top", "upright_yaws", "chunk", "max_checks"):
+            _check_int(name, getattr(self, name))
+        if self.workers is not None:
+            _check_int("workers", self.workers)
+        for name in ("leaf", "tilt_tolerance"):
+            _check_real(name, getattr(self, name))
+        if self.support_tolerance is not None:
+            _check_real("support_tolerance", self.support_tolerance)
+        if self.grid is not None:
+            _check_grid(self.grid)
+        if self.require_stable and not self.require_support:
+            object.__setattr__(self, "require_support", True)  # stability is of a settled pose
+
+    # ------------------------------------------------------------------ presets
+
+    @classmethod
+    def paper(cls, **changes) -> SearchOptions:
+        """The paper's search: the grid × 10 rotations, collision-free poses by loss."""
+        return cls(**changes)
+
+    @classmethod
+    def placement(cls, **changes) -> SearchOptions:
+        """`teachbot teach`'s placement: tilted as the demos' objects, settled, stable."""
+        fixed = {"match_tilt": True, "require_support": True, "require_stable": True}
+        return cls(**{**fixed, **changes})
+
+    def replace(self, **changes) -> SearchOptions:
+        """A copy with ``changes`` (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    # ------------------------------------------------------------------ cost
+
+    def search_grid(self, reference_model: ObjectModel, object_model: ObjectModel) -> Grid:
+        """The grid the search runs over for these two objects."""
+        return self.grid if self.grid is not None else grid_for(reference_model, object_model)
+
+    def estimate(
+        self, reference_model: ObjectModel, object_model: ObjectModel, demos: int = 1
+    ) -> SearchEstimate:
+        """What a search of ``object_model`` next to ``reference_model`` would cost.
+
+        An upper bound where the demos' tilts decide (each of ``demos`` may add a tilt).
+        """
+        grid = self.search_grid(reference_model, object_model)
+        extra_tilts = max(int(demos), 1) if self.match_tilt else 0
+        translations = grid.count
+        poses = (self.rotations + extra_tilts) * translations
+        if self.upright_yaws:
+            upright = grid.halved().count
+            translations += upright
+            poses += self.upright_yaws * (len(UPRIGHT_TILTS) + extra_tilts) * upright
+        if self.refine:
+            poses += REFINE_POSES
+        return SearchEstimate(
+            poses=poses,
+            bytes=poses * BYTES_PER_POSE + translations * BYTES_PER_TRANSLATION,
+            translations=translations,
+        )
+
+    # ------------------------------------------------------------------ saving
+
+    def to_json(self) -> dict:
+        """The options as JSON values (saved with each imitation result)."""
+        data = {f.name: _plain(getattr(self, f.name)) for f in dataclasses.fields(self)}
+        data["preset"] = get_preset(self.preset).name
+        data["grid"] = None if self.grid is None else self.grid.to_json()
+        return data
+
+    @classmethod
+    def from_json(cls, data: dict) -> SearchOptions:
+        """Options from `to_json`; unknown keys are refused."""
+        if not isinstance(data, dict):
+            raise InputError("search options must be a JSON object")
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise InputError(f"unknown search options: {', '.join(unknown)}")
+        values = dict(data)
+        if values.get("grid") is not None:
+            values["grid"] = Grid.from_json(values["grid"])
+        if values.get("preset") is not None and values["preset"] not in PRESETS:
+            raise InputError(f"unknown descriptor preset {values['preset']!r}")
+        return cls(**values)
+
+    def summary(self) -> str:
+        """One line for people: what differs from the paper's search."""
+        base = SearchOptions()
+        changed = [
+            _show(f.name, getattr(self, f.name))
+            for f in dataclasses.fields(self)
+            if f.name not in ("workers", "chunk") and getattr(self, f.name) != getattr(base, f.name)
+        ]
+        return "the paper's search" + (f" with {', '.join(changed)}" if changed else "")
+
+
+def options_summary(data: dict | None) -> str:
+    """One line on how a stored placement was searched (its `SearchOptions.to_json`).
+
+    Never raises: results stored before the options were saved, or options this version
+    cannot read, are said to be so.
+    """
+    if data is None:
+        return "search options not recorded"
+    try:
+        return SearchOptions.from_json(data).summary()
+    except (InputError, TypeError, ValueError):
+        return "search options not readable"
+
+
+def _plain(value):
+    """A JSON value of an option (numpy numbers as Python's)."""
+    if isinstance(value, bool) or value is None:
+        return value
+    if isinstance(value, Integral):
+        return int(value)
+    if isinstance(value, Real):
+        return float(value)
+    return value
+
+
+def _show(name: str, value) -> str:
+    if isinstance(value, Grid):
+        x, y, z = (f"{lo:g}..{hi:g}" for lo, hi in (value.x, value.y, value.z))
+        return f"grid x {x} y {y} z {z} step {value.step:g}"
+    if isinstance(value, Preset):
+        value = value.name
+    return f"{name}={value:g}" if isinstance(value, float) else f"{name}={value}"
+
+
+def _check_int(name: str, value) -> None:
+    lo, hi = LIMITS[name]
+    if isinstance(value, bool) or not isinstance(value, Integral):
+        raise SearchOptionError(name, f"must be an integer, got {value!r}")
+    if not lo <= value <= hi:
+        raise SearchOptionError(name, f"must be within [{lo:,}, {hi:,}], got {value:,}")
+
+
+def _check_real(name: str, value) -> None:
+    lo, hi = LIMITS[name]
+    if isinstance(value, bool) or not isinstance(value, Real):
+        raise SearchOptionError(name, f"must be a number, got {value!r}")
+    if not (math.isfinite(value) and lo <= value <= hi):
+        raise SearchOptionError(name, f"must be within [{lo:g}, {hi:g}], got {value!r}")
+
+
+def _check_grid(grid: Grid) -> None:
+    if not isinstance(grid, Grid):
+        raise SearchOptionError("grid", f"must be a Grid, got {type(grid).__name__}")
+    if max(abs(v) for v in (*grid.x, *grid.y, *grid.z)) > MAX_GRID_COORDINATE:
+        raise SearchOptionError(
+            "grid", f"bounds must lie within ±{MAX_GRID_COORDINATE:g} m of the reference"
+        )
+    if grid.count == 0:
+        raise SearchOptionError("grid", "holds no translations")

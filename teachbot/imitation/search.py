@@ -1,0 +1,293 @@
+"""Sample-based pose search: where to put a new object so that a relation holds.
+
+Paper §6.2 and DESIGN.md §7.  The reference object stays at the origin with identity
+rotation (gravity-aligned, standing on the table z = 0); the object's pose is searched over
+a grid of translations × a set of rotations.  Every pose gets the loss of paper eq. 2, the
+smallest metric distance between its descriptor and any demonstration's descriptor; poses
+are then taken in order of loss and checked for feasibility until enough feasible ones are
+found.  Past the paper (`SearchOptions`): an upright pass at finer spacing, refinement,
+settling onto a support, stability, and matching the demos' tilts.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+from teachbot.descriptor import describe_poses, get_preset
+from teachbot.errors import InputError
+from teachbot.geometry import ObjectModel, Pose
+from teachbot.imitation.loss import Evaluation, check_inputs, evaluate, kernel_is_parallel, losses
+from teachbot.imitation.options import REFINE_POSES, REFINE_SEEDS, SearchOptions
+from teachbot.imitation.physics import (
+    TABLE_TOLERANCE,
+    is_free,
+    is_stable,
+    lowest_offsets,
+    settle_pose,
+)
+from teachbot.imitation.refine import refine
+from teachbot.imitation.result import Candidate, SearchResult, merge, same_pose
+from teachbot.imitation.rotations import (
+    UPRIGHT_TILTS,
+    check_tilts,
+    search_rotations,
+    tilt_matches,
+    tilted_rotation_sets,
+    upright_rotations,
+)
+from teachbot.imitation.state import Progress, SearchState
+
+_SETTLED_POOL = 4  # × top: poses settled and rescored before the best are kept
+
+
+def search_pose(
+    demo_descriptors: np.ndarray,
+    metric,
+    reference_model: ObjectModel,
+    object_model: ObjectModel,
+    options: SearchOptions | None = None,
+    *,
+    demo_tilts: Sequence[float] | None = None,
+    progress: Progress | None = None,
+    cancel: threading.Event | None = None,
+) -> SearchResult:
+    """Find poses of the object that imitate the demonstrations (paper §6.2).
+
+    The reference object is fixed at the origin with identity rotation; the object's pose
+    is searched over ``options.grid`` × ``options.rotations``.  Each pose's loss is the
+    smallest metric distance between its descriptor and any demo descriptor (paper eq. 2).
+    Poses are then taken in order of loss and kept when feasible (`is_feasible`: above the
+    table, not colliding with the reference, neither inside the other; with the support
+    and stability options settled and at rest), until ``options.top`` are found.  With
+    ``match_tilt`` only poses tilted as some demo's object are kept.
+
+    Parameters
+    ----------
+    demo_descriptors : (D, K) array
+        Descriptors of the demonstrations, computed with ``options.preset`` and
+        ``options.leaf``.
+    metric
+        Any teachbot metric (``pairwise(A, B)``; ``block_sizes`` is checked when set).
+    reference_model, object_model : ObjectModel
+    options : SearchOptions, optional
+        How to search; default: `SearchOptions.paper()`.
+    demo_tilts : sequence of float, optional
+        Each demo's object tilt from upright (degrees, `teachbot.scene.Scene.object_tilt`);
+        needed, and used, with ``options.match_tilt``.  The descriptor sees the object's
+        orientation only faintly, so a metric may rank a lying bottle closest to demos of
+        bottles standing next to a box; the demos say how the object was held.  Assumes
+        objects are modelled upright, as the grid's identity rotation does.
+    progress : callable(done, total), optional
+        Called after each chunk of poses (from worker threads); ``done`` reaches ``total``.
+    cancel : threading.Event, optional
+        Checked between chunks; when set, the search stops and returns the best feasible
+        poses among those evaluated so far, with ``cancelled=True``.
+
+    Returns
+    -------
+    SearchResult
+
+    Raises
+    ------
+    InputError
+        No demos, descriptors of the wrong length, a metric fitted for other descriptor
+        blocks, demo tilts outside [0°, 180°] or not one per demo (or missing with
+        ``match_tilt``), or a search over the limits of `SearchEstimate.check`.
+    """
+    started = time.perf_counter()
+    options = SearchOptions() if options is None else options
+    state = _prepare(demo_descriptors, metric, reference_model, object_model, options, demo_tilts)
+    state.progress, state.cancel = progress, cancel
+    pool = max(_SETTLED_POOL * options.top, 20) if options.require_support else options.top
+    found = _grid_pass(state, pool)
+    if options.upright_yaws and not state.cancelled():
+        found = _upright_pass(state, found, pool)
+    if options.refine and found and not state.cancelled():
+        found = _refine_pass(state, found, pool)
+    cancelled = state.cancelled()
+    if progress is not None and not cancelled:
+        progress(state.total, state.total)
+    return SearchResult(
+        poses=found[: options.top],
+        evaluated=state.evaluated,
+        seconds=time.perf_counter() - started,
+        cancelled=cancelled,
+        checked=state.checked,
+        grid=state.grid,
+        timings=state.timings,
+        options=options,
+    )
+
+
+def _prepare(
+    demo_descriptors: np.ndarray,
+    metric,
+    reference_model: ObjectModel,
+    object_model: ObjectModel,
+    options: SearchOptions,
+    demo_tilts: Sequence[float] | None,
+) -> SearchState:
+    """Check the inputs and the search's cost; the state the passes share."""
+    preset = get_preset(options.preset)
+    demos = check_inputs(demo_descriptors, metric, preset)
+    options.estimate(reference_model, object_model, len(demos)).check()
+    grid = options.search_grid(reference_model, object_model)
+    rotations = search_rotations(options.rotations, options.seed)
+    upright_tilts: list[float] = list(UPRIGHT_TILTS)
+    tilts = None
+    if options.match_tilt:
+        if demo_tilts is None:
+            raise InputError("matching the demos' tilts needs each demo's tilt (demo_tilts)")
+        tilts = check_tilts(demo_tilts)
+        if len(tilts) != len(demos):
+            raise InputError(f"{len(tilts)} demo tilts for {len(demos)} demos")
+        rotations, upright_tilts = tilted_rotation_sets(rotations, tilts, options.tilt_tolerance)
+    tolerance = (
+        grid.step * 1.01 if options.support_tolerance is None else float(options.support_tolerance)
+    )
+    workers = options.workers
+    if workers is None:
+        workers = 1 if kernel_is_parallel() else max(1, os.cpu_count() or 1)
+    state = SearchState(
+        options=options,
+        preset=preset,
+        demos=demos,
+        metric=metric,
+        reference_model=reference_model,
+        object_model=object_model,
+        reference_points=reference_model.downsampled(options.leaf),
+        object_points=object_model.downsampled(options.leaf),
+        grid=grid,
+        rotations=rotations,
+        upright_tilts=upright_tilts,
+        demo_tilts=tilts,
+        support_tolerance=tolerance,
+        workers=workers,
+    )
+    state.total = _grid_total(state) + (REFINE_POSES if options.refine else 0)
+    return state
+
+
+def _upright_total(state: SearchState) -> int:
+    if not state.options.upright_yaws:
+        return 0
+    return state.options.upright_yaws * len(state.upright_tilts) * state.grid.halved().count
+
+
+def _grid_total(state: SearchState) -> int:
+    """Poses of the grid and the upright pass (the refinement's come after)."""
+    return len(state.rotations) * state.grid.count + _upright_total(state)
+
+
+# --------------------------------------------------------------------------- passes
+
+
+def _grid_pass(state: SearchState, pool: int) -> list[Candidate]:
+    """The paper's search: the grid × the rotations, the best feasible poses by loss."""
+    began = time.perf_counter()
+    ev = evaluate(state, state.rotations, state.grid.translations())
+    state.timings["descriptors"] = ev.seconds_descriptors
+    state.timings["grid"] = time.perf_counter() - began
+    began = time.perf_counter()
+    # Refinement starts from the best few poses: find at least that many.
+    want = max(pool, REFINE_SEEDS) if state.options.refine and not ev.cancelled else pool
+    found = _best_feasible(state, state.rotations, ev, want)
+    state.timings["feasibility"] = time.perf_counter() - began
+    return found
+
+
+def _upright_pass(state: SearchState, found: list[Candidate], pool: int) -> list[Candidate]:
+    """Standing and lying rotations (or the demos' tilts) at several yaws, half the step."""
+    began = time.perf_counter()
+    options = state.options
+    rotations = upright_rotations(options.upright_yaws, state.upright_tilts)
+    done_before = _grid_total(state) - _upright_total(state)
+    ev = evaluate(state, rotations, state.grid.halved().translations(), done_before)
+    want = max(pool, REFINE_SEEDS) if options.refine else pool
+    found = merge(found, _best_feasible(state, rotations, ev, want))
+    state.timings["upright"] = time.perf_counter() - began
+    return found
+
+
+def _refine_pass(state: SearchState, found: list[Candidate], pool: int) -> list[Candidate]:
+    """Finer local grids around the best poses found so far."""
+    began = time.perf_counter()
+    rotations, ev = refine(state, found[:REFINE_SEEDS], state.grid.step, _grid_total(state))
+    found = merge(found, _best_feasible(state, rotations, ev, pool))
+    state.timings["refine"] = time.perf_counter() - began
+    return found
+
+
+# --------------------------------------------------------------------------- feasibility
+
+
+def _best_feasible(
+    state: SearchState, rotations: np.ndarray, ev: Evaluation, count: int
+) -> list[Candidate]:
+    """The best ``count`` feasible poses by loss (settled and rescored with support)."""
+    # Cheap vectorised pre-filter: poses whose lowest point is below the table.
+    lowest = lowest_offsets(state.object_model, rotations)[ev.rotation_index]
+    lowest = lowest + ev.translations[:, 2]
+    loss = np.where(lowest < -TABLE_TOLERANCE, np.inf, ev.loss)
+    if state.demo_tilts is not None:
+        matched = tilt_matches(rotations, state.demo_tilts, state.options.tilt_tolerance)
+        loss = np.where(matched[ev.rotation_index], loss, np.inf)
+    chosen = _select_feasible(state, rotations, ev, loss, count)
+    if state.options.require_support:
+        chosen = _rescore(state, chosen)
+    return chosen
+
+
+def _select_feasible(
+    state: SearchState, rotations: np.ndarray, ev: Evaluation, loss: np.ndarray, count: int
+) -> list[Candidate]:
+    """Walk poses in order of ``loss``; keep the first ``count`` feasible ones.
+
+    With ``require_support`` each pose is settled onto its support first (`settle_pose`);
+    the kept pose is the settled one (its loss is still the grid pose's: see `_rescore`).
+    """
+    options = state.options
+    reference, obj = state.reference_model, state.object_model
+    found: list[Candidate] = []
+    checked = 0
+    for i in np.argsort(loss, kind="stable"):
+        if not np.isfinite(loss[i]) or checked >= options.max_checks:
+            break
+        if state.cancel is not None and checked % 64 == 0 and state.cancel.is_set():
+            break
+        checked += 1
+        pose = Pose.from_rotation_matrix(rotations[ev.rotation_index[i]], ev.translations[i])
+        if options.require_support:
+            pose = settle_pose(reference, obj, pose, state.support_tolerance)
+            if pose is None or any(same_pose(pose, c.pose) for c in found):
+                continue
+            if options.require_stable and not is_stable(reference, obj, pose):
+                continue
+        elif not is_free(reference, obj, pose):
+            continue
+        found.append(Candidate(pose, float(loss[i]), True))
+        if len(found) >= count:
+            break
+    state.checked += checked
+    return found
+
+
+def _rescore(state: SearchState, candidates: list[Candidate]) -> list[Candidate]:
+    """The candidates with their losses recomputed at their (settled) poses, best first."""
+    if not candidates:
+        return candidates
+    rots = np.stack([c.pose.rotation_matrix for c in candidates])
+    trans = np.stack([c.pose.translation for c in candidates])
+    descriptors = describe_poses(
+        state.reference_points, state.object_points, rots, trans, state.preset
+    )
+    rescored = [
+        Candidate(c.pose, float(v), c.collision_free)
+        for c, v in zip(candidates, losses(state.metric, descriptors, state.demos), strict=True)
+    ]
+    return sorted(rescored, key=lambda c: c.loss)
