@@ -254,8 +254,9 @@ class SearchOptions:
         values = dict(data)
         if values.get("grid") is not None:
             values["grid"] = Grid.from_json(values["grid"])
-        if values.get("preset") is not None and values["preset"] not in PRESETS:
-            raise InputError(f"unknown descriptor preset {values['preset']!r}")
+        preset = values.get("preset", DEFAULT_PRESET)
+        if not isinstance(preset, str) or preset not in PRESETS:
+            raise InputError(f"unknown descriptor preset {preset!r}")
         return cls(**values)
 
     def summary(self) -> str:

@@ -130,8 +130,9 @@ def test_json_round_trip_and_summary():
     assert options_summary(None) == "search options not recorded"
     assert options_summary({"rotations": -3}) == "search options not readable"
     assert options_summary(SearchOptions().to_json()) == "the paper's search"
-    with pytest.raises(InputError):
-        SearchOptions.from_json({"no_such_option": 1})
+    for bad in ({"no_such_option": 1}, {"preset": ["x"]}, {"grid": "x"}, {"top": "5"}, []):
+        with pytest.raises(InputError):
+            SearchOptions.from_json(bad)
 
 
 # --------------------------------------------------------------------------- the CLI
