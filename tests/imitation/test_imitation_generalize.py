@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from teachbot.evaluation.generalize import average_precision
+from teachbot.errors import InputError
+from teachbot.evaluation.generalize import GeneralizeOptions, average_precision
 
 
 def test_average_precision_of_perfect_worst_and_tied_rankings():
@@ -20,6 +21,18 @@ def test_average_precision_of_perfect_worst_and_tied_rankings():
 def test_average_precision_needs_a_correct_candidate():
     with pytest.raises(ValueError):
         average_precision(np.arange(3.0), np.zeros(3, dtype=bool))
+
+
+def test_generalize_options_are_the_papers_setup_and_checked():
+    options = GeneralizeOptions()
+    assert (options.steps, options.per_step, options.neighbours) == (6, 5, 8)
+    assert options.demos == [5, 10, 15, 20, 25, 30]
+    assert GeneralizeOptions(metrics=["lmnn"]).metrics == ("lmnn",)
+    for bad in ({"orders": 0}, {"workers": 0}, {"steps": 0}, {"metrics": ()}):
+        with pytest.raises(InputError):
+            GeneralizeOptions(**bad)
+    with pytest.raises(AttributeError):
+        options.orders = 3  # type: ignore[misc]
 
 
 @pytest.mark.timeout(300)
