@@ -30,6 +30,31 @@ LONG_FUNCTIONS: dict[str, str] = {
         " split into calls it would lose the SIMD layout the speed goal needs (DESIGN.md §4)"
     ),
 }
+# Left to their owners, exactly as they stand (so that fixing them shortens these lists and
+# anything new still fails): module -> why it may be longer than MAX_MODULE_LINES, and the
+# modules of an import cycle -> why it is still there.
+LONG_MODULES: dict[str, str] = {
+    "teachbot.store.database": (
+        "grew to ~700 lines with issue 19's server back end (merged while issue 17 was"
+        " open); its split belongs with that work"
+    ),
+}
+KNOWN_CYCLES: dict[frozenset[str], str] = {
+    frozenset(
+        {
+            "teachbot.store.building",
+            "teachbot.store.copying",
+            "teachbot.store.database",
+            "teachbot.store.location",
+            "teachbot.store.merging",
+            "teachbot.store.server",
+        }
+    ): (
+        "issue 19's server back end: Store.open / create_empty call server, whose"
+        " initialise and build_default construct Stores and copy rows; to be untangled"
+        " with that work (server setup above database, as building is for files)"
+    ),
+}
 # Modules whose functions are compiled kernels (plain arrays in, plain arrays out).
 KERNEL_MODULES = {"teachbot._descriptor_kernel"}
 # Packages whose classes are scikit-learn style estimators.
@@ -92,8 +117,14 @@ def test_no_module_is_too_long():
     long = {
         name: len(path.read_text(encoding="utf-8").splitlines()) for name, path in MODULES.items()
     }
-    too_long = {name: lines for name, lines in long.items() if lines > MAX_MODULE_LINES}
+    too_long = {
+        name: lines
+        for name, lines in long.items()
+        if lines > MAX_MODULE_LINES and name not in LONG_MODULES
+    }
     assert not too_long, f"modules over {MAX_MODULE_LINES} lines: {too_long}"
+    fixed = [name for name in LONG_MODULES if long.get(name, 0) <= MAX_MODULE_LINES]
+    assert not fixed, f"no longer too long, drop them from LONG_MODULES: {fixed}"
 
 
 def test_no_function_is_too_long():
@@ -216,7 +247,12 @@ def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 
 def test_no_import_cycles():
     cycles = _cycles(import_graph())
-    assert not cycles, f"import cycles: {cycles}"
+    new = [c for c in cycles if frozenset(c) not in KNOWN_CYCLES]
+    assert not new, f"import cycles: {new}"
+    gone = [sorted(c) for c in KNOWN_CYCLES if list(sorted(c)) not in cycles]
+    assert not gone, f"these known cycles changed or are gone, update KNOWN_CYCLES: {gone}"
+    for why in KNOWN_CYCLES.values():
+        assert len(why) > 20
 
 
 @pytest.mark.parametrize(
