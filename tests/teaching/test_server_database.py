@@ -242,7 +242,7 @@ def test_a_newer_schema_is_refused_with_one_line(server_location, capsys):
         assert connection.execute("SELECT user_version FROM teachbot_header").fetchone() == (
             SCHEMA_VERSION + 1,
         )
-        assert connection.execute("SELECT COUNT(*) FROM migrations").fetchone() == (2,)
+        assert connection.execute("SELECT COUNT(*) FROM migrations").fetchone() == (SCHEMA_VERSION,)
 
 
 def test_first_use_of_an_empty_server_builds_the_default(server_location, monkeypatch):
@@ -290,11 +290,16 @@ def test_an_old_server_schema_is_migrated(server_location):
     finally:
         connection.close()
     with Store.open(server_location, create=False) as store:
-        assert store.schema_version == SCHEMA_VERSION == 2
+        assert store.schema_version == SCHEMA_VERSION == 3
         versions = store.query("SELECT version FROM migrations ORDER BY version")
-        assert versions == [(1,), (2,)]
+        assert versions == [(1,), (2,), (3,)]
         columns = store.query(
             "SELECT column_name FROM information_schema.columns"
             " WHERE table_schema = current_schema() AND table_name = 'metrics'"
         )
         assert ("training",) in columns
+        columns = store.query(
+            "SELECT column_name FROM information_schema.columns"
+            " WHERE table_schema = current_schema() AND table_name = 'results'"
+        )
+        assert ("search_options",) in columns
