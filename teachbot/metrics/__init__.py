@@ -14,7 +14,13 @@ from teachbot.metrics.chi2_lmnn import Chi2LMNN
 from teachbot.metrics.gb_lmnn import GBLMNN
 from teachbot.metrics.io import load_metric
 from teachbot.metrics.lmnn import LMNN
-from teachbot.metrics.registry import DISPLAY_NAMES, LEARNED, METRIC_NAMES, make_metric
+from teachbot.metrics.registry import (
+    DISPLAY_NAMES,
+    LEARNED,
+    METRIC_NAMES,
+    TUNED_PARAMS,
+    make_metric,
+)
 
 __all__ = [
     "BASELINE_NAMES",
@@ -23,6 +29,7 @@ __all__ = [
     "LEARNED",
     "LMNN",
     "METRIC_NAMES",
+    "TUNED_PARAMS",
     "Baseline",
     "Chi2LMNN",
     "Metric",
