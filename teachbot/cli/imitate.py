@@ -300,13 +300,13 @@ def imitate(
     reference_model = load_model(reference_spec)
     object_model = load_model(object_spec)
     demos = [load_scene(path) for path in demo_paths]
-    options.estimate(reference_model, object_model, len(demos)).check()
+    tilts = [scene.object_tilt() for scene in demos] if match_tilt else None
+    options.estimate(reference_model, object_model, tilts).check()
     preset_obj = get_preset(options.preset)
     descriptors = np.stack([scene.descriptor(preset_obj, leaf) for scene in demos])
     metric, origin = resolve_metric(metric_name, db_path, preset_obj, leaf, seed)
     check_inputs(descriptors, metric, preset_obj)  # a preset mismatch fails before any output
     info(f"metric: {origin}")
-    tilts = [scene.object_tilt() for scene in demos] if match_tilt else None
 
     def search(progress, cancel) -> SearchResult:
         return search_pose(

@@ -15,14 +15,23 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from numbers import Integral, Real
+
+import numpy as np
 
 from teachbot.descriptor import DEFAULT_PRESET, PRESETS, Preset, get_preset
 from teachbot.errors import InputError
 from teachbot.geometry import DEFAULT_LEAF, ObjectModel
 from teachbot.imitation.grid import Grid, grid_for
-from teachbot.imitation.rotations import TILT_TOLERANCE, UPRIGHT_TILTS
+from teachbot.imitation.rotations import (
+    TILT_TOLERANCE,
+    UPRIGHT_TILTS,
+    check_tilts,
+    search_rotations,
+    tilted_rotation_sets,
+)
 
 # Translations per descriptor call: small enough for prompt progress and cancel, large
 # enough that the kernel's per-rotation work is shared by many poses.
@@ -210,21 +219,40 @@ class SearchOptions:
         """The grid the search runs over for these two objects."""
         return self.grid if self.grid is not None else grid_for(reference_model, object_model)
 
-    def estimate(
-        self, reference_model: ObjectModel, object_model: ObjectModel, demos: int = 1
-    ) -> SearchEstimate:
-        """What a search of ``object_model`` next to ``reference_model`` would cost.
+    def rotation_sets(
+        self, demo_tilts: Sequence[float] | None = None
+    ) -> tuple[np.ndarray, list[float], np.ndarray | None]:
+        """The first pass's rotations, the upright pass's tilts and the checked demo tilts.
 
-        An upper bound where the demos' tilts decide (each of ``demos`` may add a tilt).
+        With ``match_tilt`` only rotations tilted like a demo's object, plus one per group
+        of demo tilts none covers (`tilted_rotation_sets`); ``demo_tilts`` are then needed.
         """
+        rotations = search_rotations(self.rotations, self.seed)
+        if not self.match_tilt:
+            return rotations, list(UPRIGHT_TILTS), None
+        if demo_tilts is None:
+            raise InputError("matching the demos' tilts needs each demo's tilt (demo_tilts)")
+        tilts = check_tilts(demo_tilts)
+        rotations, upright_tilts = tilted_rotation_sets(rotations, tilts, self.tilt_tolerance)
+        return rotations, upright_tilts, tilts
+
+    def estimate(
+        self,
+        reference_model: ObjectModel,
+        object_model: ObjectModel,
+        demo_tilts: Sequence[float] | None = None,
+    ) -> SearchEstimate:
+        """What a search of ``object_model`` next to ``reference_model`` would cost: the
+        poses `search_pose` describes with these options (and ``demo_tilts`` with
+        ``match_tilt``), the refinement's at most."""
         grid = self.search_grid(reference_model, object_model)
-        extra_tilts = max(int(demos), 1) if self.match_tilt else 0
+        rotations, upright_tilts, _ = self.rotation_sets(demo_tilts)
         translations = grid.count
-        poses = (self.rotations + extra_tilts) * translations
+        poses = len(rotations) * translations
         if self.upright_yaws:
             upright = grid.halved().count
             translations += upright
-            poses += self.upright_yaws * (len(UPRIGHT_TILTS) + extra_tilts) * upright
+            poses += self.upright_yaws * len(upright_tilts) * upright
         if self.refine:
             poses += REFINE_POSES
         return SearchEstimate(

@@ -32,14 +32,7 @@ from teachbot.imitation.physics import (
 )
 from teachbot.imitation.refine import refine
 from teachbot.imitation.result import Candidate, SearchResult, merge, same_pose
-from teachbot.imitation.rotations import (
-    UPRIGHT_TILTS,
-    check_tilts,
-    search_rotations,
-    tilt_matches,
-    tilted_rotation_sets,
-    upright_rotations,
-)
+from teachbot.imitation.rotations import check_tilts, tilt_matches, upright_rotations
 from teachbot.imitation.state import Progress, SearchState
 
 _SETTLED_POOL = 4  # × top: poses settled and rescored before the best are kept
@@ -135,18 +128,13 @@ def _prepare(
     """Check the inputs and the search's cost; the state the passes share."""
     preset = get_preset(options.preset)
     demos = check_inputs(demo_descriptors, metric, preset)
-    options.estimate(reference_model, object_model, len(demos)).check()
+    if options.match_tilt and demo_tilts is not None:
+        demo_tilts = check_tilts(demo_tilts)
+        if len(demo_tilts) != len(demos):
+            raise InputError(f"{len(demo_tilts)} demo tilts for {len(demos)} demos")
+    options.estimate(reference_model, object_model, demo_tilts).check()
     grid = options.search_grid(reference_model, object_model)
-    rotations = search_rotations(options.rotations, options.seed)
-    upright_tilts: list[float] = list(UPRIGHT_TILTS)
-    tilts = None
-    if options.match_tilt:
-        if demo_tilts is None:
-            raise InputError("matching the demos' tilts needs each demo's tilt (demo_tilts)")
-        tilts = check_tilts(demo_tilts)
-        if len(tilts) != len(demos):
-            raise InputError(f"{len(tilts)} demo tilts for {len(demos)} demos")
-        rotations, upright_tilts = tilted_rotation_sets(rotations, tilts, options.tilt_tolerance)
+    rotations, upright_tilts, tilts = options.rotation_sets(demo_tilts)
     tolerance = (
         grid.step * 1.01 if options.support_tolerance is None else float(options.support_tolerance)
     )

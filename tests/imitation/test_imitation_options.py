@@ -89,6 +89,13 @@ def test_estimate_counts_the_poses_the_search_describes(
     assert estimate.bytes > estimate.poses  # several arrays per pose
     default = SearchOptions().estimate(box, cylinder)
     assert default.poses == 10 * grid_for(box, cylinder).count
+    # With the demos' tilts it counts the rotation sets the search will use, exactly.
+    tilted = options.replace(match_tilt=True)
+    for tilts in ([0.0], [3.0, 45.0, 88.0, 120.0] * 20):
+        demos = np.repeat(on_top_descriptor, len(tilts), axis=0)
+        estimate = tilted.estimate(box, cylinder, tilts)
+        result = search_pose(demos, euclidean, box, cylinder, tilted, demo_tilts=tilts)
+        assert estimate.poses == result.evaluated
 
 
 @pytest.mark.parametrize(
