@@ -30,6 +30,7 @@ from __future__ import annotations
 import json
 import uuid
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -78,6 +79,53 @@ def _fit_local_metric(prior: Any, X: np.ndarray, Y: np.ndarray) -> Any:
     from teachbot.metrics.local import fit_local_metric
 
     return fit_local_metric(prior, X, Y)
+
+
+# --------------------------------------------------------------------------- identical scenes
+
+
+def content_hash(scene: Scene) -> str:
+    """The scene's content hash as the store keeps it (mesh paths made absolute)."""
+    from pathlib import Path
+
+    from teachbot.geometry import BUILTIN_PREFIX
+    from teachbot.scene import Placement
+    from teachbot.store.database import scene_content_hash
+
+    def stored(placement: Placement) -> Placement:
+        model = placement.model
+        if not model.startswith(BUILTIN_PREFIX) and scene.base_dir is not None:
+            model = str((Path(scene.base_dir) / model).resolve())
+        elif not model.startswith(BUILTIN_PREFIX) and Path(model).is_absolute():
+            model = str(Path(model).resolve())
+        return Placement(model, placement.pose)
+
+    return scene_content_hash(Scene(scene.name, stored(scene.reference), stored(scene.object)))
+
+
+def identical_scene_ids(store: Store, hashes: Sequence[str]) -> dict[int, str]:
+    """Stored scenes whose content hash is one of ``hashes``: id → its hash."""
+    found: dict[int, str] = {}
+    for value in set(hashes):
+        for row in store.query("SELECT id FROM scenes WHERE content_hash = ?", (value,)):
+            found[row[0]] = value
+    return found
+
+
+def reusable_scenes(store: Store, hashes: Sequence[str], relation: str) -> dict[str, int]:
+    """Stored scenes identical to a demo and of the same relation: hash → the oldest's id.
+
+    Teaching the same demo set twice reuses its scenes instead of storing copies.
+    """
+    reuse: dict[str, int] = {}
+    for value in set(hashes):
+        rows = store.query(
+            "SELECT id FROM scenes WHERE content_hash = ? AND relation = ? ORDER BY id",
+            (value, relation),
+        )
+        if rows:
+            reuse[value] = rows[0][0]
+    return reuse
 
 
 # --------------------------------------------------------------------------- the session
@@ -134,13 +182,40 @@ class TeachingSession:
             raise InputError(f"neighbours per demo must be a positive integer, got {neighbours!r}")
         prior_id, prior = store.prior_metric()
         preset = store.metric_info(prior_id).preset
+        if descriptors is not None:
+            descriptors = np.asarray(descriptors, dtype=np.float64)
+            if descriptors.shape[0] != len(demos):
+                raise InputError(f"{len(demos)} demos but {descriptors.shape[0]} descriptors")
         if descriptors is None:
             demo_X = np.array([scene.descriptor(preset, leaf) for scene in demos])
         else:
-            demo_X = np.asarray(descriptors, dtype=np.float64)
-            if demo_X.shape[0] != len(demos):
-                raise InputError(f"{len(demos)} demos but {demo_X.shape[0]} descriptors")
-        database = store.scene_ids(in_database=True)
+            demo_X = descriptors
+        # Identical demos (same models and poses, so the same descriptor) count once.
+        hashes = [content_hash(scene) for scene in demos]
+
+        def same_as(i: int, hash_value: str, x: np.ndarray) -> bool:
+            return hashes[i] == hash_value and bool(np.allclose(demo_X[i], x))
+
+        keep = [
+            i
+            for i in range(len(demos))
+            if not any(same_as(j, hashes[i], demo_X[i]) for j in range(i))
+        ]
+        demos, hashes, demo_X = [demos[i] for i in keep], [hashes[i] for i in keep], demo_X[keep]
+        in_database = store.scene_ids(in_database=True)
+        # Stored scenes identical to a demo: never asked about (a neighbour at distance 0).
+        stored = identical_scene_ids(store, hashes)
+        same: set[int] = set()
+        if stored:
+            ids = sorted(stored)
+            for scene_id, x in zip(ids, store.descriptors(ids, preset, leaf), strict=True):
+                if any(same_as(i, stored[scene_id], x) for i in range(len(demos))):
+                    same.add(scene_id)
+        # Reused instead of stored again: identical scenes of the relation already in D (a
+        # copy of an unfinished session's demo would stay out of D when this one finishes).
+        known = set(in_database) & same
+        reuse = {h: i for h, i in reusable_scenes(store, hashes, relation).items() if i in known}
+        database = [i for i in in_database if i not in same]
         if not database:
             raise InputError(f"{store.path} holds no scenes to ask about")
         X_database = store.descriptors(database, preset, leaf)
@@ -154,10 +229,15 @@ class TeachingSession:
                 (uuid.uuid4().hex, relation, teacher, now(), neighbours, preset, leaf, prior_id),
             ).lastrowid
             demo_ids = [
-                store.add_scene(scene, relation=relation, source="session", session_id=session_id)
-                for scene in demos
+                reuse[h]
+                if h in reuse
+                else store.add_scene(
+                    scene, relation=relation, source="session", session_id=session_id
+                )
+                for scene, h in zip(demos, hashes, strict=True)
             ]
-            store.put_descriptors(demo_ids, demo_X, preset, leaf)
+            new = [i for i, h in enumerate(hashes) if h not in reuse]
+            store.put_descriptors([demo_ids[i] for i in new], demo_X[new], preset, leaf)
             db.execute(
                 "UPDATE sessions SET demos = ? WHERE id = ?", (json.dumps(demo_ids), session_id)
             )
@@ -455,14 +535,16 @@ class TeachingSession:
         options=None,
         progress=None,
         cancel=None,
+        stage=None,
     ):
         """Search the object's pose with the decided metric (`teachbot.imitation.search_pose`).
 
         ``options``: a `teachbot.imitation.SearchOptions` (default: the paper's search); its
         preset and leaf are the session's, and with ``match_tilt`` the demos' tilts are
-        matched.  The best candidate is stored as the session's result (state ``placed``),
-        with the options it was searched with; a cancelled search that found nothing
-        stores nothing.
+        matched; ``stage`` is `search_pose`'s.  The best candidate is stored as the
+        session's result (state ``placed``) with the options it was searched with,
+        replacing an earlier search's result that was not scored (searching again
+        supersedes it); a cancelled search that found nothing stores nothing.
         """
         self._require("decided", "placed", "scored")
         try:
@@ -482,6 +564,7 @@ class TeachingSession:
             demo_tilts=self.demo_tilts() if options.match_tilt else None,
             progress=progress,
             cancel=cancel,
+            stage=stage,
         )
         if result.poses:
             self._store_result(decision.metric_id, reference_model, object_model, result)
@@ -490,6 +573,7 @@ class TeachingSession:
     def _store_result(self, metric_id, reference_model, object_model, result) -> None:
         best = result.poses[0]
         with self.store.transaction() as db:
+            db.execute("DELETE FROM results WHERE session_id = ? AND score IS NULL", (self.id,))
             db.execute(
                 "INSERT INTO results(session_id, metric_id, reference_model, object_model,"
                 " pose, loss, collision_free, created, search_options)"
@@ -508,6 +592,26 @@ class TeachingSession:
             )
             db.execute("UPDATE sessions SET status = 'placed' WHERE id = ?", (self.id,))
         self._reload()
+
+    def show_result(self, candidate: Any) -> None:
+        """The teacher is looking at ``candidate`` (another pose of the latest search).
+
+        The session's unscored result becomes that pose, so that the score (and a resume)
+        is about the pose the teacher saw.
+        """
+        self._require("placed")
+        with self.store.transaction() as db:
+            db.execute(
+                "UPDATE results SET pose = ?, loss = ?, collision_free = ?"
+                " WHERE id = (SELECT MAX(id) FROM results WHERE session_id = ?)"
+                " AND score IS NULL",
+                (
+                    json.dumps(candidate.pose.to_json()),
+                    float(candidate.loss),
+                    int(bool(candidate.collision_free)),
+                    self.id,
+                ),
+            )
 
     def score(self, value: float) -> None:
         """The teacher's score of the latest result: 0, 0.5 or 1."""
@@ -528,7 +632,9 @@ class TeachingSession:
     def finish(self) -> Summary:
         """Save: the demos join D; Y grows by demo–demo 1, the answers and valid implications.
 
-        A session still asking with every query answered or skipped is decided first.
+        A session still asking with every query answered or skipped is decided first.  It
+        may finish without a placement ("finish without placing"): its demos and answers
+        join the database all the same; a placement shown but not scored is dropped.
         """
         self._reload()
         if self.state == "asking":
@@ -546,6 +652,7 @@ class TeachingSession:
                 [(d, j, int(y)) for j, y in answers.items() for d in demos], "teacher", self.id
             )
             self.store.add_labels(implied_labels(answers), "implied", self.id)
+            db.execute("DELETE FROM results WHERE session_id = ? AND score IS NULL", (self.id,))
             db.execute(
                 "UPDATE sessions SET status = 'finished', ended = ? WHERE id = ?", (now(), self.id)
             )
@@ -566,3 +673,104 @@ class TeachingSession:
             self.score_value,
             counts,
         )
+
+
+# --------------------------------------------------------------------------- deleting
+
+
+@dataclass(frozen=True)
+class Deleted:
+    """What `delete_session` removed (row counts by kind)."""
+
+    session_id: int
+    relation: str
+    queries: int
+    labels: int
+    results: int
+    demos: int
+    metrics: int
+
+
+def delete_session(store: Store, session_id: int) -> Deleted:
+    """Remove a session: its queries and answers, labels, results, local metric, and the demos
+    no other session uses.  One transaction; a retrain afterwards no longer sees any of it.
+
+    A demo scene another session shows (as a demo or a query), or that another session's
+    labels use, stays (it passes to the oldest such session when it was this one's).
+    """
+    row = store.session_row(session_id)  # InputError when there is no such session
+    others = [
+        (sid, json.loads(demos))
+        for sid, demos in store.query("SELECT id, demos FROM sessions WHERE id != ?", (session_id,))
+    ]
+    own_scenes = [
+        r[0] for r in store.query("SELECT id FROM scenes WHERE session_id = ?", (session_id,))
+    ]
+    with store.transaction() as db:
+        queries = db.execute("DELETE FROM queries WHERE session_id = ?", (session_id,)).rowcount
+        db.execute("DELETE FROM answer_log WHERE session_id = ?", (session_id,))
+        labels = db.execute("DELETE FROM labels WHERE session_id = ?", (session_id,)).rowcount
+        results = db.execute("DELETE FROM results WHERE session_id = ?", (session_id,)).rowcount
+        removed = 0
+        for scene_id in own_scenes:
+            users = [sid for sid, demos in others if scene_id in demos]
+            users += [
+                r[0]
+                for r in db.execute(
+                    "SELECT session_id FROM queries WHERE scene_id = ?"
+                    " UNION SELECT session_id FROM labels WHERE scene_a = ? OR scene_b = ?",
+                    (scene_id, scene_id, scene_id),
+                ).fetchall()
+                if r[0] is not None
+            ]
+            if users:
+                db.execute("UPDATE scenes SET session_id = ? WHERE id = ?", (min(users), scene_id))
+                continue
+            db.execute("DELETE FROM descriptors WHERE scene_id = ?", (scene_id,))
+            db.execute("DELETE FROM labels WHERE scene_a = ? OR scene_b = ?", (scene_id, scene_id))
+            db.execute("DELETE FROM scenes WHERE id = ?", (scene_id,))
+            removed += 1
+        db.execute("DELETE FROM sessions WHERE id = ?", (session_id,))
+        metrics = 0
+        local = row["local_metric_id"]
+        if local is not None:
+            shared = db.execute(
+                "SELECT COUNT(*) FROM sessions WHERE local_metric_id = ? OR prior_metric_id = ?",
+                (local, local),
+            ).fetchone()[0]
+            used = db.execute(
+                "SELECT COUNT(*) FROM results WHERE metric_id = ?", (local,)
+            ).fetchone()[0]
+            prior = db.execute("SELECT is_prior FROM metrics WHERE id = ?", (local,)).fetchone()
+            if not shared and not used and prior is not None and not prior[0]:
+                metrics = db.execute("DELETE FROM metrics WHERE id = ?", (local,)).rowcount
+    return Deleted(session_id, row["relation"], queries, labels, results, removed, metrics)
+
+
+# --------------------------------------------------------------------------- demo sets
+
+
+def demo_relations(
+    store: Store, demos: Sequence[Scene], k: int = 5, leaf: float = DEFAULT_LEAF
+) -> list[str | None]:
+    """What each demo looks like to the robot: the most common relation among its ``k``
+    nearest scenes of D under the prior metric (``None`` when D has no relation names).
+
+    Demos of one relation usually look alike; demos that look like different relations were
+    probably not meant to be taught together.
+    """
+    prior_id, prior = store.prior_metric()
+    preset = store.metric_info(prior_id).preset
+    database = store.scene_ids(in_database=True)
+    if not database or not demos:
+        return [None] * len(demos)
+    X = np.array([scene.descriptor(preset, leaf) for scene in demos])
+    _, indices = prior.kneighbors(
+        X, store.descriptors(database, preset, leaf), min(k, len(database))
+    )
+    relations = store.scene_relations(database)
+    looks = []
+    for row in indices:
+        names = [relations[i] for i in row if relations[i]]
+        looks.append(max(sorted(set(names)), key=names.count) if names else None)
+    return looks

@@ -46,7 +46,7 @@ from teachbot.imitation.rotations import (
     upright_rotations,
 )
 from teachbot.imitation.search import search_pose
-from teachbot.imitation.state import Progress
+from teachbot.imitation.state import Progress, SearchStage, Stage
 
 __all__ = [
     "CONTACT_TOLERANCE",
@@ -68,6 +68,8 @@ __all__ = [
     "SearchOptionError",
     "SearchOptions",
     "SearchResult",
+    "SearchStage",
+    "Stage",
     "check_inputs",
     "check_tilts",
     "describe_poses_of",

@@ -33,7 +33,7 @@ from teachbot.imitation.physics import (
 from teachbot.imitation.refine import refine
 from teachbot.imitation.result import Candidate, SearchResult, merge, same_pose
 from teachbot.imitation.rotations import check_tilts, tilt_matches, upright_rotations
-from teachbot.imitation.state import Progress, SearchState
+from teachbot.imitation.state import Progress, SearchState, Stage
 
 _SETTLED_POOL = 4  # × top: poses settled and rescored before the best are kept
 
@@ -48,6 +48,7 @@ def search_pose(
     demo_tilts: Sequence[float] | None = None,
     progress: Progress | None = None,
     cancel: threading.Event | None = None,
+    stage: Stage | None = None,
 ) -> SearchResult:
     """Find poses of the object that imitate the demonstrations (paper §6.2).
 
@@ -71,15 +72,16 @@ def search_pose(
         How to search; default: `SearchOptions.paper()`.
     demo_tilts : sequence of float, optional
         Each demo's object tilt from upright (degrees, `teachbot.scene.Scene.object_tilt`);
-        needed, and used, with ``options.match_tilt``.  The descriptor sees the object's
-        orientation only faintly, so a metric may rank a lying bottle closest to demos of
-        bottles standing next to a box; the demos say how the object was held.  Assumes
-        objects are modelled upright, as the grid's identity rotation does.
+        needed, and used, with ``options.match_tilt`` (the descriptor sees orientation only
+        faintly; the demos say how the object was held).
     progress : callable(done, total), optional
         Called after each chunk of poses (from worker threads); ``done`` reaches ``total``.
     cancel : threading.Event, optional
-        Checked between chunks; when set, the search stops and returns the best feasible
-        poses among those evaluated so far, with ``cancelled=True``.
+        Checked between chunks and before each feasibility check; when set, the search
+        stops and returns the best feasible poses found so far (``cancelled=True``).
+    stage : callable(SearchStage), optional
+        Told the phase at the start of each describing pass and before each pose of a
+        feasibility walk (from the search's threads).
 
     Returns
     -------
@@ -95,7 +97,7 @@ def search_pose(
     started = time.perf_counter()
     options = SearchOptions() if options is None else options
     state = _prepare(demo_descriptors, metric, reference_model, object_model, options, demo_tilts)
-    state.progress, state.cancel = progress, cancel
+    state.progress, state.cancel, state.stage = progress, cancel, stage
     pool = max(_SETTLED_POOL * options.top, 20) if options.require_support else options.top
     found = _grid_pass(state, pool)
     if options.upright_yaws and not state.cancelled():
@@ -177,6 +179,7 @@ def _grid_total(state: SearchState) -> int:
 
 def _grid_pass(state: SearchState, pool: int) -> list[Candidate]:
     """The paper's search: the grid × the rotations, the best feasible poses by loss."""
+    state.tell("grid", 0, state.total)
     began = time.perf_counter()
     ev = evaluate(state, state.rotations, state.grid.translations())
     state.timings["descriptors"] = ev.seconds_descriptors
@@ -191,10 +194,11 @@ def _grid_pass(state: SearchState, pool: int) -> list[Candidate]:
 
 def _upright_pass(state: SearchState, found: list[Candidate], pool: int) -> list[Candidate]:
     """Standing and lying rotations (or the demos' tilts) at several yaws, half the step."""
+    done_before = _grid_total(state) - _upright_total(state)
+    state.tell("upright", done_before, state.total)
     began = time.perf_counter()
     options = state.options
     rotations = upright_rotations(options.upright_yaws, state.upright_tilts)
-    done_before = _grid_total(state) - _upright_total(state)
     ev = evaluate(state, rotations, state.grid.halved().translations(), done_before)
     want = max(pool, REFINE_SEEDS) if options.refine else pool
     found = merge(found, _best_feasible(state, rotations, ev, want))
@@ -204,6 +208,7 @@ def _upright_pass(state: SearchState, found: list[Candidate], pool: int) -> list
 
 def _refine_pass(state: SearchState, found: list[Candidate], pool: int) -> list[Candidate]:
     """Finer local grids around the best poses found so far."""
+    state.tell("refine", _grid_total(state), state.total)
     began = time.perf_counter()
     rotations, ev = refine(state, found[:REFINE_SEEDS], state.grid.step, _grid_total(state))
     found = merge(found, _best_feasible(state, rotations, ev, pool))
@@ -243,11 +248,15 @@ def _select_feasible(
     reference, obj = state.reference_model, state.object_model
     found: list[Candidate] = []
     checked = 0
+    limit = min(int(options.max_checks), int(np.isfinite(loss).sum()))
     for i in np.argsort(loss, kind="stable"):
         if not np.isfinite(loss[i]) or checked >= options.max_checks:
             break
-        if state.cancel is not None and checked % 64 == 0 and state.cancel.is_set():
+        # Every pose: settling and the stability test take ~10 ms each, so a cancel
+        # is seen within one check.
+        if state.cancelled():
             break
+        state.tell("feasible", checked, limit, len(found), count)
         checked += 1
         pose = Pose.from_rotation_matrix(rotations[ev.rotation_index[i]], ev.translations[i])
         if options.require_support:

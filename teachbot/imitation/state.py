@@ -16,6 +16,35 @@ from teachbot.imitation.options import SearchOptions
 Progress = Callable[[int, int], None]
 
 
+@dataclass(frozen=True)
+class SearchStage:
+    """Where a search is, for a person watching it (`search_pose`'s ``stage`` callback).
+
+    Attributes
+    ----------
+    phase : str
+        ``grid`` (describing the grid's poses), ``upright`` (the upright pass), ``refine``
+        (local refinement), or ``feasible`` (walking poses in order of loss: settling,
+        collision and stability checks).
+    done, total : int
+        Poses described (``done`` of ``total`` over all describing phases); in the
+        ``feasible`` walk: poses checked and the most that will be checked.
+    found : int
+        Feasible poses found so far in the current walk (0 while describing).
+    wanted : int
+        How many the walk looks for (it stops once it has them).
+    """
+
+    phase: str
+    done: int
+    total: int
+    found: int = 0
+    wanted: int = 0
+
+
+Stage = Callable[[SearchStage], None]
+
+
 @dataclass
 class SearchState:
     """The inputs of one search, checked, and its running counts.
@@ -67,6 +96,7 @@ class SearchState:
     workers: int
     progress: Progress | None = None
     cancel: threading.Event | None = None
+    stage: Stage | None = None
     total: int = 0
     evaluated: int = 0
     checked: int = 0
@@ -74,3 +104,8 @@ class SearchState:
 
     def cancelled(self) -> bool:
         return self.cancel is not None and self.cancel.is_set()
+
+    def tell(self, phase: str, done: int, total: int, found: int = 0, wanted: int = 0) -> None:
+        """Tell the ``stage`` watcher where the search is (when there is one)."""
+        if self.stage is not None:
+            self.stage(SearchStage(phase, done, total, found, wanted))

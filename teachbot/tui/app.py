@@ -20,9 +20,13 @@ from textual.worker import Worker
 from teachbot.errors import InputError
 from teachbot.imitation import SearchOptions
 from teachbot.scene import Scene
+from teachbot.tui import pictures  # noqa: F401  (asks the terminal before Textual starts)
 from teachbot.tui.backend import TeachBackend
+from teachbot.tui.records import middle_ellipsis
+from teachbot.viewer.picture import PictureCache
 
 T = TypeVar("T")
+SUB_TITLE_WIDTH = 44  # what the header has left at 80 columns after the title and icons
 
 
 @dataclass
@@ -71,6 +75,7 @@ class TeachApp(App[None]):
         super().__init__()
         self.backend = backend
         self.viewer = viewer
+        self.pictures = PictureCache()  # every scene's picture, drawn once per size
         self.options = options or TeachOptions()
         self.session: Any = None
         self._viewer_lock = threading.Lock()
@@ -81,7 +86,11 @@ class TeachApp(App[None]):
         from teachbot.tui.screens.review import ReviewScreen
         from teachbot.tui.screens.start import StartScreen
 
-        self.sub_title = self.backend.database_path_text()
+        # The 3-D view's address stays in the header on every screen (a resume skips the
+        # start screen, which also shows it).
+        url = getattr(self.viewer, "url", None)
+        where = f"3-D view {url}" if url else self.backend.database_path_text()
+        self.sub_title = middle_ellipsis(where, SUB_TITLE_WIDTH)
         # With --demos or --resume the session's own screen comes first (no start screen
         # underneath: it would be torn down while still mounting).
         if self.options.review:
@@ -102,6 +111,22 @@ class TeachApp(App[None]):
                 self.notify("No unfinished session to resume.", severity="warning")
         else:
             self.push_screen(StartScreen())
+
+    def resume_hint(self) -> str | None:
+        """After quitting mid-session: how to continue it (printed on the terminal)."""
+        session = self.session
+        if session is None:
+            return None
+        try:
+            state = session.state
+        except Exception:  # the database is closed or the session deleted meanwhile
+            return None
+        if state == "finished":
+            return None
+        return (
+            f"Session {session.id} '{session.relation}' is saved ({state});"
+            " `teachbot teach --resume` continues it."
+        )
 
     def viewer_line(self) -> str:
         """Where the 3-D view is, or why there is none."""

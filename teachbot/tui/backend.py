@@ -8,6 +8,7 @@ the store themselves (the records live in `teachbot.tui.records`).
 from __future__ import annotations
 
 import getpass
+import json
 import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -25,6 +26,7 @@ from teachbot.tui.records import (
     SessionRow,
     load_scene_files,
     model_name,
+    score_words,
     summarize_scene,
 )
 
@@ -49,6 +51,77 @@ def builtin_demo_sets(per_relation: int = DEMOS_PER_RELATION, seed: int = 0) -> 
     return sets
 
 
+DEMO_CACHE_FORMAT = "teachbot-demo-sets/1"
+
+
+def _demo_fingerprint(per_relation: int, seed: int) -> str:
+    """What the built-in demo sets depend on: the dataset code, and which demos are taken."""
+    import hashlib
+
+    import teachbot.datasets
+
+    digest = hashlib.sha256(f"{DEMO_CACHE_FORMAT} {per_relation} {seed}".encode())
+    for source in sorted(Path(teachbot.datasets.__file__).parent.glob("*.py")):
+        digest.update(source.read_bytes())
+    return digest.hexdigest()
+
+
+def cached_demo_sets(
+    cache: Path | None, per_relation: int = DEMOS_PER_RELATION, seed: int = 0
+) -> list[DemoSet]:
+    """`builtin_demo_sets`, kept in a JSON file beside the database after the first time.
+
+    Generating them means generating the synthetic dataset (~5 s); read back they take a
+    fraction of a second.  The file is rebuilt when the dataset code changes, and ignored
+    (and rewritten) when it cannot be read or is not a demo-set file.
+    """
+    from teachbot.scene import scene_from_json
+
+    key = _demo_fingerprint(per_relation, seed)
+    if cache is not None and cache.is_file():
+        try:
+            data = json.loads(cache.read_text(encoding="utf-8"))
+            if data.get("format") == DEMO_CACHE_FORMAT and data.get("key") == key:
+                return [
+                    DemoSet(
+                        item["title"],
+                        item["relation"],
+                        [scene_from_json(scene, cache) for scene in item["scenes"]],
+                    )
+                    for item in data["sets"]
+                ]
+        except (OSError, ValueError, KeyError, TypeError, InputError):
+            pass  # unreadable or foreign: generate again and replace it
+    sets = builtin_demo_sets(per_relation, seed)
+    if cache is not None:
+        payload = {
+            "format": DEMO_CACHE_FORMAT,
+            "key": key,
+            "sets": [
+                {
+                    "title": item.title,
+                    "relation": item.relation,
+                    "scenes": [scene.to_json() for scene in item.scenes],
+                }
+                for item in sets
+            ],
+        }
+        try:
+            partial = cache.with_name(cache.name + ".tmp")
+            partial.write_text(json.dumps(payload), encoding="utf-8")
+            partial.replace(cache)
+        except OSError:
+            pass  # a read-only folder: generate each time
+    return sets
+
+
+def demo_cache_path(database: Path) -> Path | None:
+    """Where the built-in demo sets are kept for a database file (None: not a file)."""
+    if not database.parent.is_dir():
+        return None
+    return database.with_name(database.name + ".demos.json")
+
+
 class TeachBackend:
     """The store and teaching calls behind the teaching app.
 
@@ -57,15 +130,16 @@ class TeachBackend:
     store : teachbot.store.Store
         The open database.
     demo_sets : callable, optional
-        Returns the built-in demo sets (default: `builtin_demo_sets`; it generates the
-        synthetic dataset, so the start screen calls it in a worker).
+        Returns the built-in demo sets (default: `cached_demo_sets`, kept beside the
+        database after the first start; the start screen calls it in a worker).
     """
 
     def __init__(self, store: Any, demo_sets: Callable[[], list[DemoSet]] | None = None) -> None:
         self.store = store
         # a server's masked URL stays as it is (a Path would fold its //)
         self.path = store.path if getattr(store, "is_server", False) else Path(store.path)
-        self._demo_sets = demo_sets or builtin_demo_sets
+        cache = None if getattr(store, "is_server", False) else demo_cache_path(self.path)
+        self._demo_sets = demo_sets or (lambda: cached_demo_sets(cache))
         self._summaries: dict[Any, SceneSummary] = {}
 
     # ------------------------------------------------------------------ database
@@ -105,6 +179,23 @@ class TeachBackend:
         """The relation named in the demo files, else ``new relation``."""
         names = {scene.relation for scene in demos if scene.relation}
         return names.pop() if len(names) == 1 else "new relation"
+
+    def demo_warning(self, demos: Sequence[Scene]) -> str | None:
+        """A warning when the demos disagree: by their files' names, or by the prior metric."""
+        from teachbot.teaching import demo_relations
+
+        names = sorted({scene.relation for scene in demos if scene.relation})
+        if len(names) > 1:
+            return (
+                f"These demos name {len(names)} relations ({', '.join(names)}):"
+                " a session teaches one."
+            )
+        looks = demo_relations(self.store, demos)
+        seen = sorted({look for look in looks if look})
+        if len(seen) > 1:
+            detail = ", ".join(f"demo {i + 1} like '{look}'" for i, look in enumerate(looks))
+            return f"The demos look like different relations to the robot ({detail})."
+        return None
 
     @staticmethod
     def default_teacher() -> str:
@@ -189,7 +280,7 @@ class TeachBackend:
                 f" ({self.metric_display_name(metric['kind'])}, metric {metric['id']})"
             )
         for result in report["results"][-1:]:
-            score = "not scored" if result["score"] is None else f"score {result['score']:g}"
+            score = score_words(result["score"])
             lines.append(
                 f"placed {model_name(result['object_model'])} by"
                 f" {model_name(result['reference_model'])}: loss {result['loss']:.3f}, {score}"
@@ -230,7 +321,9 @@ class TeachBackend:
                 f" (metric {summary.metric_id})."
             )
         if summary.score is not None:
-            saved.append(f"Your score of the placement: {summary.score:g}.")
+            saved.append(f"Your score of the placement: {score_words(summary.score)}.")
+        else:
+            saved.append("Finished without a placement.")
         scene_ids = self.store.scene_ids(in_database=True)
         relations = {r for r in self.store.scene_relations(scene_ids) if r}
         knows = [
@@ -251,14 +344,17 @@ class TeachBackend:
     def default_new_objects(self, session: TeachingSession) -> tuple[str, str]:
         """Two library objects to offer first: new ones, of the kinds the first demo used.
 
-        A demo of a can in a cup suggests another can and another cup; objects that a demo
-        already shows are passed over while others of their kind are left.
+        A demo of a can in a cup suggests another can and another cup; objects that any of
+        the session's scenes (demos and neighbours) show are passed over while others of
+        their kind are left.
         """
         from teachbot.datasets.objects import object_kind
 
         specs = [f"builtin:{name}" for name in self.object_names()]
         demos = session.demos
-        used = {s.reference.model for s in demos} | {s.object.model for s in demos}
+        # New to the session: in none of its scenes, demos or neighbours asked about.
+        scenes = [*demos, *(q.scene for q in session.queries)]
+        used = {s.reference.model for s in scenes} | {s.object.model for s in scenes}
 
         def pick(model: str, taken: set[str]) -> str:
             kind = object_kind(model)
@@ -277,16 +373,32 @@ class TeachBackend:
 
     def unscored_result_line(self, session: TeachingSession) -> str | None:
         """The session's latest placement if it is still to be scored (after a resume)."""
+        stored = self.unscored_result(session)
+        return None if stored is None else stored[0]
+
+    def unscored_result(self, session: TeachingSession) -> tuple[str, Scene, Any] | None:
+        """(line, scene, summary) of the latest placement still to be scored, if any."""
         if session.state != "placed":
             return None
         results = self.store.results(session.id)
         if not results or results[-1]["score"] is not None:
             return None
         result = results[-1]
-        return (
+        line = (
             f"{model_name(result['object_model'])} placed by"
             f" {model_name(result['reference_model'])}, loss {result['loss']:.3f}"
         )
+        scene = Scene(
+            name="placement",
+            reference=Placement(result["reference_model"], Pose.identity()),
+            object=Placement(result["object_model"], Pose(**result["pose"])),
+            relation=session.relation,
+        )
+        try:
+            summary = summarize_scene(scene, preset=session.preset)
+        except InputError:  # a mesh file that is gone: the line alone
+            summary = None
+        return line, scene, summary
 
     @staticmethod
     def display_name(spec: str) -> str:
@@ -300,19 +412,35 @@ class TeachBackend:
         search_options: SearchOptions | None,
         progress: Callable[[int, int], None] | None = None,
         cancel: threading.Event | None = None,
+        stage: Callable[[Any], None] | None = None,
     ) -> Placed:
-        """Search where the object goes next to the reference (`TeachingSession.imitate`)."""
+        """Search where the object goes next to the reference (`TeachingSession.imitate`).
+
+        ``stage`` is told the search's phase (`teachbot.imitation.SearchStage`).
+        """
         reference = load_model(reference_spec)
         obj = load_model(object_spec)
-        search = session.imitate(reference, obj, search_options, progress=progress, cancel=cancel)
-        best = search.best
-        if best is None:
-            return Placed(search, None, None)
+        search = session.imitate(
+            reference, obj, search_options, progress=progress, cancel=cancel, stage=stage
+        )
+        if search.best is None:
+            return Placed(search, None, None, reference_spec, object_spec)
+        scene, summary = self.candidate_view(session, reference_spec, object_spec, search.best)
+        return Placed(search, scene, summary, reference_spec, object_spec)
+
+    def candidate_view(
+        self, session: TeachingSession, reference_spec: str, object_spec: str, candidate: Any
+    ) -> tuple[Scene, Any]:
+        """The scene of one feasible pose, and its summary."""
         scene = Scene(
             name="placement",
             reference=Placement(reference_spec, Pose.identity()),
-            object=Placement(object_spec, best.pose),
+            object=Placement(object_spec, candidate.pose),
             relation=session.relation,
             source=f"session {session.id}",
         )
-        return Placed(search, scene, summarize_scene(scene, preset=session.preset))
+        return scene, summarize_scene(scene, preset=session.preset)
+
+    def show_candidate(self, session: TeachingSession, candidate: Any) -> None:
+        """Record that the teacher looks at ``candidate``: a score is about that pose."""
+        session.show_result(candidate)

@@ -21,8 +21,9 @@ objects and you score the result.  Every answer is saved as you give it.
 [b]Queries[/b]    y / a  yes   n / x  no   s / space  skip   u / ⌫  undo
            tab  the answers list: ↑ ↓ pick, y / n change, esc back
            enter  decide, once every query is answered
-[b]Placement[/b]  p  place   esc  cancel   1 good   5 half right   0 wrong
-[b]Anywhere[/b]   ?  help   q  quit (resume it later)   ctrl+q  quit
+[b]Placement[/b]  p  place   esc  cancel   → ←  browse the poses found
+           g  good (1)   h  half right (½)   w  wrong (0)   f  finish without placing
+[b]Anywhere[/b]   ?  help   q  quit (resume it later; ctrl+q while typing a name)
 
 [dim]esc, enter or ? closes this help[/]"""
 
@@ -31,7 +32,8 @@ class HelpScreen(ModalScreen[None]):
     """The key reference."""
 
     BINDINGS: ClassVar[list[BindingType]] = [
-        Binding("escape,enter,question_mark,q", "dismiss", "close")
+        Binding("escape,enter,question_mark", "dismiss", "close"),
+        Binding("q", "app.quit", "quit"),
     ]
 
     def compose(self) -> ComposeResult:
