@@ -38,7 +38,7 @@ def _session(backend):
 
 
 def _search(backend, session, options, cancel_in_phase: str | None, delay: float) -> dict:
-    from teachbot.cli.teach import PLACEMENT_OPTIONS
+    from teachbot.imitation import SearchOptions
 
     reference, obj = backend.default_new_objects(session)
     cancel = threading.Event()
@@ -65,7 +65,7 @@ def _search(backend, session, options, cancel_in_phase: str | None, delay: float
     if cancel_in_phase is not None:
         guard.start()
     placed = backend.place(
-        session, reference, obj, {**PLACEMENT_OPTIONS, **options}, cancel=cancel, stage=stage
+        session, reference, obj, SearchOptions.placement(**options), cancel=cancel, stage=stage
     )
     ended = time.perf_counter()
     cancel.set()

@@ -51,8 +51,6 @@ PAPER_TABLE_II = {
     "gb-lmnn": 0.71,
 }
 STUDY_NOTE = "study metric"
-#: The pose search of `teachbot teach` (its demos' tilts are added per session).
-SEARCH_OPTIONS = {"require_support": True, "require_stable": True}
 
 
 def score_statistics(scores: Sequence[float]) -> dict[str, Any]:
@@ -116,28 +114,28 @@ def plan_placements(
     methods: Sequence[str],
     *,
     seed: int = 0,
-    search_options: dict[str, Any] | None = None,
+    search_options: Any = None,
     progress: Callable[[str], None] | None = None,
 ) -> dict[str, tuple[Pose, float] | None]:
     """The best pose (and loss) under each metric for the session's demos; ``None``: none."""
     from teachbot.geometry import load_model
-    from teachbot.imitation import search_pose
+    from teachbot.imitation import SearchOptions, search_pose
     from teachbot.teaching import TeachingSession
 
     session = TeachingSession.resume(store, session_id)
     reference, obj = load_model(reference_spec), load_model(object_spec)
-    options = dict(SEARCH_OPTIONS if search_options is None else search_options)
-    options.setdefault("demo_tilts", session.demo_tilts())
+    # `teachbot teach`'s placement unless told otherwise; the session's descriptor, one pose
+    options = (search_options or SearchOptions.placement()).replace(
+        preset=session.preset, leaf=session.leaf, seed=seed, top=1
+    )
+    tilts = session.demo_tilts() if options.match_tilt else None
     demos = session.demo_descriptors()
     placements: dict[str, tuple[Pose, float] | None] = {}
     for number, method in enumerate(methods, 1):
         if progress is not None:
             progress(f"placing {number} of {len(methods)}")  # no metric name: the study is blind
         _, metric = study_metric(store, method, session.preset, seed)
-        result = search_pose(
-            demos, metric, reference, obj, preset=session.preset, leaf=session.leaf, seed=seed,
-            top=1, **options,
-        )  # fmt: skip
+        result = search_pose(demos, metric, reference, obj, options, demo_tilts=tilts)
         best = result.best
         placements[method] = None if best is None else (best.pose, float(best.loss))
     return placements

@@ -96,6 +96,16 @@ def show_session(session_id: int, db_path, as_json: bool) -> None:
         emit_json(report)
         return
     console = Console()
+    _print_header(console, report)
+    console.print(_demos_table(report["demos"]))
+    console.print(_queries_table(report["queries"]))
+    if report["results"]:
+        _print_results(console, report["results"])
+    _print_labels(console, report)
+
+
+def _print_header(console: Console, report: dict) -> None:
+    """Who taught what, when, the answer counts, ε_NN, the decision and the metric."""
     counts = report["counts"]
     console.print(
         f"[bold]Session {report['id']}[/bold]: '{plain_text(report['relation'])}' taught by "
@@ -110,23 +120,29 @@ def show_session(session_id: int, db_path, as_json: bool) -> None:
     if metric:
         kind = "prior" if metric["is_prior"] else "local"
         console.print(f"metric: #{metric['id']} {plain_text(metric['kind'])} ({kind})")
-    demos = Table(title="Demonstrations")
+
+
+def _demos_table(demos: list[dict]) -> Table:
+    table = Table(title="Demonstrations")
     for column in ("#", "scene", "name", "reference", "object"):
-        demos.add_column(column)
-    for demo in report["demos"]:
-        demos.add_row(
+        table.add_column(column)
+    for demo in demos:
+        table.add_row(
             str(demo["index"] + 1),
             str(demo["scene_id"]),
             plain_text(demo["name"]),
             plain_text(demo["reference"]),
             plain_text(demo["object"]),
         )
-    console.print(demos)
-    queries = Table(title="Queries")
+    return table
+
+
+def _queries_table(queries: list[dict]) -> Table:
+    table = Table(title="Queries")
     for column in ("#", "demo", "rank", "scene", "relation", "distance", "answer"):
-        queries.add_column(column)
-    for q in report["queries"]:
-        queries.add_row(
+        table.add_column(column)
+    for q in queries:
+        table.add_row(
             str(q["index"] + 1),
             str(q["demo_index"] + 1),
             str(q["rank"] + 1),
@@ -135,23 +151,35 @@ def show_session(session_id: int, db_path, as_json: bool) -> None:
             f"{q['distance']:.4f}",
             plain_text(q["answer"] or "—"),
         )
-    console.print(queries)
-    if report["results"]:
-        results = Table(title="Imitation results")
-        for column in ("#", "reference", "object", "translation (m)", "loss", "free", "score"):
-            results.add_column(column, no_wrap=True)
-        for number, r in enumerate(report["results"], start=1):
-            t = " ".join(f"{v:+.2f}" for v in r["pose"]["translation"])
-            results.add_row(
-                str(number),
-                _short(model_name(r["reference_model"]), 14),
-                _short(model_name(r["object_model"]), 14),
-                t,
-                f"{r['loss']:.3f}",
-                "yes" if r["collision_free"] else "no",
-                score_words(r["score"]),
-            )
-        console.print(results)
+    return table
+
+
+def _print_results(console: Console, found: list[dict]) -> None:
+    """The imitation results as a table, then the search options of each."""
+    results = Table(title="Imitation results")
+    for column in ("#", "reference", "object", "translation (m)", "loss", "free", "score"):
+        results.add_column(column, no_wrap=True)
+    for number, r in enumerate(found, start=1):
+        t = " ".join(f"{v:+.2f}" for v in r["pose"]["translation"])
+        results.add_row(
+            str(number),
+            _short(model_name(r["reference_model"]), 14),
+            _short(model_name(r["object_model"]), 14),
+            t,
+            f"{r['loss']:.3f}",
+            "yes" if r["collision_free"] else "no",
+            score_words(r["score"]),
+        )
+    console.print(results)
+    from teachbot.imitation import options_summary
+
+    for r in found:
+        searched = options_summary(r["search_options"])
+        console.print(f"result {r['id']} searched with {searched}", markup=False)
+
+
+def _print_labels(console: Console, report: dict) -> None:
+    """The labels in Y by source, and the results placed in the database as scenes."""
     if report["labels"]:
         console.print(
             "labels in Y: "

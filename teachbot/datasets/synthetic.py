@@ -144,14 +144,15 @@ def _scene(
     rotation: np.ndarray,
     translation: np.ndarray,
     rng: np.random.Generator,
-    reference_rotation: np.ndarray | None = None,
-    reference_offset: np.ndarray | None = None,
+    lying: tuple[np.ndarray, np.ndarray] | tuple[()] = (),
 ) -> Scene:
     """Put the reference on the table with a random heading and position; the object follows.
 
-    ``ref`` and ``obj`` are model specs.  A reference lying on the table is the model turned
-    by ``reference_rotation`` and moved by ``reference_offset`` (`_reference_view`).
+    ``ref`` and ``obj`` are model specs.  A reference lying on the table (``lying`` =
+    (reference_rotation, reference_offset)) is the model turned by the rotation and moved by
+    the offset (`_reference_view`).
     """
+    reference_rotation, reference_offset = lying if lying else (None, None)
     heading = yaw_matrix(rng.uniform(0.0, 2 * np.pi))
     position = np.array([*rng.uniform(-TABLE_HALF_SIZE, TABLE_HALF_SIZE, 2), 0.0])
     ref_rotation, ref_position = heading, position
@@ -250,7 +251,7 @@ def generate_scenes(
             pose = generator(rng, ref_info, obj_info, search)
             if pose is not None:
                 name = f"{relation}_{index:04d}"
-                scenes.append(_scene(name, relation, ref_spec, obj_spec, *pose, rng, *lying))
+                scenes.append(_scene(name, relation, ref_spec, obj_spec, *pose, rng, lying))
                 if on_scene is not None:
                     on_scene()
                 break

@@ -26,7 +26,7 @@ import numpy as np
 from teachbot.descriptor import DEFAULT_PRESET
 from teachbot.errors import InputError
 from teachbot.geometry import DEFAULT_LEAF
-from teachbot.study import PAPER_METHODS, PAPER_TABLE_II, SEARCH_OPTIONS, score_statistics
+from teachbot.study import PAPER_METHODS, PAPER_TABLE_II, score_statistics
 
 DEMOS = 5
 ORDERS = 3
@@ -201,6 +201,42 @@ def _grid(step: float | None):
     return Grid(step=step)
 
 
+def _held_out_scenes(dataset, relation: str) -> list[int]:
+    """Indices of the dataset's held-out scenes of ``relation``."""
+    return [
+        i
+        for i, (scene, held) in enumerate(zip(dataset.scenes, dataset.held_out, strict=True))
+        if held and scene.relation == relation
+    ]
+
+
+def _place_and_judge(
+    relation: str,
+    models: tuple[Any, Any],
+    demo_X: np.ndarray,
+    tilts: Sequence[float],
+    metric: Any,
+    options: InteractiveOptions,
+    grid,
+) -> tuple[float, float | None]:
+    """Search the object's best pose for the demos under ``metric`` and judge it.
+
+    ``models``: the (reference, object) models.  Returns (score, loss of the best pose or
+    ``None`` when the search found none).
+    """
+    from teachbot.imitation import SearchOptions, search_pose
+
+    reference, obj = models
+    search_options = SearchOptions.placement(  # as `teachbot teach` places
+        preset=options.preset, leaf=options.leaf, grid=grid, seed=options.seed, top=1
+    )
+    search = search_pose(demo_X, metric, reference, obj, search_options, demo_tilts=tilts)
+    best = search.best
+    if best is None:
+        return 0.0, None
+    return judge(relation, reference, obj, best.pose, tilts), float(best.loss)
+
+
 def run_interactive(
     options: InteractiveOptions = InteractiveOptions(),
     *,
@@ -212,7 +248,6 @@ def run_interactive(
     from teachbot.datasets import HELD_OUT_RELATIONS
     from teachbot.evaluation.generalize import choose_new_objects
     from teachbot.geometry import load_model
-    from teachbot.imitation import search_pose
     from teachbot.store.building import relation_similarity
 
     started = time.perf_counter()
@@ -237,11 +272,7 @@ def run_interactive(
     done = 0
     grid = _grid(options.grid_step)
     for relation in relations:
-        index = [
-            i
-            for i, (scene, held) in enumerate(zip(dataset.scenes, dataset.held_out, strict=True))
-            if held and scene.relation == relation
-        ]
+        index = _held_out_scenes(dataset, relation)
         scenes = [dataset.scenes[i] for i in index]
         reference_spec, object_spec, _ = choose_new_objects(relation, scenes, seed=options.seed)
         reference, obj = load_model(reference_spec), load_model(object_spec)
@@ -253,30 +284,11 @@ def run_interactive(
             tilts = [scenes[i].object_tilt() for i in chosen]
             for method in options.methods:
                 began = time.perf_counter()
-                search = search_pose(
-                    demo_X,
-                    metrics[method],
-                    reference,
-                    obj,
-                    preset=options.preset,
-                    leaf=options.leaf,
-                    grid=grid,
-                    seed=options.seed,
-                    top=1,
-                    demo_tilts=tilts,
-                    **SEARCH_OPTIONS,
+                score, loss = _place_and_judge(
+                    relation, (reference, obj), demo_X, tilts, metrics[method], options, grid
                 )
-                best = search.best
-                score = 0.0 if best is None else judge(relation, reference, obj, best.pose, tilts)
                 result.placements.append(
-                    Placement(
-                        relation,
-                        order,
-                        method,
-                        score,
-                        None if best is None else float(best.loss),
-                        time.perf_counter() - began,
-                    )
+                    Placement(relation, order, method, score, loss, time.perf_counter() - began)
                 )
                 done += 1
                 if progress is not None:

@@ -27,7 +27,7 @@ from teachbot.metrics.base import (
 )
 from teachbot.metrics.baselines import chi2_distances
 from teachbot.metrics.labels import Labels, as_labels
-from teachbot.metrics.lmnn import check_lmnn_params, check_prior_strength, initial_map
+from teachbot.metrics.lmnn import Schedule, check_lmnn_params, check_prior_strength, initial_map
 from teachbot.metrics.triplets import (
     IMPOSTORS,
     SearchSpace,
@@ -171,12 +171,7 @@ class Chi2LMNN(Metric):
                 self.margin_ = float(typical) if typical > 0 else 1.0
             else:
                 self.margin_ = float(self.margin)
-            blocks, self.n_iter_, self.loss_ = _fit_blocks(
-                X,
-                labels,
-                targets,
-                initial,
-                self.block_sizes_,
+            schedule = Schedule(
                 self.margin_,
                 self.push_weight,
                 self.max_iter,
@@ -184,6 +179,9 @@ class Chi2LMNN(Metric):
                 self.slack * self.margin_,
                 self.prior_strength,
                 self.impostors,
+            )
+            blocks, self.n_iter_, self.loss_ = _fit_blocks(
+                X, labels, targets, initial, self.block_sizes_, schedule
             )
         self.L_ = _assemble(blocks, self.block_sizes_)
         return self
@@ -242,51 +240,55 @@ def chi2_space(Z: np.ndarray) -> SearchSpace:
     )
 
 
-def _fit_blocks(
-    X: np.ndarray,
-    labels: Labels,
-    targets: Targets,
-    initial: list[np.ndarray],
-    sizes: tuple[int, ...],
-    margin: float,
-    push_weight: float,
-    max_iter: int,
-    max_outer: int,
-    slack: float,
-    prior_strength: float = 0.0,
-    impostors: int = IMPOSTORS,
-) -> tuple[list[np.ndarray], int, float]:
-    """Minimise the χ²-LMNN loss over the column-stochastic blocks, from ``initial``.
+class _BlockProblem:
+    """The χ²-LMNN loss over column-stochastic blocks as a function of their flat entries.
 
     ``prior_strength`` = s > 0 adds s · T · ‖B − B0‖² / ‖B0‖² over the blocks (T target
     pairs, B0 the normalised ``initial``), as `LMNN`'s ``prior_strength`` does.
     """
-    n = len(X)
-    slices = block_slices(sizes)
-    shapes = [A.shape for A in initial]
-    cuts = np.cumsum([0] + [A.size for A in initial])
-    if targets.count == 0:
-        return initial, 0, 0.0
-    anchors = [_normalise_columns(A) for A in initial]
-    penalty_scale = prior_strength * targets.count / sum(float(np.sum(A**2)) for A in anchors)
 
-    def unpack(flat: np.ndarray) -> list[np.ndarray]:
-        return [flat[a:b].reshape(s) for a, b, s in zip(cuts[:-1], cuts[1:], shapes, strict=True)]
-
-    def mapped(blocks: list[np.ndarray]) -> np.ndarray:
-        return np.ascontiguousarray(
-            np.concatenate([X[:, sl] @ B.T for sl, B in zip(slices, blocks, strict=True)], axis=1)
+    def __init__(
+        self,
+        X: np.ndarray,
+        initial: list[np.ndarray],
+        sizes: tuple[int, ...],
+        schedule: Schedule,
+        count: int,
+    ) -> None:
+        self.X = X
+        self.schedule = schedule
+        self.slices = block_slices(sizes)
+        self.shapes = [A.shape for A in initial]
+        self.cuts = np.cumsum([0] + [A.size for A in initial])
+        self.anchors = [_normalise_columns(A) for A in initial]
+        self.penalty_scale = (
+            schedule.prior_strength * count / sum(float(np.sum(A**2)) for A in self.anchors)
         )
 
-    def objective(flat: np.ndarray, triplets: TripletSet) -> tuple[float, np.ndarray]:
-        raw = unpack(flat)
+    def unpack(self, flat: np.ndarray) -> list[np.ndarray]:
+        cuts = self.cuts
+        return [
+            flat[a:b].reshape(s) for a, b, s in zip(cuts[:-1], cuts[1:], self.shapes, strict=True)
+        ]
+
+    def mapped(self, blocks: list[np.ndarray]) -> np.ndarray:
+        X = self.X
+        return np.ascontiguousarray(
+            np.concatenate(
+                [X[:, sl] @ B.T for sl, B in zip(self.slices, blocks, strict=True)], axis=1
+            )
+        )
+
+    def objective(self, flat: np.ndarray, triplets: TripletSet) -> tuple[float, np.ndarray]:
+        X, penalty_scale = self.X, self.penalty_scale
+        raw = self.unpack(flat)
         blocks = [_normalise_columns(M) for M in raw]
-        Z = mapped(blocks)
+        Z = self.mapped(blocks)
         d = _pair_chi2(Z, triplets.a, triplets.b)
-        loss, w, _ = triplets.weights(d, margin, push_weight)
+        loss, w, _ = triplets.weights(d, self.schedule.margin, self.schedule.push_weight)
         grad_z = _pair_chi2_gradient(Z, triplets.a, triplets.b, w)
         grads = []
-        for sl, M, B, B0 in zip(slices, raw, blocks, anchors, strict=True):
+        for sl, M, B, B0 in zip(self.slices, raw, blocks, self.anchors, strict=True):
             G = grad_z[:, sl].T @ X[:, sl]  # ∂loss/∂B
             if penalty_scale > 0:
                 loss += penalty_scale * float(np.sum((B - B0) ** 2))
@@ -297,6 +299,28 @@ def _fit_blocks(
             grad = (G - np.sum(B * G, axis=0, keepdims=True)) / colsum
             grads.append((grad + 2.0 * _SCALE_PENALTY * excess).ravel())
         return loss, np.concatenate(grads)
+
+
+def _fit_blocks(
+    X: np.ndarray,
+    labels: Labels,
+    targets: Targets,
+    initial: list[np.ndarray],
+    sizes: tuple[int, ...],
+    schedule: Schedule,
+) -> tuple[list[np.ndarray], int, float]:
+    """Minimise the χ²-LMNN loss over the column-stochastic blocks, from ``initial``.
+
+    Candidate impostors: each anchor's ``schedule.impostors`` nearest differently-labelled
+    examples within ``margin + slack`` of its targets, re-found after every round.
+    """
+    n = len(X)
+    if targets.count == 0:
+        return initial, 0, 0.0
+    problem = _BlockProblem(X, initial, sizes, schedule, targets.count)
+    unpack, mapped, objective = problem.unpack, problem.mapped, problem.objective
+    margin, slack, impostors = schedule.margin, schedule.slack, schedule.impostors
+    max_iter, max_outer = schedule.max_iter, schedule.max_outer
 
     def candidates(flat: np.ndarray) -> tuple[TripletSet, np.ndarray, SearchSpace]:
         space = chi2_space(mapped([_normalise_columns(M) for M in unpack(flat)]))

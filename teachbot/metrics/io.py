@@ -28,9 +28,8 @@ import numpy as np
 
 from teachbot.errors import InputError
 from teachbot.metrics.base import Metric
+from teachbot.metrics.saving import FORMAT, VERSION, metric_to_bytes, save_metric
 
-FORMAT = "teachbot-metric"
-VERSION = 1
 # Uncompressed bytes a metric file may expand to (a GB-LMNN with thousands of trees is
 # a few MB; this only stops archives built to exhaust memory).
 MAX_UNCOMPRESSED = 256 * 1024 * 1024
@@ -57,6 +56,9 @@ PARAMETER_RANGES: dict[str, tuple[type | None, float, float]] = {
     "min_samples_leaf": (int, 1, 10_000_000),
     "lmnn_max_iter": (int, 0, 100_000),
     "refresh": (int, 1, 100_000),
+    "impostors": (int, 1, 10_000),
+    "batch": (int, 1, 100_000_000),  # None: every example an anchor
+    "batch_rounds": (int, 1, 10_000),
     "random_state": (int, 0, 2**32 - 1),
     "init": (None, 0, 0),
     "linear": (None, 0, 0),
@@ -75,45 +77,6 @@ _ARRAY_KEYS = {
         "tree_value",
     },
 }
-
-
-def _header(metric: Metric) -> dict[str, Any]:
-    params = metric.get_params(deep=False)
-    if params.get("blocks") is not None:
-        params["blocks"] = [int(b) for b in params["blocks"]]
-    sizes = metric.block_sizes
-    return {
-        "format": FORMAT,
-        "version": VERSION,
-        "kind": metric.name,
-        "params": params,
-        "block_sizes": None if sizes is None else [int(s) for s in sizes],
-    }
-
-
-def _plain(value: Any) -> Any:
-    """numpy scalars in parameters as plain JSON numbers."""
-    if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(f"parameter value {value!r} cannot be saved")
-
-
-def metric_to_bytes(metric: Metric) -> bytes:
-    """The npz content of ``metric`` (a learned metric must be fitted)."""
-    if metric.block_sizes is None and metric._needs_fit:
-        raise RuntimeError(f"{type(metric).__name__} is not fitted; nothing to save")
-    header = json.dumps(_header(metric), sort_keys=True, default=_plain).encode("utf-8")
-    arrays = metric._arrays() if metric.block_sizes is not None else {}
-    buffer = io.BytesIO()
-    np.savez_compressed(buffer, header=np.frombuffer(header, dtype=np.uint8), **arrays)
-    return buffer.getvalue()
-
-
-def save_metric(metric: Metric, path: str | Path) -> Path:
-    """Write ``metric`` to ``path``; returns the path."""
-    path = Path(path)
-    path.write_bytes(metric_to_bytes(metric))
-    return path
 
 
 def _array_bytes(archive: zipfile.ZipFile, member: str, where: str) -> int:
@@ -256,7 +219,7 @@ def check_parameters(params: dict[str, Any], where: str) -> None:
         if key not in PARAMETER_RANGES:
             continue  # an unknown name is refused by the metric's constructor
         kind, low, high = PARAMETER_RANGES[key]
-        if value is None and (kind is None or key == "margin"):
+        if value is None and (kind is None or key in ("margin", "batch")):
             continue
         if kind is None:
             raise InputError(f"{where}: parameter '{key}' cannot be stored in a file")
@@ -288,8 +251,8 @@ def _check_map(arrays: dict[str, np.ndarray], where: str) -> None:
 
 def load_metric(source: str | Path | bytes) -> Metric:
     """A metric from a saved file (path) or its bytes; `InputError` if it is not one."""
-    from teachbot.metrics import make_metric
     from teachbot.metrics.baselines import BASELINE_NAMES
+    from teachbot.metrics.registry import make_metric
 
     where = "metric data" if isinstance(source, bytes | bytearray | memoryview) else str(source)
     arrays = _read_archive(source)
@@ -326,3 +289,6 @@ def load_metric(source: str | Path | bytes) -> Metric:
     except (InputError, ValueError, TypeError, IndexError) as exc:
         raise InputError(f"{where}: {exc}") from None
     return metric
+
+
+__all__ = ["FORMAT", "VERSION", "load_metric", "metric_to_bytes", "save_metric"]

@@ -11,6 +11,7 @@ blocked exact search, so a round costs about N · (k + impostors) pair distances
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, Self
 
 import numpy as np
@@ -178,11 +179,7 @@ class LMNN(Metric):
             else:
                 L0 = initial_map(self.init, X.shape[1])
                 targets = find_targets(X @ L0.T, labels, self.k)
-            self.L_, self.n_iter_, self.loss_ = fit_linear_lmnn(
-                X,
-                labels,
-                targets,
-                L0,
+            schedule = Schedule(
                 self.margin,
                 self.push_weight,
                 self.max_iter,
@@ -193,6 +190,7 @@ class LMNN(Metric):
                 self.batch,
                 self.batch_rounds,
             )
+            self.L_, self.n_iter_, self.loss_ = fit_linear_lmnn(X, labels, targets, L0, schedule)
         return self
 
     def get_params(self, deep: bool = True) -> dict[str, Any]:
@@ -234,31 +232,41 @@ def initial_map(init: Any, n_features: int) -> np.ndarray:
     return L0
 
 
+@dataclass(frozen=True)
+class Schedule:
+    """The LMNN loss's settings and the optimiser's budget (LMNN and χ²-LMNN alike).
+
+    ``prior_strength`` = s > 0 adds s · T · ‖L − L0‖² / ‖L0‖² (T target pairs of the
+    round), a pull of the map towards where it started; ``impostors``: candidate impostors
+    per example; ``batch``: anchors per round and ``batch_rounds`` the rounds of a fit with
+    sampled anchors (see `LMNN`; χ²-LMNN uses neither).
+    """
+
+    margin: float
+    push_weight: float
+    max_iter: int
+    max_outer: int
+    slack: float
+    prior_strength: float = 0.0
+    impostors: int = IMPOSTORS
+    batch: int | None = None
+    batch_rounds: int = BATCH_ROUNDS
+
+
 def fit_linear_lmnn(
-    X: np.ndarray,
-    labels: Labels,
-    targets: Targets,
-    L0: np.ndarray,
-    margin: float,
-    push_weight: float,
-    max_iter: int,
-    max_outer: int,
-    slack: float,
-    prior_strength: float = 0.0,
-    impostors: int = IMPOSTORS,
-    batch: int | None = None,
-    batch_rounds: int = BATCH_ROUNDS,
+    X: np.ndarray, labels: Labels, targets: Targets, L0: np.ndarray, schedule: Schedule
 ) -> tuple[np.ndarray, int, float]:
     """Minimise the LMNN loss over a linear map, starting from ``L0``.
 
-    ``prior_strength`` = s > 0 adds s · T · ‖L − L0‖² / ‖L0‖² (Frobenius, T target pairs
-    of the round), a pull of L towards where it started (see `LMNN`); ``batch``: anchors
-    per round (see `LMNN`).
+    ``schedule``: the loss's settings and the budget, with ``prior_strength`` (a pull of L
+    towards where it started) and ``batch`` (anchors per round); see `Schedule`, `LMNN`.
 
     Returns
     -------
     L, iterations, loss
     """
+    margin, max_iter, max_outer = schedule.margin, schedule.max_iter, schedule.max_outer
+    batch = schedule.batch
     L = L0.copy()
     shape = L.shape
     iterations = 0
@@ -268,7 +276,7 @@ def fit_linear_lmnn(
     anchors = np.unique(targets.i)
     sampled = batch is not None and len(anchors) > batch
     if sampled:
-        max_outer = min(max_outer, batch_rounds)
+        max_outer = min(max_outer, schedule.batch_rounds)
     rng = np.random.default_rng(0)
 
     def round_targets() -> Targets:
@@ -277,35 +285,14 @@ def fit_linear_lmnn(
         keep = np.isin(targets.i, rng.choice(anchors, batch, replace=False))
         return Targets(targets.i[keep], targets.j[keep])
 
-    def candidates(L: np.ndarray, tg: Targets) -> tuple[np.ndarray, TripletSet]:
-        """The rows the round's triplets touch, and the triplets in those rows' numbering."""
-        Z = X @ L.T
-        reach = target_distances(Z, tg) + margin + slack
-        p, imp = impostor_triplets(Z, labels, tg, reach, impostors)
-        rows = np.unique(np.concatenate([tg.i, tg.j, imp]))
-        local = Targets(np.searchsorted(rows, tg.i), np.searchsorted(rows, tg.j))
-        return rows, TripletSet(local, p, np.searchsorted(rows, imp), len(rows))
-
-    def objective(
-        flat: np.ndarray, triplets: TripletSet, Xr: np.ndarray, penalty: float
-    ) -> tuple[float, np.ndarray]:
-        M = flat.reshape(shape)
-        loss, grad_z = triplets.euclidean(Xr @ M.T, margin, push_weight)
-        grad = grad_z.T @ Xr
-        if penalty > 0:
-            change = M - L0
-            loss += penalty * float(np.sum(change**2))
-            grad = grad + 2.0 * penalty * change
-        return loss, grad.ravel()
-
-    scale = prior_strength / max(float(np.sum(L0**2)), 1e-300)
+    scale = schedule.prior_strength / max(float(np.sum(L0**2)), 1e-300)
     tg = round_targets()
-    rows, triplets = candidates(L, tg)
+    rows, triplets = _candidates(X, labels, L, tg, schedule)
     for round_number in range(max_outer):
         result = minimize(
-            objective,
+            _objective,
             L.ravel(),
-            args=(triplets, X[rows], scale * tg.count),
+            args=(triplets, X[rows], scale * tg.count, L0, schedule),
             jac=True,
             method="L-BFGS-B",
             options={"maxiter": max_iter},
@@ -316,11 +303,11 @@ def fit_linear_lmnn(
         if sampled:
             if round_number + 1 < max_outer:
                 tg = round_targets()
-                rows, triplets = candidates(L, tg)
+                rows, triplets = _candidates(X, labels, L, tg, schedule)
             continue
         # Done when no triplet outside the candidate set violates the margin now; the
         # same search (with slack) gives the next round's candidates otherwise.
-        following_rows, following = candidates(L, tg)
+        following_rows, following = _candidates(X, labels, L, tg, schedule)
         Z = X[following_rows] @ L.T
         d = following.weights_distances(Z)
         violating = d[following.impostor_pos] < d[following.target_pos][following.p] + margin
@@ -331,3 +318,34 @@ def fit_linear_lmnn(
         if same:
             break
     return L, iterations, loss
+
+
+def _candidates(
+    X: np.ndarray, labels: Labels, L: np.ndarray, tg: Targets, schedule: Schedule
+) -> tuple[np.ndarray, TripletSet]:
+    """The rows the round's triplets touch, and the triplets in those rows' numbering."""
+    Z = X @ L.T
+    reach = target_distances(Z, tg) + schedule.margin + schedule.slack
+    p, imp = impostor_triplets(Z, labels, tg, reach, schedule.impostors)
+    rows = np.unique(np.concatenate([tg.i, tg.j, imp]))
+    local = Targets(np.searchsorted(rows, tg.i), np.searchsorted(rows, tg.j))
+    return rows, TripletSet(local, p, np.searchsorted(rows, imp), len(rows))
+
+
+def _objective(
+    flat: np.ndarray,
+    triplets: TripletSet,
+    Xr: np.ndarray,
+    penalty: float,
+    L0: np.ndarray,
+    schedule: Schedule,
+) -> tuple[float, np.ndarray]:
+    """The round's loss at the map ``flat`` and its gradient, plus the pull towards ``L0``."""
+    M = flat.reshape(L0.shape)
+    loss, grad_z = triplets.euclidean(Xr @ M.T, schedule.margin, schedule.push_weight)
+    grad = grad_z.T @ Xr
+    if penalty > 0:
+        change = M - L0
+        loss += penalty * float(np.sum(change**2))
+        grad = grad + 2.0 * penalty * change
+    return loss, grad.ravel()

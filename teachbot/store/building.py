@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import fcntl
 import os
+import tempfile
 from collections.abc import Callable, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -25,6 +26,7 @@ from teachbot.descriptor import DEFAULT_PRESET
 from teachbot.geometry import DEFAULT_LEAF
 from teachbot.scene import Scene
 from teachbot.store.database import Store
+from teachbot.store.location import ServerLocation
 
 Progress = Callable[[str], None] | None
 PRIOR_KIND = "lmnn"
@@ -158,3 +160,31 @@ def ensure_default_database(
             raise
         # Safe to remove while still holding it: a waiter re-checks that the file exists.
         lock_path.unlink(missing_ok=True)
+
+
+def build_default_on_server(connection: Any, location: ServerLocation, progress: Progress) -> None:
+    """First use of an empty server database: build the default knowledge base into it.
+
+    The default database is built as for a file (`build_default_database`, or
+    `server.default_builder`) into a temporary SQLite file, then copied in verbatim with
+    the schema in one transaction (`server.initialise`).  Of several clients starting at
+    once, the others wait on the build lock and then find it built.  `teachbot.store` sets
+    `Store.default_server_builder` to this.
+    """
+    from teachbot.store import server
+    from teachbot.store.copying import copy_rows
+
+    builder = server.default_builder or build_default_database
+
+    def fill(target) -> None:
+        _say(progress, f"creating the default database in {location} (first use)")
+        with tempfile.TemporaryDirectory(prefix="teachbot-build-") as folder:
+            built = Path(folder) / "default.sqlite"
+            builder(built, progress)
+            with Store.open(built, create=False) as source:
+                copy_rows(source, target)
+
+    try:
+        server.initialise(connection, location, Store, fill)
+    except server.NotEmpty:
+        return

@@ -173,7 +173,9 @@ def _copy_to_server(source: Store, location: ServerLocation) -> dict[str, int]:
 
     connection = server.connect(location)
     try:
-        return server.initialise(connection, location, lambda target: copy_rows(source, target))
+        return server.initialise(
+            connection, location, Store, lambda target: copy_rows(source, target)
+        )
     finally:
         connection.close()
 

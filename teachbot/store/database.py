@@ -24,7 +24,7 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
@@ -145,6 +145,14 @@ class Store:
 
     # ------------------------------------------------------------------ opening
 
+    # ``builder(path, progress=...)`` makes a missing database file; `teachbot.store` sets
+    # it to `building.ensure_default_database` (the builder uses `Store`, so this module
+    # does not import it).
+    default_builder: ClassVar[Callable[..., None] | None] = None
+    # ``builder(connection, location, progress)`` fills an empty server database with the
+    # default knowledge base; `teachbot.store` sets it to `building.build_default_on_server`.
+    default_server_builder: ClassVar[Callable[..., None] | None] = None
+
     @classmethod
     def open(cls, path: str | Path | ServerLocation, create: bool = True, progress=None) -> Store:
         """Open a database, creating the default one when the file does not exist.
@@ -179,9 +187,9 @@ class Store:
             if not create:
                 raise InputError(f"no database at {path}")
             sqlite_files.check_creatable(path)
-            from teachbot.store.building import ensure_default_database
-
-            ensure_default_database(path, progress=progress)
+            if cls.default_builder is None:
+                raise RuntimeError("no builder of the default database (import teachbot.store)")
+            cls.default_builder(path, progress=progress)
         return cls._open_existing(path)
 
     @classmethod
@@ -215,7 +223,9 @@ class Store:
             if server.inspect(connection, location) == "empty":
                 if not create:
                     raise InputError(f"no teachbot database at {location} (it is empty)")
-                server.build_default(connection, location, progress)
+                if cls.default_server_builder is None:
+                    raise RuntimeError("no builder of the default database (import teachbot.store)")
+                cls.default_server_builder(connection, location, progress)
                 server.inspect(connection, location)
             server.migrate(connection)
         except BaseException:
@@ -238,7 +248,7 @@ class Store:
 
             connection = server.connect(location)
             try:
-                server.initialise(connection, location)
+                server.initialise(connection, location, cls)
             except BaseException:
                 connection.close()
                 raise
@@ -769,14 +779,26 @@ class Store:
         with self._lock:
             cursor = self.connection.execute(
                 "SELECT id, metric_id, reference_model, object_model, pose, loss, collision_free,"
-                " score, created, scene_id FROM results WHERE session_id = ? ORDER BY id",
+                " score, created, scene_id, search_options FROM results"
+                " WHERE session_id = ? ORDER BY id",
                 (session_id,),
             )
             names = [d[0] for d in cursor.description]
             rows = [dict(zip(names, row, strict=True)) for row in cursor.fetchall()]
         for row in rows:
             row["pose"] = json.loads(row["pose"])
+            row["search_options"] = _json_or_none(row["search_options"])
             row["collision_free"] = (
                 None if row["collision_free"] is None else bool(row["collision_free"])
             )
         return rows
+
+
+def _json_or_none(text: str | None) -> Any:
+    """A stored JSON value; None when absent or unreadable (review shows "not recorded")."""
+    if text is None:
+        return None
+    try:
+        return json.loads(text)
+    except ValueError:
+        return None

@@ -7,8 +7,10 @@ messages, logs and ``--json`` output, and only `ServerLocation.url` holds what w
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import ClassVar
 from urllib.parse import parse_qsl, urlencode, urlsplit, urlunsplit
 
 from teachbot.errors import InputError
@@ -54,11 +56,15 @@ class ServerLocation:
     def __repr__(self) -> str:
         return f"ServerLocation({str(self)!r})"
 
+    # ``probe(location)``: whether the server database holds a knowledge base; `teachbot.store`
+    # sets it to `server.holds_knowledge_base` (the server module sits above this one).
+    probe: ClassVar[Callable[[ServerLocation], bool] | None] = None
+
     def exists(self) -> bool:
         """Whether the server database holds a teachbot knowledge base already."""
-        from teachbot.store.server import holds_knowledge_base
-
-        return holds_knowledge_base(self)
+        if ServerLocation.probe is None:
+            raise RuntimeError("no server probe (import teachbot.store)")
+        return ServerLocation.probe(self)
 
 
 Location = Path | ServerLocation

@@ -347,8 +347,8 @@ def _merge_session_rows(store: Store, other: Store, session_map, scene_map, metr
         for r in _rows(other, "SELECT * FROM results WHERE session_id = ? ORDER BY id", (old_id,)):
             store.execute(
                 "INSERT INTO results(session_id, metric_id, reference_model, object_model, pose,"
-                " loss, collision_free, score, created, scene_id)"
-                " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                " loss, collision_free, score, created, scene_id, search_options)"
+                " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (
                     new_id,
                     metric_map.get(r["metric_id"]),
@@ -360,6 +360,7 @@ def _merge_session_rows(store: Store, other: Store, session_map, scene_map, metr
                     r["score"],
                     r["created"],
                     scene_map.get(r.get("scene_id")),  # the scored placement's scene
+                    r.get("search_options"),
                 ),
             )
 

@@ -126,18 +126,9 @@ def retrain(
     ids, X, labels = labelled_set(store, preset)
     if len(ids) < 2 * K_NEIGHBOURS:
         raise InputError(f"the database holds {len(ids)} labelled scenes: too few to retrain")
-    order = np.random.default_rng(seed).permutation(len(ids))
-    test_count = max(1, round(TEST_FRACTION * len(ids)))
-    test, train = np.sort(order[:test_count]), np.sort(order[test_count:])
+    test, train = _split(len(ids), seed)
     train_labels = labels.subset(train)
-
-    relations = store.scene_relations(ids)
-    both = np.concatenate([test, train])
-    similar = _similar(labels.subset(both), [relations[t] for t in both])
-
-    def held_out(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # test row a, train row b
-        return similar(a, b + len(test))
-
+    held_out = _held_out_similarity(store, ids, labels, test, train)
     say(f"scoring the current prior on {len(test)} held-out scenes")
     before = knn_success(previous, X[train], X[test], held_out)
     say(f"fitting {method} on {len(train)} of {len(ids)} labelled scenes")
@@ -161,11 +152,7 @@ def retrain(
             "labelled_scenes": len(ids),
         },
     }
-    earlier = previous_info.training or {}
-    report["grew"] = {
-        key: trained_on[key] - earlier[key] if key in earlier else None
-        for key in ("scenes", "labels")
-    }
+    report["grew"] = _growth(trained_on, previous_info.training or {})
     if kept == "old":
         say(f"kept the current prior: held-out 5-NN success {before:.1%} ≥ new {after:.1%}")
         report["prior"] = report["previous_prior"]
@@ -177,20 +164,58 @@ def retrain(
         final,
         prior=True,
         preset=preset,
-        note=(
-            f"retrained from {trained_on['scenes']} scenes and {trained_on['labels']} labels"
-            f"; held-out 5-NN {after:.3f} (previous {before:.3f})"
-            + ("; forced" if force and after <= before else "")
-        ),
+        note=_note(trained_on, before, after, force),
         training={"scenes": trained_on["scenes"], "labels": trained_on["labels"]},
     )
-    sample = X[: min(len(X), 20)]
     report["prior"] = _describe(store.metric_info(prior_id))
-    report["prior_changed"] = bool(
+    report["prior_changed"] = _changed(previous, final, X)
+    return report
+
+
+def _split(count: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """(test, train) positions of ``count`` labelled scenes: a seeded `TEST_FRACTION` split."""
+    order = np.random.default_rng(seed).permutation(count)
+    test_count = max(1, round(TEST_FRACTION * count))
+    return np.sort(order[:test_count]), np.sort(order[test_count:])
+
+
+def _held_out_similarity(
+    store: Store, ids: list[int], labels: Any, test: np.ndarray, train: np.ndarray
+) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    """``similar(a, b)`` of held-out row a (of ``test``) and training row b (of ``train``)."""
+    relations = store.scene_relations(ids)
+    both = np.concatenate([test, train])
+    similar = _similar(labels.subset(both), [relations[t] for t in both])
+
+    def held_out(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # test row a, train row b
+        return similar(a, b + len(test))
+
+    return held_out
+
+
+def _growth(trained_on: dict[str, Any], earlier: dict[str, Any]) -> dict[str, int | None]:
+    """How many more scenes and labels than the previous prior was trained on (if known)."""
+    return {
+        key: trained_on[key] - earlier[key] if key in earlier else None
+        for key in ("scenes", "labels")
+    }
+
+
+def _note(trained_on: dict[str, Any], before: float, after: float, force: bool) -> str:
+    return (
+        f"retrained from {trained_on['scenes']} scenes and {trained_on['labels']} labels"
+        f"; held-out 5-NN {after:.3f} (previous {before:.3f})"
+        + ("; forced" if force and after <= before else "")
+    )
+
+
+def _changed(previous: Any, final: Any, X: np.ndarray) -> bool:
+    """Whether the new prior is another kind, or measures the first scenes differently."""
+    sample = X[: min(len(X), 20)]
+    return bool(
         previous.name != final.name
         or not np.allclose(previous.pairwise(sample), final.pairwise(sample))
     )
-    return report
 
 
 def _describe(info) -> dict[str, Any]:

@@ -16,6 +16,7 @@ from typing import Any
 
 from teachbot.errors import InputError
 from teachbot.geometry import Pose, load_model
+from teachbot.imitation import SearchOptions, options_summary
 from teachbot.scene import Placement, Scene
 from teachbot.teaching import EPS_STAR_PERCENT, TeachingSession
 from teachbot.text import plain_text
@@ -287,6 +288,7 @@ class TeachBackend:
                 f" {plain_text(model_name(result['reference_model']))}:"
                 f" loss {result['loss']:.3f}, {score}"
             )
+            lines.append(f"searched with {options_summary(result['search_options'])}")
         placed = report.get("placements", [])
         if placed:
             labels = sum(sum(p["labels"].values()) for p in placed)
@@ -420,7 +422,7 @@ class TeachBackend:
         session: TeachingSession,
         reference_spec: str,
         object_spec: str,
-        search_options: dict[str, Any],
+        search_options: SearchOptions | None,
         progress: Callable[[int, int], None] | None = None,
         cancel: threading.Event | None = None,
         stage: Callable[[Any], None] | None = None,
@@ -431,10 +433,9 @@ class TeachBackend:
         """
         reference = load_model(reference_spec)
         obj = load_model(object_spec)
-        options = dict(search_options)
-        if stage is not None:
-            options["stage"] = stage
-        search = session.imitate(reference, obj, progress=progress, cancel=cancel, **options)
+        search = session.imitate(
+            reference, obj, search_options, progress=progress, cancel=cancel, stage=stage
+        )
         if search.best is None:
             return Placed(search, None, None, reference_spec, object_spec)
         scene, summary = self.candidate_view(session, reference_spec, object_spec, search.best)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import threading
 
-from teachbot.imitation import SearchStage, search_pose
+from teachbot.imitation import SearchOptions, SearchStage, search_pose
 from tests.imitation.helpers import COARSE
 
 
@@ -15,11 +15,7 @@ def test_stages_name_every_phase_in_order(box, cylinder, euclidean, on_top_descr
         euclidean,
         box,
         cylinder,
-        grid=COARSE,
-        rotations=4,
-        top=3,
-        upright_yaws=2,
-        require_support=True,
+        SearchOptions(grid=COARSE, rotations=4, top=3, upright_yaws=2, require_support=True),
         stage=stages.append,
     )
     phases = [s.phase for s in stages]
@@ -47,11 +43,7 @@ def test_cancel_stops_the_feasibility_walk_at_the_next_pose(
         euclidean,
         box,
         cylinder,
-        grid=COARSE,
-        rotations=4,
-        top=50,
-        upright_yaws=2,
-        require_support=True,
+        SearchOptions(grid=COARSE, rotations=4, top=50, upright_yaws=2, require_support=True),
         cancel=cancel,
         stage=stage,
     )

@@ -11,7 +11,7 @@ import pytest
 
 from teachbot.cli import main
 from teachbot.errors import InputError
-from teachbot.imitation import Grid
+from teachbot.imitation import Grid, SearchOptions
 from teachbot.metrics import DISPLAY_NAMES, METRIC_NAMES
 from teachbot.store import Store
 from teachbot.study import Study, plan_placements, score_statistics, study_report
@@ -20,7 +20,9 @@ from teachbot.tui.screens.study import StudyApp, StudyReportScreen, StudyScreen
 from tests.interactive.conftest import RELATION
 
 METHODS = ("euclidean", "chi2", "lmnn")
-FAST_SEARCH = {"grid": Grid(step=0.05), "rotations": 2, "require_support": True}
+FAST_SEARCH = SearchOptions(
+    grid=Grid(step=0.05), rotations=2, require_support=True, match_tilt=True
+)
 NAMES = {*METRIC_NAMES, *DISPLAY_NAMES.values(), "metric"}
 
 

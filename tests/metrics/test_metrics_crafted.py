@@ -147,3 +147,15 @@ def test_crafted_file_on_disk_names_the_file(tmp_path):
     with pytest.raises(InputError, match=str(path)) as info:
         load_metric(path)
     assert "'k'" in str(info.value)
+
+
+@pytest.mark.parametrize(
+    "params",
+    [{"impostors": 0}, {"impostors": 10**9}, {"batch": -3}, {"batch_rounds": 0}],
+)
+def test_fit_schedule_parameters_of_a_saved_metric_are_bounded(params):
+    from teachbot.metrics.io import check_parameters
+
+    with pytest.raises(InputError, match="must be"):
+        check_parameters(params, "crafted.npz")
+    check_parameters({"batch": None, "impostors": 50, "batch_rounds": 3}, "ok.npz")

@@ -291,9 +291,9 @@ def test_an_old_server_schema_is_migrated(server_location):
     finally:
         connection.close()
     with Store.open(server_location, create=False) as store:
-        assert store.schema_version == SCHEMA_VERSION == 4
+        assert store.schema_version == SCHEMA_VERSION == 5
         versions = store.query("SELECT version FROM migrations ORDER BY version")
-        assert versions == [(1,), (2,), (3,), (4,)]
+        assert versions == [(1,), (2,), (3,), (4,), (5,)]
         columns = store.query(
             "SELECT column_name FROM information_schema.columns"
             " WHERE table_schema = current_schema() AND table_name = 'metrics'"
@@ -304,3 +304,4 @@ def test_an_old_server_schema_is_migrated(server_location):
             " WHERE table_schema = current_schema() AND table_name = 'results'"
         )
         assert ("scene_id",) in columns  # issue 16: scored placements as scenes
+        assert ("search_options",) in columns

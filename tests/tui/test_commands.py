@@ -19,7 +19,7 @@ def finished_session(store: Store, relation: str = "high above", scenes=None) ->
         session.answer(True)
     session.decide()
     session.imitate(
-        load_model("builtin:tui_small_box"), load_model("builtin:tui_cup"), **SEARCH_OPTIONS
+        load_model("builtin:tui_small_box"), load_model("builtin:tui_cup"), SEARCH_OPTIONS
     )
     session.score(1.0)
     session.finish()
