@@ -33,7 +33,6 @@ from __future__ import annotations
 import json
 import uuid
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -43,6 +42,17 @@ from teachbot.geometry import DEFAULT_LEAF, ObjectModel
 from teachbot.scene import Scene
 from teachbot.store import Store
 from teachbot.store.schema import now
+from teachbot.teaching_delete import Deleted, delete_session
+from teachbot.teaching_demos import (
+    content_hash,
+    demo_relations,
+    describe_demos,
+    distinct_demos,
+    identical_scene_ids,
+    nearest_queries,
+    reusable_scenes,
+    reused_scenes,
+)
 from teachbot.teaching_records import (
     ANSWERS_FROM_DB,
     SKIPPED,
@@ -60,6 +70,7 @@ from teachbot.teaching_rules import (
     local_similarity,
     round_robin,
 )
+from teachbot.teaching_view import SessionView
 
 __all__ = [
     "EPS_STAR_PERCENT",
@@ -67,12 +78,19 @@ __all__ = [
     "SCORES",
     "SKIPPED",
     "Decision",
+    "Deleted",
     "Query",
+    "SessionView",
     "Summary",
     "TeachingSession",
+    "content_hash",
+    "delete_session",
+    "demo_relations",
+    "identical_scene_ids",
     "implied_labels",
     "keeps_prior",
     "local_similarity",
+    "reusable_scenes",
     "round_robin",
 ]
 
@@ -84,67 +102,31 @@ def _fit_local_metric(prior: Any, X: np.ndarray, Y: np.ndarray) -> Any:
     return fit_local_metric(prior, X, Y)
 
 
-# --------------------------------------------------------------------------- identical scenes
-
-
-def content_hash(scene: Scene) -> str:
-    """The scene's content hash as the store keeps it (mesh paths made absolute)."""
-    from pathlib import Path
-
-    from teachbot.geometry import BUILTIN_PREFIX
-    from teachbot.scene import Placement
-    from teachbot.store.database import scene_content_hash
-
-    def stored(placement: Placement) -> Placement:
-        model = placement.model
-        if not model.startswith(BUILTIN_PREFIX) and scene.base_dir is not None:
-            model = str((Path(scene.base_dir) / model).resolve())
-        elif not model.startswith(BUILTIN_PREFIX) and Path(model).is_absolute():
-            model = str(Path(model).resolve())
-        return Placement(model, placement.pose)
-
-    return scene_content_hash(Scene(scene.name, stored(scene.reference), stored(scene.object)))
-
-
-def identical_scene_ids(store: Store, hashes: Sequence[str]) -> dict[int, str]:
-    """Stored scenes whose content hash is one of ``hashes``: id → its hash."""
-    found: dict[int, str] = {}
-    for value in set(hashes):
-        for row in store.query("SELECT id FROM scenes WHERE content_hash = ?", (value,)):
-            found[row[0]] = value
-    return found
-
-
-def reusable_scenes(store: Store, hashes: Sequence[str], relation: str) -> dict[str, int]:
-    """Stored scenes identical to a demo and of the same relation: hash → the oldest's id.
-
-    Teaching the same demo set twice reuses its scenes instead of storing copies.
-    """
-    reuse: dict[str, int] = {}
-    for value in set(hashes):
-        rows = store.query(
-            "SELECT id FROM scenes WHERE content_hash = ? AND relation = ? ORDER BY id",
-            (value, relation),
-        )
-        if rows:
-            reuse[value] = rows[0][0]
-    return reuse
+def _checked_names(
+    relation: str, teacher: str, demos: Sequence[Scene], neighbours: int
+) -> tuple[str, str]:
+    """(relation, teacher) stripped, once the arguments of `TeachingSession.start` are valid."""
+    relation = (relation or "").strip()
+    teacher = (teacher or "").strip()
+    if not relation:
+        raise InputError("a session needs the new relation's name")
+    if not teacher:
+        raise InputError("a session needs the teacher's name")
+    if len(demos) < 1:
+        raise InputError("a session needs at least one demonstration")
+    if not isinstance(neighbours, int) or neighbours < 1:
+        raise InputError(f"neighbours per demo must be a positive integer, got {neighbours!r}")
+    return relation, teacher
 
 
 # --------------------------------------------------------------------------- the session
 
 
-class TeachingSession:
-    """A teaching session stored in a `Store`; see the module docstring for the rules."""
+class TeachingSession(SessionView):
+    """A teaching session stored in a `Store`; see the module docstring for the rules.
 
-    def __init__(self, store: Store, session_id: int) -> None:
-        self.store = store
-        self.id = int(session_id)
-        self._scenes: dict[int, Scene] = {}
-        self._metrics: dict[int, Any] = {}
-        self._row = store.session_row(self.id)
-        self._queries: list[Query] = []
-        self._reload()
+    Reading it (state, queries, counts, decision) is `teachbot.teaching_view.SessionView`'s.
+    """
 
     # ------------------------------------------------------------------ creating
 
@@ -172,59 +154,20 @@ class TeachingSession:
         descriptors : (len(demos), K), optional
             The demos' descriptors under the prior's preset, if already computed.
         leaf : voxel size of the descriptors.
+
+        Identical demos count once; stored scenes identical to a demo are never asked about,
+        and those of the relation in D are reused as the demo (`teachbot.teaching_demos`).
         """
-        relation = (relation or "").strip()
-        teacher = (teacher or "").strip()
-        if not relation:
-            raise InputError("a session needs the new relation's name")
-        if not teacher:
-            raise InputError("a session needs the teacher's name")
-        if len(demos) < 1:
-            raise InputError("a session needs at least one demonstration")
-        if not isinstance(neighbours, int) or neighbours < 1:
-            raise InputError(f"neighbours per demo must be a positive integer, got {neighbours!r}")
+        relation, teacher = _checked_names(relation, teacher, demos, neighbours)
         prior_id, prior = store.prior_metric()
         preset = store.metric_info(prior_id).preset
-        if descriptors is not None:
-            descriptors = np.asarray(descriptors, dtype=np.float64)
-            if descriptors.shape[0] != len(demos):
-                raise InputError(f"{len(demos)} demos but {descriptors.shape[0]} descriptors")
-        if descriptors is None:
-            demo_X = np.array([scene.descriptor(preset, leaf) for scene in demos])
-        else:
-            demo_X = descriptors
-        # Identical demos (same models and poses, so the same descriptor) count once.
-        hashes = [content_hash(scene) for scene in demos]
-
-        def same_as(i: int, hash_value: str, x: np.ndarray) -> bool:
-            return hashes[i] == hash_value and bool(np.allclose(demo_X[i], x))
-
-        keep = [
-            i
-            for i in range(len(demos))
-            if not any(same_as(j, hashes[i], demo_X[i]) for j in range(i))
-        ]
-        demos, hashes, demo_X = [demos[i] for i in keep], [hashes[i] for i in keep], demo_X[keep]
+        demos, hashes, demo_X = distinct_demos(
+            demos, describe_demos(demos, descriptors, preset, leaf)
+        )
         in_database = store.scene_ids(in_database=True)
-        # Stored scenes identical to a demo: never asked about (a neighbour at distance 0).
-        stored = identical_scene_ids(store, hashes)
-        same: set[int] = set()
-        if stored:
-            ids = sorted(stored)
-            for scene_id, x in zip(ids, store.descriptors(ids, preset, leaf), strict=True):
-                if any(same_as(i, stored[scene_id], x) for i in range(len(demos))):
-                    same.add(scene_id)
-        # Reused instead of stored again: identical scenes of the relation already in D (a
-        # copy of an unfinished session's demo would stay out of D when this one finishes).
-        known = set(in_database) & same
-        reuse = {h: i for h, i in reusable_scenes(store, hashes, relation).items() if i in known}
+        same, reuse = reused_scenes(store, relation, hashes, demo_X, in_database, preset, leaf)
         database = [i for i in in_database if i not in same]
-        if not database:
-            raise InputError(f"{store.path} holds no scenes to ask about")
-        X_database = store.descriptors(database, preset, leaf)
-        k = min(neighbours, len(database))
-        distances, indices = prior.kneighbors(demo_X, X_database, k)
-        order = round_robin(np.asarray(database)[indices], distances)
+        order = nearest_queries(store, prior, demo_X, database, neighbours, preset, leaf)
         with store.transaction() as db:
             session_id = db.execute(
                 "INSERT INTO sessions(uid, relation, teacher, status, started, neighbours, preset,"
@@ -255,120 +198,6 @@ class TeachingSession:
     def resume(cls, store: Store, session_id: int) -> TeachingSession:
         """The stored session, in the state it was left in."""
         return cls(store, session_id)
-
-    # ------------------------------------------------------------------ reading
-
-    def _reload(self) -> None:
-        self._row = self.store.session_row(self.id)
-        queries = []
-        for row in self.store.queries(self.id):
-            scene_id = row["scene_id"]
-            if scene_id not in self._scenes:
-                self._scenes[scene_id] = self.store.scene(scene_id)
-            queries.append(
-                Query(
-                    row["position"],
-                    row["demo_index"],
-                    scene_id,
-                    self._scenes[scene_id],
-                    row["rank"],
-                    row["distance"],
-                    ANSWERS_FROM_DB[row["answer"]],
-                )
-            )
-        self._queries = queries
-
-    @property
-    def state(self) -> str:
-        """``asking``, ``decided``, ``placed``, ``scored`` or ``finished``."""
-        return self._row["status"]
-
-    @property
-    def relation(self) -> str:
-        return self._row["relation"]
-
-    @property
-    def teacher(self) -> str:
-        return self._row["teacher"]
-
-    @property
-    def demo_ids(self) -> list[int]:
-        return list(self._row["demos"])
-
-    @property
-    def demos(self) -> list[Scene]:
-        return [self._scene(i) for i in self.demo_ids]
-
-    @property
-    def preset(self) -> str:
-        return self._row["preset"]
-
-    @property
-    def leaf(self) -> float:
-        return self._row["leaf"]
-
-    @property
-    def queries(self) -> list[Query]:
-        return list(self._queries)
-
-    @property
-    def current(self) -> Query | None:
-        """The next unanswered query in asking order (skipped ones are not unanswered)."""
-        return next((q for q in self._queries if q.answer is None), None)
-
-    @property
-    def finished_asking(self) -> bool:
-        return all(q.answer is not None for q in self._queries)
-
-    @property
-    def counts(self) -> dict[str, int]:
-        """Queries by answer: ``yes``, ``no``, ``skipped``, ``unanswered``, ``total``."""
-        answers = [q.answer for q in self._queries]
-        return {
-            "yes": sum(a is True for a in answers),
-            "no": sum(a is False for a in answers),
-            "skipped": sum(a is SKIPPED for a in answers),
-            "unanswered": sum(a is None for a in answers),
-            "total": len(answers),
-        }
-
-    @property
-    def eps_nn(self) -> float | None:
-        """ε_NN = yes / answered (skipped queries excluded); ``None`` before any answer."""
-        counts = self.counts
-        answered = counts["yes"] + counts["no"]
-        return counts["yes"] / answered if answered else None
-
-    @property
-    def decision(self) -> Decision | None:
-        if self._row["decision"] is None:
-            return None
-        use_prior = self._row["decision"] == "prior"
-        metric_id = self._row["prior_metric_id"] if use_prior else self._row["local_metric_id"]
-        return Decision(self._row["eps_nn"], use_prior, self._metric(metric_id), metric_id)
-
-    @property
-    def score_value(self) -> float | None:
-        results = self.store.results(self.id)
-        return results[-1]["score"] if results else None
-
-    def _scene(self, scene_id: int) -> Scene:
-        if scene_id not in self._scenes:
-            self._scenes[scene_id] = self.store.scene(scene_id)
-        return self._scenes[scene_id]
-
-    def _metric(self, metric_id: int) -> Any:
-        if metric_id not in self._metrics:
-            self._metrics[metric_id] = self.store.metric(metric_id)
-        return self._metrics[metric_id]
-
-    def demo_descriptors(self) -> np.ndarray:
-        """(D′, K) descriptors of the demos under the session's preset."""
-        return self.store.descriptors(self.demo_ids, self.preset, self.leaf)
-
-    def demo_tilts(self) -> list[float]:
-        """Each demo's object tilt from upright (degrees; `Scene.object_tilt`)."""
-        return [scene.object_tilt() for scene in self.store.scenes(self.demo_ids)]
 
     # ------------------------------------------------------------------ answering
 
@@ -752,111 +581,3 @@ class TeachingSession:
             self.score_value,
             counts,
         )
-
-
-# --------------------------------------------------------------------------- deleting
-
-
-@dataclass(frozen=True)
-class Deleted:
-    """What `delete_session` removed (row counts by kind)."""
-
-    session_id: int
-    relation: str
-    queries: int
-    labels: int
-    results: int
-    demos: int
-    metrics: int
-
-
-def delete_session(store: Store, session_id: int) -> Deleted:
-    """Remove a session: its queries and answers, labels, results, local metric, and the demos
-    no other session uses.  One transaction; a retrain afterwards no longer sees any of it.
-
-    A demo scene another session shows (as a demo or a query), or that another session's
-    labels use, stays (it passes to the oldest such session when it was this one's).
-    """
-    row = store.session_row(session_id)  # InputError when there is no such session
-    others = [
-        (sid, json.loads(demos))
-        for sid, demos in store.query("SELECT id, demos FROM sessions WHERE id != ?", (session_id,))
-    ]
-    own_scenes = [
-        r[0] for r in store.query("SELECT id FROM scenes WHERE session_id = ?", (session_id,))
-    ]
-    with store.transaction() as db:
-        queries = db.execute("DELETE FROM queries WHERE session_id = ?", (session_id,)).rowcount
-        db.execute("DELETE FROM answer_log WHERE session_id = ?", (session_id,))
-        labels = db.execute("DELETE FROM labels WHERE session_id = ?", (session_id,)).rowcount
-        results = db.execute("DELETE FROM results WHERE session_id = ?", (session_id,)).rowcount
-        removed = 0
-        for scene_id in own_scenes:
-            users = [sid for sid, demos in others if scene_id in demos]
-            users += [
-                r[0]
-                for r in db.execute(
-                    "SELECT session_id FROM queries WHERE scene_id = ?"
-                    " UNION SELECT session_id FROM labels WHERE scene_a = ? OR scene_b = ?",
-                    (scene_id, scene_id, scene_id),
-                ).fetchall()
-                if r[0] is not None
-            ]
-            if users:
-                db.execute("UPDATE scenes SET session_id = ? WHERE id = ?", (min(users), scene_id))
-                continue
-            db.execute("DELETE FROM descriptors WHERE scene_id = ?", (scene_id,))
-            db.execute("DELETE FROM labels WHERE scene_a = ? OR scene_b = ?", (scene_id, scene_id))
-            db.execute("DELETE FROM scenes WHERE id = ?", (scene_id,))
-            removed += 1
-        # the studies of its placements (`teachbot.study`) go with it
-        db.execute(
-            "DELETE FROM study_placements WHERE study_id IN"
-            " (SELECT id FROM studies WHERE session_id = ?)",
-            (session_id,),
-        )
-        db.execute("DELETE FROM studies WHERE session_id = ?", (session_id,))
-        db.execute("DELETE FROM sessions WHERE id = ?", (session_id,))
-        metrics = 0
-        local = row["local_metric_id"]
-        if local is not None:
-            shared = db.execute(
-                "SELECT COUNT(*) FROM sessions WHERE local_metric_id = ? OR prior_metric_id = ?",
-                (local, local),
-            ).fetchone()[0]
-            used = db.execute(
-                "SELECT COUNT(*) FROM results WHERE metric_id = ?", (local,)
-            ).fetchone()[0]
-            prior = db.execute("SELECT is_prior FROM metrics WHERE id = ?", (local,)).fetchone()
-            if not shared and not used and prior is not None and not prior[0]:
-                metrics = db.execute("DELETE FROM metrics WHERE id = ?", (local,)).rowcount
-    return Deleted(session_id, row["relation"], queries, labels, results, removed, metrics)
-
-
-# --------------------------------------------------------------------------- demo sets
-
-
-def demo_relations(
-    store: Store, demos: Sequence[Scene], k: int = 5, leaf: float = DEFAULT_LEAF
-) -> list[str | None]:
-    """What each demo looks like to the robot: the most common relation among its ``k``
-    nearest scenes of D under the prior metric (``None`` when D has no relation names).
-
-    Demos of one relation usually look alike; demos that look like different relations were
-    probably not meant to be taught together.
-    """
-    prior_id, prior = store.prior_metric()
-    preset = store.metric_info(prior_id).preset
-    database = store.scene_ids(in_database=True)
-    if not database or not demos:
-        return [None] * len(demos)
-    X = np.array([scene.descriptor(preset, leaf) for scene in demos])
-    _, indices = prior.kneighbors(
-        X, store.descriptors(database, preset, leaf), min(k, len(database))
-    )
-    relations = store.scene_relations(database)
-    looks = []
-    for row in indices:
-        names = [relations[i] for i in row if relations[i]]
-        looks.append(max(sorted(set(names)), key=names.count) if names else None)
-    return looks

@@ -25,10 +25,6 @@ CALLBACKS = {"self", "cls", "progress", "cancel"}
 
 # "module:qualified.name" -> why it may be longer than MAX_FUNCTION_LINES.
 LONG_FUNCTIONS: dict[str, str] = {
-    "teachbot.teaching:TeachingSession.start": (
-        "grew to ~100 lines with the teacher branch's identical-scene reuse (merged 17:45);"
-        " to be split with that work (validation, reuse, queries as steps)"
-    ),
     "teachbot._descriptor_kernel:pose_counts": (
         "the numba kernel: one prange loop over poses whose inner loops share registers;"
         " split into calls it would lose the SIMD layout the speed goal needs (DESIGN.md §4)"
@@ -37,17 +33,7 @@ LONG_FUNCTIONS: dict[str, str] = {
 # Left to their owners, exactly as they stand (so that fixing them shortens these lists and
 # anything new still fails): module -> why it may be longer than MAX_MODULE_LINES, and the
 # modules of an import cycle -> why it is still there.
-LONG_MODULES: dict[str, str] = {
-    "teachbot.teaching": (
-        "grew to ~780 lines with the teacher branch's identical-scene, delete and demo-set"
-        " checks (merged 17:45, after its rules and records moved out); next split: those"
-        " module functions into their own module"
-    ),
-    "teachbot.store.database": (
-        "grew to ~700 lines with issue 19's server back end (merged while issue 17 was"
-        " open); its split belongs with that work"
-    ),
-}
+LONG_MODULES: dict[str, str] = {}
 KNOWN_CYCLES: dict[frozenset[str], str] = {}
 # Modules whose functions are compiled kernels (plain arrays in, plain arrays out).
 KERNEL_MODULES = {"teachbot._descriptor_kernel"}

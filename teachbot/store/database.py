@@ -22,9 +22,8 @@ import sqlite3
 import threading
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -34,20 +33,25 @@ from teachbot.geometry import BUILTIN_PREFIX, DEFAULT_LEAF
 from teachbot.scene import Placement, Scene, scene_from_json
 from teachbot.store import schema, sqlite_files
 from teachbot.store.dialect import ServerConnection
+from teachbot.store.label_rows import LABEL_PRECEDENCE, LabelRows
 from teachbot.store.location import ServerLocation, parse_location
-from teachbot.store.schema import LABEL_SOURCES, now
+from teachbot.store.metric_rows import MetricInfo, MetricRows
+from teachbot.store.schema import now
+from teachbot.store.session_rows import SessionRows
 
-if TYPE_CHECKING:
-    from teachbot.metrics.labels import Labels
+# LABEL_PRECEDENCE and MetricInfo live with the methods they serve; importable from here too.
+__all__ = [
+    "BUSY_TIMEOUT_MS",
+    "LABEL_PRECEDENCE",
+    "MetricInfo",
+    "Store",
+    "holding",
+    "scene_content_hash",
+]
 
 BUSY_TIMEOUT_MS = 30_000
 # Fewer descriptors than this are read by id, more by one scan of the preset's rows.
 _FEW = 2000
-
-# When several sources state a label for the same pair, the first of these wins.  A teacher's
-# answer is direct evidence; dataset labels come from the dataset's own relation names; an
-# implication (yes/yes → 1, yes/no → 0 between two neighbours of one session) is the weakest.
-LABEL_PRECEDENCE = ("teacher", "dataset", "implied")
 
 
 def _load_metric(blob: bytes):
@@ -55,20 +59,6 @@ def _load_metric(blob: bytes):
     from teachbot.metrics import load_metric
 
     return load_metric(blob)
-
-
-def _metric_parameters(metric: Any) -> dict[str, Any]:
-    get_params = getattr(metric, "get_params", None)
-    if get_params is None:
-        return {}
-    params = {}
-    for key, value in get_params(deep=False).items():
-        try:
-            json.dumps(value)
-        except TypeError:
-            value = repr(value)
-        params[key] = value
-    return params
 
 
 def _round(values: Iterable[float]) -> list[float]:
@@ -111,24 +101,11 @@ def holding(purpose: str) -> Callable:
     return decorate
 
 
-@dataclass(frozen=True)
-class MetricInfo:
-    """A row of the metrics table without its blob."""
-
-    id: int
-    kind: str
-    parameters: dict[str, Any]
-    preset: str
-    is_prior: bool
-    created: str
-    note: str | None
-    training: dict[str, Any] | None = None
-
-
-class Store:
+class Store(LabelRows, MetricRows, SessionRows):
     """The teachbot database.
 
-    Use `Store.open`; a `Store` is a context manager that closes its connection.
+    Use `Store.open`; a `Store` is a context manager that closes its connection.  Its labels,
+    metrics and session readers are in `LabelRows`, `MetricRows` and `SessionRows`.
     """
 
     def __init__(self, connection: sqlite3.Connection, path: Path) -> None:
@@ -570,235 +547,11 @@ class Store:
             return np.zeros((0, size))
         return np.array([cached[i] for i in scene_ids], dtype=np.float64)
 
-    # ------------------------------------------------------------------ labels
-
-    def add_label(self, i: int, j: int, y: int, source: str, session_id: int | None = None) -> None:
-        """State y(i, j) ∈ {0, 1} from ``source``; replaces that source's earlier statement."""
-        self.add_labels([(i, j, y)], source, session_id)
-
-    def add_labels(
-        self, triples: Iterable[tuple[int, int, int]], source: str, session_id: int | None = None
-    ) -> None:
-        """Many labels of one source at once (one transaction)."""
-        if source not in LABEL_SOURCES:
-            raise ValueError(f"label source must be one of {LABEL_SOURCES}, got {source!r}")
-        rows = []
-        for i, j, y in triples:
-            if i == j:
-                continue
-            a, b = (int(i), int(j)) if i < j else (int(j), int(i))
-            if y not in (0, 1):
-                raise ValueError(f"a label is 0 or 1, got {y!r}")
-            rows.append((a, b, int(y), source, session_id))
-        with self.transaction() as db:
-            db.executemany(
-                "INSERT INTO labels(scene_a, scene_b, y, source, session_id) VALUES (?, ?, ?, ?, ?)"
-                " ON CONFLICT(scene_a, scene_b, source) DO UPDATE SET y = excluded.y,"
-                " session_id = excluded.session_id",
-                rows,
-            )
-
-    def remove_labels(
-        self, pairs: Iterable[tuple[int, int]], source: str, session_id: int | None
-    ) -> None:
-        """Withdraw labels a session stated (an undone answer)."""
-        rows = [(min(i, j), max(i, j), source, session_id) for i, j in pairs if i != j]
-        with self.transaction() as db:
-            db.executemany(
-                "DELETE FROM labels"
-                " WHERE scene_a = ? AND scene_b = ? AND source = ? AND session_id IS ?",
-                rows,
-            )
-
-    def labels(self, scene_ids: Sequence[int]) -> Labels:
-        """The labels among these scenes, sparse: label groups plus explicit pairs.
-
-        Example t of the result is ``scene_ids[t]``.  Where several sources label a pair,
-        `LABEL_PRECEDENCE` decides; a label group counts as a dataset label (an implied
-        label never overrides it, a teacher's answer does).  Never builds N×N.
-        """
-        return self.labels_and_sources(scene_ids)[0]
-
-    def labels_and_sources(self, scene_ids: Sequence[int]) -> tuple[Labels, dict[str, int]]:
-        """`labels`, and how many of its explicit pairs each source decided."""
-        from teachbot.metrics.labels import Labels  # (numba, scikit-learn) only when used
-
-        n = len(scene_ids)
-        ids = np.asarray(scene_ids, dtype=np.int64)
-        if n == 0:
-            return Labels.create(0), {}
-        top = max(self.query("SELECT COALESCE(MAX(id), 0) FROM scenes")[0][0], int(ids.max()))
-        position = np.full(top + 1, -1, dtype=np.int64)
-        position[ids] = np.arange(n)
-        group_of = dict(
-            self.query("SELECT id, label_group FROM scenes WHERE label_group IS NOT NULL")
-        )
-        names = sorted(set(group_of.values()))
-        code = {name: c for c, name in enumerate(names)}
-        groups = np.array([code[group_of[i]] if i in group_of else -1 for i in scene_ids])
-        parts = []
-        order = list(reversed(LABEL_PRECEDENCE))  # the strongest source comes last and wins
-        for rank, source in enumerate(order):
-            rows = self.query("SELECT scene_a, scene_b, y FROM labels WHERE source = ?", (source,))
-            if not rows:
-                continue
-            a, b, y = np.array(rows, dtype=np.int64).T
-            pa, pb = position[a], position[b]
-            keep = (pa >= 0) & (pb >= 0)
-            if source == "implied":  # weaker than the groups' dataset labels
-                keep &= (groups[np.maximum(pa, 0)] < 0) | (groups[np.maximum(pb, 0)] < 0)
-            parts.append(np.column_stack([pa[keep], pb[keep], y[keep], np.full(keep.sum(), rank)]))
-        if not parts:
-            return Labels.create(n, groups), {}
-        rows = np.concatenate(parts)
-        key = np.minimum(rows[:, 0], rows[:, 1]) * n + np.maximum(rows[:, 0], rows[:, 1])
-        _, last = np.unique(key[::-1], return_index=True)
-        rows = rows[len(key) - 1 - last]
-        decided = np.bincount(rows[:, 3], minlength=len(order))
-        sources = {order[r]: int(c) for r, c in enumerate(decided) if c}
-        return Labels.create(n, groups, rows[:, :3]), sources
-
-    def similarity(self, scene_ids: Sequence[int]) -> np.ndarray:
-        """Y over these scenes as an N×N matrix: 1 / 0 where labelled, NaN where not.
-
-        `labels` made dense: for small sets and tests only (50,000 scenes would be 20 GB).
-        """
-        return self.labels(scene_ids).to_dense()
-
-    def label_counts(self, scene_ids: Sequence[int]) -> dict[str, Any]:
-        """What labels these scenes carry: grouped scenes, groups, explicit pairs by source."""
-        labels, sources = self.labels_and_sources(scene_ids)
-        grouped = labels.groups >= 0
-        return {
-            "grouped_scenes": int(grouped.sum()),
-            "groups": len(np.unique(labels.groups[grouped])),
-            "pairs": labels.pair_count,
-            "pairs_by_source": sources,
-        }
-
-    # ------------------------------------------------------------------ metrics
-
-    def add_metric(
-        self,
-        metric: Any,
-        prior: bool = False,
-        preset: str = DEFAULT_PRESET,
-        note: str | None = None,
-        parameters: dict[str, Any] | None = None,
-        training: dict[str, Any] | None = None,
-    ) -> int:
-        """Store a fitted metric; ``prior=True`` makes it the prior (older priors are kept).
-
-        ``training``: what it was trained on, e.g. ``{"scenes": N, "labels": M}``.
-        """
-        parameters = _metric_parameters(metric) if parameters is None else parameters
-        with self.transaction() as db:
-            return db.execute(
-                "INSERT INTO metrics(kind, parameters, preset, blob, is_prior, created, note,"
-                " training) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
-                (
-                    metric.name,
-                    json.dumps(parameters),
-                    get_preset(preset).name,
-                    metric.to_bytes(),
-                    int(prior),
-                    now(),
-                    note,
-                    None if training is None else json.dumps(training),
-                ),
-            ).lastrowid
+    # ------------------------------------------------------------------ metrics (`MetricRows`)
 
     def metric(self, metric_id: int):
-        """The metric with this id, loaded without pickle."""
+        """The metric with this id, loaded without pickle (through the `_load_metric` hook)."""
         rows = self.query("SELECT blob FROM metrics WHERE id = ?", (metric_id,))
         if not rows:
             raise InputError(f"no metric with id {metric_id}")
         return _load_metric(bytes(rows[0][0]))
-
-    def metric_info(self, metric_id: int) -> MetricInfo:
-        rows = self.query(
-            "SELECT id, kind, parameters, preset, is_prior, created, note, training"
-            " FROM metrics WHERE id = ?",
-            (metric_id,),
-        )
-        if not rows:
-            raise InputError(f"no metric with id {metric_id}")
-        i, kind, parameters, preset, is_prior, created, note, training = rows[0]
-        training = None if training is None else json.loads(training)
-        return MetricInfo(
-            i, kind, json.loads(parameters), preset, bool(is_prior), created, note, training
-        )
-
-    def prior_metric_id(self) -> int:
-        rows = self.query("SELECT id FROM metrics WHERE is_prior = 1 ORDER BY id DESC LIMIT 1")
-        if not rows:
-            raise InputError(f"{self.path} has no prior metric; run `teachbot retrain`")
-        return rows[0][0]
-
-    def prior_metric(self) -> tuple[int, Any]:
-        """(id, metric) of the current prior: the most recently stored one."""
-        metric_id = self.prior_metric_id()
-        return metric_id, self.metric(metric_id)
-
-    def prior_history(self) -> list[MetricInfo]:
-        return [
-            self.metric_info(r[0])
-            for r in self.query("SELECT id FROM metrics WHERE is_prior = 1 ORDER BY id")
-        ]
-
-    # ------------------------------------------------------------------ sessions
-
-    def session_row(self, session_id: int) -> dict[str, Any]:
-        """A session's row as a dict (``demos`` parsed)."""
-        with self._lock:
-            cursor = self.connection.execute("SELECT * FROM sessions WHERE id = ?", (session_id,))
-            row = cursor.fetchone()
-            names = [d[0] for d in cursor.description]
-        if row is None:
-            raise InputError(f"no session with id {session_id}")
-        data = dict(zip(names, row, strict=True))
-        data["demos"] = json.loads(data["demos"])
-        return data
-
-    def session_ids(self) -> list[int]:
-        return [r[0] for r in self.query("SELECT id FROM sessions ORDER BY id")]
-
-    def queries(self, session_id: int) -> list[dict[str, Any]]:
-        """A session's queries in asking order."""
-        with self._lock:
-            cursor = self.connection.execute(
-                "SELECT position, demo_index, scene_id, rank, distance, answer, answered_at"
-                " FROM queries WHERE session_id = ? ORDER BY position",
-                (session_id,),
-            )
-            names = [d[0] for d in cursor.description]
-            return [dict(zip(names, row, strict=True)) for row in cursor.fetchall()]
-
-    def results(self, session_id: int) -> list[dict[str, Any]]:
-        """A session's imitation results, oldest first."""
-        with self._lock:
-            cursor = self.connection.execute(
-                "SELECT id, metric_id, reference_model, object_model, pose, loss, collision_free,"
-                " score, created, scene_id, search_options FROM results"
-                " WHERE session_id = ? ORDER BY id",
-                (session_id,),
-            )
-            names = [d[0] for d in cursor.description]
-            rows = [dict(zip(names, row, strict=True)) for row in cursor.fetchall()]
-        for row in rows:
-            row["pose"] = json.loads(row["pose"])
-            row["search_options"] = _json_or_none(row["search_options"])
-            row["collision_free"] = (
-                None if row["collision_free"] is None else bool(row["collision_free"])
-            )
-        return rows
-
-
-def _json_or_none(text: str | None) -> Any:
-    """A stored JSON value; None when absent or unreadable (review shows "not recorded")."""
-    if text is None:
-        return None
-    try:
-        return json.loads(text)
-    except ValueError:
-        return None
