@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from teachbot.datasets.objects import model_family
 from teachbot.descriptor import DEFAULT_PRESET, get_preset
 from teachbot.errors import InputError
 from teachbot.geometry import BUILTIN_PREFIX
@@ -106,9 +107,13 @@ class SessionRow:
 
 
 def model_name(spec: str) -> str:
-    """A model spec as a person reads it: ``builtin:cup`` → ``cup``, a path → its file name."""
+    """A model spec as a person reads it: ``builtin:cup`` → ``cup``, a path → its file name.
+
+    An instance of a family (``builtin:cup@0.91x0.91x1.12``) is named by its family: the
+    picture shows its size, and the scale factors would only crowd an 80-column card.
+    """
     if spec.startswith(BUILTIN_PREFIX):
-        return spec[len(BUILTIN_PREFIX) :]
+        return model_family(spec)
     return Path(spec).name
 
 
