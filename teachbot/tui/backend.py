@@ -361,27 +361,31 @@ class TeachBackend:
         the session's scenes (demos and neighbours) show are passed over while others of
         their kind are left.
         """
-        from teachbot.datasets.objects import object_kind
+        from teachbot.datasets.objects import model_family, object_kind
 
         specs = [f"builtin:{name}" for name in self.object_names()]
         demos = session.demos
-        # New to the session: in none of its scenes, demos or neighbours asked about.
+        # New to the session: of no family in any of its scenes, demos or neighbours asked
+        # about (a scene's objects are instances of families: builtin:cup@0.9x0.9x1.1).
         scenes = [*demos, *(q.scene for q in session.queries)]
-        used = {s.reference.model for s in scenes} | {s.object.model for s in scenes}
+        used = {model_family(s.reference.model) for s in scenes} | {
+            model_family(s.object.model) for s in scenes
+        }
 
         def pick(model: str, taken: set[str]) -> str:
             kind = object_kind(model)
+            fresh = [s for s in specs if model_family(s) not in used | taken]
             for candidates in (
-                [s for s in specs if object_kind(s) == kind and s not in used | taken],
-                [s for s in specs if s not in used | taken],
-                [s for s in specs if s not in taken],
+                [s for s in fresh if object_kind(s) == kind],
+                fresh,
+                [s for s in specs if model_family(s) not in taken],
             ):
                 if candidates:
                     return candidates[0]
             return specs[0]
 
         reference = pick(demos[0].reference.model if demos else "", set())
-        obj = pick(demos[0].object.model if demos else "", {reference})
+        obj = pick(demos[0].object.model if demos else "", {model_family(reference)})
         return reference, obj
 
     def unscored_result_line(self, session: TeachingSession) -> str | None:

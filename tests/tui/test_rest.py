@@ -169,3 +169,26 @@ async def test_nothing_is_cut_at_80x24(make_app):
         assert "…" in str(title.render()) and str(title.render()).endswith("holds")
         await press(pilot, "p")
         assert_nothing_cut(app.screen)
+
+
+def test_new_objects_are_of_families_no_scene_of_the_session_shows(db_path, monkeypatch):
+    """A demo of an instance (``builtin:mug@…``) rules out the whole family, not one spec."""
+    from types import SimpleNamespace
+
+    from teachbot.store import Store
+    from teachbot.tui.backend import TeachBackend
+
+    def scene(reference: str, obj: str) -> SimpleNamespace:
+        return SimpleNamespace(
+            reference=SimpleNamespace(model=reference), object=SimpleNamespace(model=obj)
+        )
+
+    demo = scene("builtin:cereal_box@1.100x0.900x1.050", "builtin:mug@0.938x0.902x0.829")
+    neighbour = scene("builtin:tea_box@1.057x0.797x0.661", "builtin:cup@1.000x1.000x0.900")
+    session = SimpleNamespace(demos=[demo], queries=[SimpleNamespace(scene=neighbour)])
+    with Store.open(db_path, create=False) as store:
+        backend = TeachBackend(store, demo_sets=lambda: [])
+        names = ["cereal_box", "plate", "mug", "tea_box", "cup", "shoe_box", "glass"]
+        monkeypatch.setattr(backend, "object_names", lambda: names)
+        reference, obj = backend.default_new_objects(session)
+    assert (reference, obj) == ("builtin:shoe_box", "builtin:glass")  # same kinds, new families
