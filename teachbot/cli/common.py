@@ -5,14 +5,17 @@ from __future__ import annotations
 import json
 import os
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import click
 
 from teachbot.store.location import Location, is_server_url, parse_location
 
 DEFAULT_DB = Path("sessions") / "teachbot.sqlite"
+
+T = TypeVar("T")
 
 
 def default_db_path() -> Location:
@@ -66,3 +69,22 @@ def emit_json(payload: Any) -> None:
 def info(message: str) -> None:
     """A message for the person at the terminal (stderr, so --json output stays clean)."""
     click.echo(message, err=True)
+
+
+def run_with_progress(unit: str, run: Callable[..., T]) -> T:
+    """``run(progress=..., message=...)`` under a bar counting ``unit`` on stderr.
+
+    The bar is drawn on a terminal only; messages are printed above it as plain text (they
+    may hold names from files, so no markup is read from them).
+    """
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    console = Console(stderr=True)
+    columns = (TextColumn(unit), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
+    with Progress(*columns, console=console, disable=not console.is_terminal) as bar:
+        task = bar.add_task(unit, total=None)
+        return run(
+            progress=lambda done, total: bar.update(task, completed=done, total=total),
+            message=lambda text: bar.console.print(text, markup=False, highlight=False),
+        )

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import click
 
-from teachbot.cli.common import emit_json, info, json_option, seed_option
+from teachbot.cli.common import emit_json, info, json_option, run_with_progress, seed_option
 from teachbot.errors import InputError
 
 _DEFAULT_METRICS = "euclidean,lmnn,gb-lmnn,chi2-lmnn"
@@ -104,18 +105,7 @@ def generalize(
     if plot is not None and plot.suffix.lower() not in (".png", ".svg", ".pdf"):
         raise InputError(f"--plot must end in .png, .svg or .pdf, got {plot.name}")
 
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-    console = Console(stderr=True)
-    columns = (TextColumn("runs"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
-    with Progress(*columns, console=console, disable=not console.is_terminal) as bar:
-        task = bar.add_task("runs", total=None)
-        result = run_generalize(
-            options,
-            progress=lambda done, total: bar.update(task, completed=done, total=total),
-            message=lambda text: bar.console.print(text, markup=False, highlight=False),
-        )
+    result = run_with_progress("runs", functools.partial(run_generalize, options))
     payload = result.to_json()
     if plot is not None:
         plot_generalize(result, plot)

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import functools
+
 import click
 
-from teachbot.cli.common import emit_json, json_option, seed_option
+from teachbot.cli.common import emit_json, json_option, run_with_progress, seed_option
 from teachbot.errors import InputError
 
 
@@ -46,18 +48,7 @@ def interactive(orders: int, metric_names: str | None, seed: int, as_json: bool)
             raise InputError("--metrics needs at least one metric name")
     options = InteractiveOptions(methods=methods, orders=orders, seed=seed)
 
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-    console = Console(stderr=True)
-    columns = (TextColumn("placements"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
-    with Progress(*columns, console=console, disable=not console.is_terminal) as bar:
-        task = bar.add_task("placements", total=None)
-        result = run_interactive(
-            options,
-            progress=lambda done, total: bar.update(task, completed=done, total=total),
-            message=lambda text: bar.console.print(text, markup=False, highlight=False),
-        )
+    result = run_with_progress("placements", functools.partial(run_interactive, options))
     payload = result.to_json()
     if as_json:
         emit_json(payload)

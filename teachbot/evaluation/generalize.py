@@ -38,6 +38,7 @@ from teachbot.evaluation.generalize_result import (
     feedback_gain,
     plot_generalize,
 )
+from teachbot.evaluation.running import dataset_or_default, timed_messages
 from teachbot.geometry import DEFAULT_LEAF
 from teachbot.scene import Scene
 
@@ -464,15 +465,8 @@ def run_generalize(
     options = GeneralizeOptions() if options is None else options
     started = time.perf_counter()
 
-    def say(text: str) -> None:
-        if message is not None:
-            message(f"[{time.perf_counter() - started:6.1f} s] {text}")
-
-    if dataset is None:
-        from teachbot.datasets import default_dataset
-
-        say("generating the synthetic dataset")
-        dataset = default_dataset(seed=options.seed)
+    say = timed_messages(message, started)
+    dataset = dataset_or_default(dataset, options.seed, say)
     tasks = _tasks(dataset, options, say)
     with tempfile.TemporaryDirectory(prefix="teachbot-generalize-") as tmp:
         jobs, timings = _jobs(Path(tmp), dataset, tasks, options, say)

@@ -25,6 +25,7 @@ import numpy as np
 
 from teachbot.descriptor import DEFAULT_PRESET
 from teachbot.errors import InputError
+from teachbot.evaluation.running import dataset_or_default, timed_messages
 from teachbot.geometry import DEFAULT_LEAF
 from teachbot.study import PAPER_METHODS, PAPER_TABLE_II, score_statistics
 
@@ -252,15 +253,8 @@ def run_interactive(
 
     started = time.perf_counter()
 
-    def say(text: str) -> None:
-        if message is not None:
-            message(f"[{time.perf_counter() - started:6.1f} s] {text}")
-
-    if dataset is None:
-        from teachbot.datasets import default_dataset
-
-        say("generating the synthetic dataset")
-        dataset = default_dataset(seed=options.seed)
+    say = timed_messages(message, started)
+    dataset = dataset_or_default(dataset, options.seed, say)
     X = np.asarray(dataset.descriptors(preset=options.preset, leaf=options.leaf), dtype=float)
     base = [i for i, held in enumerate(dataset.held_out) if not held]
     Y = relation_similarity([dataset.scenes[i].relation for i in base])
