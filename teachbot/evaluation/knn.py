@@ -175,7 +175,10 @@ def _same_linear_start(lmnn: Any, gb: Any) -> bool:
     a, b = lmnn.get_params(), gb.get_params()
     defaults = type(lmnn)().get_params()
     return (
-        all(a[key] == b[key] for key in ("k", "margin", "push_weight", "blocks", "impostors"))
+        all(
+            a[key] == b[key]
+            for key in ("k", "margin", "push_weight", "blocks", "impostors", "features")
+        )
         and a["max_iter"] == b["lmnn_max_iter"]
         and a.get("prior_strength", 0.0) == b.get("lmnn_prior_strength", 0.0)
         and all(a[key] == defaults[key] for key in ("max_outer", "slack", "batch", "batch_rounds"))

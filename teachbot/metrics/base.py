@@ -44,6 +44,36 @@ def as_similarity(Y: Any, n: int) -> np.ndarray:
     return array
 
 
+#: What the learned linear kinds (LMNN, GB-LMNN) learn on: ``"raw"`` the descriptor itself,
+#: ``"sqrt"`` its element-wise square root.  Every block of the descriptor is a histogram,
+#: so the Euclidean distance of square roots is the Hellinger distance of the blocks
+#: (√(Σ_blocks H²)), close kin of Bhattacharyya, and a map started at the identity starts
+#: from that distance instead of the Euclidean one.
+FEATURES: tuple[str, ...] = ("raw", "sqrt")
+
+
+def check_features(features: Any) -> None:
+    """Raise `InputError` unless ``features`` is one of `FEATURES`."""
+    if not isinstance(features, str) or features not in FEATURES:
+        raise InputError(f"features must be one of {', '.join(FEATURES)}; got {features!r}")
+
+
+def prepare_features(X: np.ndarray, features: str) -> np.ndarray:
+    """``X`` as the learned map sees it: itself (``"raw"``) or its square root (``"sqrt"``).
+
+    Raises
+    ------
+    InputError
+        ``"sqrt"`` of a negative value (the descriptors are histograms, never negative).
+    """
+    check_features(features)
+    if features == "raw":
+        return X
+    if np.any(X < 0):
+        raise InputError("features='sqrt' needs non-negative descriptors (histograms)")
+    return np.sqrt(X)
+
+
 def infer_block_sizes(dim: int, blocks: Any = None) -> tuple[int, ...]:
     """Histogram blocks of a K-dimensional descriptor.
 

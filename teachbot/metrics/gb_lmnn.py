@@ -16,10 +16,10 @@ import numpy as np
 from sklearn.tree import DecisionTreeRegressor
 
 from teachbot.errors import InputError
-from teachbot.metrics.base import Metric, as_descriptors, blas_single_thread
+from teachbot.metrics.base import Metric, as_descriptors, blas_single_thread, prepare_features
 from teachbot.metrics.baselines import euclidean_distances
 from teachbot.metrics.labels import as_labels
-from teachbot.metrics.lmnn import LMNN, check_prior_strength
+from teachbot.metrics.lmnn import LMNN, check_prior_strength, check_same_features
 from teachbot.metrics.trees import TreeEnsemble
 from teachbot.metrics.triplets import (
     IMPOSTORS,
@@ -61,6 +61,9 @@ class GBLMNN(Metric):
         s ≥ 0 of the linear start fitted without ``init``: its pull towards where it
         starts (`LMNN`'s ``prior_strength``).  With ``init``, ``prior_strength`` pulls
         the start towards the prior's map instead.
+    features : {"raw", "sqrt"}
+        What the map and the trees see: the descriptor or its square root (`LMNN`);
+        φ(x) = L f(x) + η Σ_t h_t(f(x)).  ``linear`` and ``init`` must map the same.
 
     Attributes
     ----------
@@ -91,6 +94,7 @@ class GBLMNN(Metric):
         init: GBLMNN | None = None,
         prior_strength: float = 0.0,
         lmnn_prior_strength: float = 0.0,
+        features: str = "raw",
     ) -> None:
         self.k = k
         self.margin = margin
@@ -108,6 +112,7 @@ class GBLMNN(Metric):
         self.init = init
         self.prior_strength = prior_strength
         self.lmnn_prior_strength = lmnn_prior_strength
+        self.features = features
 
     def _check_params(self) -> None:
         for label in ("n_estimators", "max_depth", "min_samples_leaf", "refresh", "impostors"):
@@ -120,6 +125,8 @@ class GBLMNN(Metric):
             raise InputError(f"learning_rate must be positive, got {self.learning_rate!r}")
         check_prior_strength(self.prior_strength)
         check_prior_strength(self.lmnn_prior_strength)
+        check_same_features(self.init, self.features)
+        check_same_features(self.linear, self.features)
 
     def fit(self, X: Any, Y: Any) -> Self:
         """Fit LMNN, then boost trees on its loss.  Returns ``self``.
@@ -127,7 +134,8 @@ class GBLMNN(Metric):
         ``Y``: `teachbot.metrics.labels.Labels`, or a dense N×N matrix of 1 / 0 / NaN.
         """
         self._check_params()
-        X = as_descriptors(X)
+        raw = as_descriptors(X)
+        X = prepare_features(raw, self.features)
         Y = as_labels(Y, len(X))
         init = self.init
         if init is not None and (
@@ -147,7 +155,8 @@ class GBLMNN(Metric):
                 prior_strength=(
                     self.prior_strength if init is not None else self.lmnn_prior_strength
                 ),
-            ).fit(X, Y)
+                features=self.features,
+            ).fit(raw, Y)
         elif getattr(linear, "L_", None) is None or linear.L_.shape[1] != X.shape[1]:
             raise InputError("linear must be an LMNN fitted on descriptors of this size")
         self.block_sizes_ = linear.block_sizes_
@@ -181,9 +190,9 @@ class GBLMNN(Metric):
         return self
 
     def transform(self, X: Any) -> np.ndarray:
-        """φ(x) = L x + η Σ_t h_t(x)."""
+        """φ(x) = L f(x) + η Σ_t h_t(f(x)), f the ``features``."""
         self._check_fitted()
-        X = as_descriptors(X, "X", self.n_features_)
+        X = prepare_features(as_descriptors(X, "X", self.n_features_), self.features)
         return X @ self.L_.T + self.trees_.predict(X)
 
     def _pairwise(self, A: np.ndarray, B: np.ndarray, blocks: tuple[int, ...]) -> np.ndarray:

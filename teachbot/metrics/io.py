@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from teachbot.errors import InputError
-from teachbot.metrics.base import Metric
+from teachbot.metrics.base import FEATURES, Metric
 from teachbot.metrics.saving import FORMAT, VERSION, metric_to_bytes, save_metric
 
 # Uncompressed bytes a metric file may expand to (a GB-LMNN with thousands of trees is
@@ -63,6 +63,9 @@ PARAMETER_RANGES: dict[str, tuple[type | None, float, float]] = {
     "init": (None, 0, 0),
     "linear": (None, 0, 0),
 }
+#: Kinds with a ``features`` parameter; a file written before it existed maps the raw
+#: descriptor and loads so (never with `make_metric`'s tuned choice).
+_FEATURE_KINDS = ("lmnn", "gb-lmnn")
 _ARRAY_KEYS = {
     "baseline": set(),
     "lmnn": {"L"},
@@ -216,6 +219,12 @@ def check_parameters(params: dict[str, Any], where: str) -> None:
             ):
                 raise InputError(f"{where}: parameter 'blocks' must be positive block sizes")
             continue
+        if key == "features":
+            if value not in FEATURES:
+                raise InputError(
+                    f"{where}: parameter 'features' must be one of {', '.join(FEATURES)}"
+                )
+            continue
         if key not in PARAMETER_RANGES:
             continue  # an unknown name is refused by the metric's constructor
         kind, low, high = PARAMETER_RANGES[key]
@@ -273,6 +282,8 @@ def load_metric(source: str | Path | bytes) -> Metric:
     _check_map(arrays, where)
     params = dict(header["params"])
     params.pop("kind", None)
+    if kind in _FEATURE_KINDS:
+        params.setdefault("features", "raw")
     check_parameters(params, where)
     try:
         metric = make_metric(kind, **params)

@@ -22,7 +22,9 @@ from teachbot.metrics.base import (
     Metric,
     as_descriptors,
     blas_single_thread,
+    check_features,
     infer_block_sizes,
+    prepare_features,
 )
 from teachbot.metrics.baselines import euclidean_distances
 from teachbot.metrics.labels import Labels, as_labels
@@ -114,6 +116,10 @@ class LMNN(Metric):
         ``init`` the prior metric, the map moves only as far as the new labels insist:
         the local metric of a teaching session, learned from a few dozen scenes, stays a
         refinement of the prior (the idea of ITML's regulariser towards a prior metric).
+    features : {"raw", "sqrt"}
+        What L maps: the descriptor x, or √x element-wise (`teachbot.metrics.base.FEATURES`:
+        started at the identity, d is then the Hellinger distance of the histograms, and
+        the map learns from there).  d(x, y) = |L f(x) − L f(y)|, f the chosen features.
 
     Attributes
     ----------
@@ -140,6 +146,7 @@ class LMNN(Metric):
         blocks: Any = None,
         init: Any = None,
         prior_strength: float = 0.0,
+        features: str = "raw",
     ) -> None:
         self.k = k
         self.margin = margin
@@ -153,6 +160,7 @@ class LMNN(Metric):
         self.blocks = blocks
         self.init = init
         self.prior_strength = prior_strength
+        self.features = features
 
     def fit(self, X: Any, Y: Any) -> Self:
         """Learn L from descriptors ``X`` (N×K) and labels ``Y``.
@@ -169,7 +177,8 @@ class LMNN(Metric):
         )
         check_prior_strength(self.prior_strength)
         check_batch(self.batch, self.batch_rounds)
-        X = as_descriptors(X)
+        check_same_features(self.init, self.features)
+        X = prepare_features(as_descriptors(X), self.features)
         labels = as_labels(Y, len(X))
         self.block_sizes_ = infer_block_sizes(X.shape[1], self.blocks)
         with blas_single_thread():
@@ -199,12 +208,12 @@ class LMNN(Metric):
         return params
 
     def transform(self, X: Any) -> np.ndarray:
-        """Map descriptors into the learned space: L x."""
+        """Map descriptors into the learned space: L f(x) (f: ``features``)."""
         self._check_fitted()
-        return as_descriptors(X, "X", self.n_features_) @ self.L_.T
+        return prepare_features(as_descriptors(X, "X", self.n_features_), self.features) @ self.L_.T
 
     def _pairwise(self, A: np.ndarray, B: np.ndarray, blocks: tuple[int, ...]) -> np.ndarray:
-        return euclidean_distances(A @ self.L_.T, B @ self.L_.T)
+        return euclidean_distances(self.transform(A), self.transform(B))
 
     def _arrays(self) -> dict[str, np.ndarray]:
         return {"L": self.L_}
@@ -215,6 +224,22 @@ class LMNN(Metric):
         if L.ndim != 2 or L.shape[1] != K or not 1 <= L.shape[0] <= K:
             raise InputError(f"L must have shape (≤{K}, {K}), got {L.shape}")
         self.L_ = L
+
+
+def check_same_features(start: Any, features: str) -> None:
+    """Raise `InputError` unless a fitted starting metric maps the same ``features``.
+
+    ``start``: ``None``, an array (taken to be a map of these features) or a fitted metric
+    (its ``features``; metrics from before the parameter existed map the raw descriptor).
+    """
+    check_features(features)
+    if start is None or isinstance(start, np.ndarray | list | tuple):
+        return
+    theirs = getattr(start, "features", "raw")
+    if theirs != features:
+        raise InputError(
+            f"the starting metric maps features={theirs!r}, this one features={features!r}"
+        )
 
 
 def initial_map(init: Any, n_features: int) -> np.ndarray:

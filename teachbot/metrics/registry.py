@@ -40,13 +40,29 @@ LEARNED: dict[str, type[Metric]] = {"lmnn": LMNN, "chi2-lmnn": Chi2LMNN, "gb-lmn
 #: Chosen for metrics that carry over to new objects: by 5-NN success on object-disjoint
 #: VALIDATION partitions (a dataset of another seed, partitions of their own seed; never
 #: the partitions `teachbot eval knn --protocol new-objects` reports), with
-#: ``benchmarks/knn_new_objects_tuning.py``.  The pull towards the start (the scaled
-#: identity; ``prior_strength``) is what bought most: LMNN fitted freely on ~130 scenes
-#: lost to Euclidean on new objects.
+#: ``benchmarks/knn_new_objects_tuning.py`` (README "Metrics" has what each choice bought).
+#: The pull towards the start (the scaled identity; ``prior_strength``) made LMNN, fitted
+#: on ~130 scenes, stop losing to Euclidean on new objects; learning on the square roots
+#: of the histograms (``features="sqrt"``: the map starts at the Hellinger distance, the
+#: best baseline, instead of the Euclidean one) added about 3 points to LMNN on new objects
+#: and 4 on random splits (validation).
 TUNED_PARAMS: dict[str, dict[str, Any]] = {
-    "lmnn": {"k": 5, "prior_strength": 10.0, "push_weight": 0.5},
+    "lmnn": {
+        "k": 5,
+        "prior_strength": 10.0,
+        "push_weight": 0.5,
+        "margin": 2.0,
+        "features": "sqrt",
+    },
     "chi2-lmnn": {"k": 5, "prior_strength": 1.0},
-    "gb-lmnn": {"k": 5, "lmnn_prior_strength": 10.0, "push_weight": 0.5},
+    "gb-lmnn": {
+        "k": 5,
+        "lmnn_prior_strength": 10.0,
+        "push_weight": 0.5,
+        "margin": 2.0,
+        "features": "sqrt",
+        "max_depth": 3,
+    },
 }
 
 
