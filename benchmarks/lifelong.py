@@ -220,12 +220,20 @@ def neighbour_retrieval(path: Path) -> dict:
 
 
 def measure(
-    scenes: int, sessions: int, out: Path | None, seed: int, keep: Path, reuse: bool = False
+    scenes: int,
+    sessions: int,
+    out: Path | None,
+    seed: int,
+    keep: Path,
+    reuse: bool = False,
+    import_from: Path | None = None,
 ) -> dict:
     folder = Path(tempfile.mkdtemp(prefix="teachbot-lifelong-", dir=keep))
     path = out if out is not None else folder / "lifelong.sqlite"
     # the database imported into a copy of this one: kept beside --out
     other = path.with_name(path.stem + "-import.sqlite") if out is not None else folder / "i.sqlite"
+    if import_from is not None:
+        other = import_from
     import_scenes = min(scenes, IMPORT_SCENES)
     if reuse:
         if not (path.exists() and other.exists()):
@@ -233,11 +241,12 @@ def measure(
         say(f"re-measuring the databases {path} and {other} of an earlier run")
         built, simulated = {}, {}
     else:
-        if path.exists() or other.exists():
+        if path.exists() or (other.exists() and import_from is None):
             raise SystemExit(f"{path} or {other} exists; choose another --out (or --reuse)")
         say(f"N = {scenes}: generating {scenes} scenes (and, alongside, {import_scenes} to import)")
         with ProcessPoolExecutor(max_workers=WORKERS) as pool:
-            build_database(pool, other, import_scenes, seed + 1, None)
+            if import_from is None:
+                build_database(pool, other, import_scenes, seed + 1, None)
             built = build_database(pool, path, scenes, seed, "lmnn")
             say(f"running {sessions} oracle sessions in {WORKERS} processes")
             simulated = simulate_sessions(pool, path, sessions, seed)
@@ -324,7 +333,25 @@ def main() -> None:
     parser.add_argument(
         "--reuse", action="store_true", help="measure the --out database of an earlier run again"
     )
+    parser.add_argument(
+        "--import-from",
+        type=Path,
+        metavar="DB",
+        help="import this existing database instead of generating one (e.g. the"
+        " -import.sqlite an earlier --out run kept)",
+    )
+    parser.add_argument(
+        "--combine",
+        type=Path,
+        nargs="+",
+        metavar="JSON",
+        help="no run: the table and exponents of the rows of earlier runs' JSON files",
+    )
     args = parser.parse_args()
+    if args.combine:
+        rows = [row for file in args.combine for row in json.loads(file.read_text())["rows"]]
+        report(sorted(rows, key=lambda r: r["scenes"]), "lifelong.json", args.as_json)
+        return
     sizes = args.scenes or list(DEFAULT_SIZES)
     if args.out is not None and len(sizes) > 1:
         parser.error("--out keeps one database: give one --scenes")
@@ -334,7 +361,13 @@ def main() -> None:
     rows = []
     for n in sizes:
         sessions = args.sessions if args.sessions is not None else n // 25
-        rows.append(measure(n, sessions, args.out, args.seed, keep, args.reuse))
+        rows.append(measure(n, sessions, args.out, args.seed, keep, args.reuse, args.import_from))
+    name = "lifelong.json" if len(sizes) > 1 else f"lifelong-{sizes[0]}.json"
+    report(rows, name, args.as_json)
+
+
+def report(rows: list[dict], name: str, as_json: bool) -> None:
+    """Write ``rows`` and their growth exponents to benchmarks/results/NAME; print them."""
     result = {
         "rows": rows,
         "exponents": exponents(rows),
@@ -342,9 +375,8 @@ def main() -> None:
     }
     results = Path(__file__).parent / "results"
     results.mkdir(exist_ok=True)
-    name = "lifelong.json" if len(sizes) > 1 else f"lifelong-{sizes[0]}.json"
     (results / name).write_text(json.dumps(result, indent=2) + "\n")
-    if args.as_json:
+    if as_json:
         print(json.dumps(result, indent=2))
         return
     header = ["scenes", "sessions", "labels", *COSTS]
