@@ -445,12 +445,25 @@ class Store(LabelRows, MetricRows, SessionRows):
         ]
 
     def scene_relations(self, scene_ids: Sequence[int]) -> list[str | None]:
-        relation = dict(self.query("SELECT id, relation FROM scenes"))
-        return [relation[i] for i in scene_ids]
+        return self._scene_column("relation", scene_ids)
 
     def scene_names(self, scene_ids: Sequence[int]) -> list[str]:
-        names = dict(self.query("SELECT id, name FROM scenes"))
-        return [names[i] for i in scene_ids]
+        return self._scene_column("name", scene_ids)
+
+    def _scene_column(self, column: str, scene_ids: Sequence[int]) -> list[Any]:
+        """One column of these scenes, in order; reads only their rows unless they are many
+        (an oracle or a query card asks for a few scenes of a lifetime's database)."""
+        wanted = list(dict.fromkeys(int(i) for i in scene_ids))
+        select = f"SELECT id, {column} FROM scenes"  # column: one of the two above
+        if len(wanted) > _FEW:
+            values = dict(self.query(select))
+        else:
+            values = {}
+            for s in range(0, len(wanted), 500):
+                part = wanted[s : s + 500]
+                marks = ", ".join("?" * len(part))
+                values.update(self.query(f"{select} WHERE id IN ({marks})", part))
+        return [values[i] for i in scene_ids]
 
     def count(self, table: str) -> int:
         if table not in schema.EXPECTED_TABLES:
