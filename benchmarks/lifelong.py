@@ -175,6 +175,22 @@ def _sessions_worker(path: Path, numbers: list[int], seed: int, relations: int) 
     return decisions
 
 
+def top_up_sessions(path: Path, sessions: int, seed: int) -> dict:
+    """Run oracle sessions on a kept database until it holds ``sessions`` (an interrupted
+    build, or a database grown further); their demos come from seeds no earlier run used."""
+    from teachbot.store import Store
+
+    with Store.open(path, create=False) as store:
+        existing = len(store.session_ids())
+    if sessions <= existing:
+        return {}
+    say(f"adding {sessions - existing} oracle sessions to the {existing} of {path}")
+    with ProcessPoolExecutor(max_workers=WORKERS) as pool:
+        simulated = simulate_sessions(pool, path, sessions - existing, seed + existing)
+    say(f"  {simulated['sessions_seconds']:.0f} s")
+    return simulated
+
+
 def timed_child(args: list[str], env: dict) -> tuple[float, float, str, float]:
     """(wall s, peak resident MB, stdout, CPU s) of ``python -m teachbot ARGS`` (wait4).
 
@@ -239,7 +255,7 @@ def measure(
         if not (path.exists() and other.exists()):
             raise SystemExit(f"--reuse needs {path} and {other} from an earlier run")
         say(f"re-measuring the databases {path} and {other} of an earlier run")
-        built, simulated = {}, {}
+        built, simulated = {}, top_up_sessions(path, sessions, seed)
     else:
         if path.exists() or (other.exists() and import_from is None):
             raise SystemExit(f"{path} or {other} exists; choose another --out (or --reuse)")
@@ -331,7 +347,10 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", action="store_true", dest="as_json")
     parser.add_argument(
-        "--reuse", action="store_true", help="measure the --out database of an earlier run again"
+        "--reuse",
+        action="store_true",
+        help="measure the --out database of an earlier run again (first adding sessions"
+        " up to --sessions, if it holds fewer)",
     )
     parser.add_argument(
         "--import-from",
