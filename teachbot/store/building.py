@@ -6,6 +6,9 @@ the same folder, which is renamed over the target only when complete.  A crash m
 leaves no half-made database, and a second process waiting on the lock opens the finished
 file instead of building again.
 
+The start screen's built-in demo sets are made from the same dataset and stored with it
+(`teachbot.store.demo_sets`), so no start has to generate the dataset again.
+
 Dataset labels are label groups: each base scene's relation is its group (similar to its
 group, dissimilar to the others), one value per scene instead of a row per pair.
 """
@@ -25,6 +28,7 @@ import numpy as np
 from teachbot.descriptor import DEFAULT_PRESET
 from teachbot.geometry import DEFAULT_LEAF
 from teachbot.scene import Scene
+from teachbot.store import demo_sets
 from teachbot.store.database import Store
 from teachbot.store.location import ServerLocation
 
@@ -119,6 +123,9 @@ def build_default_database(path: Path, progress: Progress = None, seed: int = 0)
     _say(progress, "writing the database")
     with Store.create_empty(path) as store:
         populate(store, scenes, X, prior)
+        # The start screen's demo sets come from the same dataset: made now, read at start.
+        sets = demo_sets.from_dataset(dataset)
+        demo_sets.write(store, demo_sets.fingerprint(seed=seed), sets)
 
 
 @contextmanager

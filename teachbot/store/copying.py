@@ -12,7 +12,8 @@ name and renamed), so an interrupted copy leaves nothing.
 
 `content_digest` hashes the content of every table in primary-key order (the migration
 log, whose times differ, aside): two knowledge bases with equal digests hold the same
-scenes, descriptors, labels, sessions, answers, results and metrics.
+scenes, descriptors, labels, sessions, answers, results, metrics and built-in demo sets
+(`teachbot.store.demo_sets`; a verbatim copy carries them too).
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ TABLE_KEYS: dict[str, str] = {
     "results": "id",
     "studies": "id",
     "study_placements": "study_id, position",
+    "demo_sets": "fingerprint, position",
 }
 BATCH = 5_000
 

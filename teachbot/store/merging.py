@@ -6,7 +6,9 @@ Duplicates are recognised rather than copied: a scene with the same content hash
 poses) maps to the existing scene, a session with the same uid is already here, a metric
 with the same kind and bytes is the same metric, and a label already stated by the same
 source for the same pair keeps this database's value.  Imported metrics never become the
-prior; run ``teachbot retrain`` afterwards.
+prior; run ``teachbot retrain`` afterwards.  The other database's built-in demo sets
+(`teachbot.store.demo_sets`) are not merged: this one keeps its own, made from this
+teachbot's dataset code.
 
 The other file is validated like any ``--db``, then every row of it like a row of our own
 (`teachbot.store.import_checks`), before anything is written: one bad row refuses the whole

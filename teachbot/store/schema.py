@@ -18,7 +18,7 @@ from pathlib import Path
 from teachbot.errors import InputError
 
 APPLICATION_ID = 0x54424F54  # "TBOT"
-SCHEMA_VERSION = 5
+SCHEMA_VERSION = 6
 SQLITE_MAGIC = b"SQLite format 3\x00"
 
 ANSWERS = ("yes", "no", "skipped")
@@ -165,9 +165,13 @@ def _statements(script: str) -> list[str]:
     return statements
 
 
-def _migrate_to_v1(connection: sqlite3.Connection) -> None:
-    for statement in _statements(_V1):
+def _run_script(connection: sqlite3.Connection, script: str) -> None:
+    for statement in _statements(script):
         connection.execute(statement)
+
+
+def _migrate_to_v1(connection: sqlite3.Connection) -> None:
+    _run_script(connection, _V1)
 
 
 def _migrate_to_v2(connection: sqlite3.Connection) -> None:
@@ -210,8 +214,7 @@ CREATE TABLE study_placements (
 
 
 def _migrate_to_v3(connection: sqlite3.Connection) -> None:
-    for statement in _statements(_V3):
-        connection.execute(statement)
+    _run_script(connection, _V3)
 
 
 def _migrate_to_v4(connection: sqlite3.Connection) -> None:
@@ -226,6 +229,24 @@ def _migrate_to_v5(connection: sqlite3.Connection) -> None:
     connection.execute("ALTER TABLE results ADD COLUMN search_options TEXT")
 
 
+_V6 = """
+-- The start screen's built-in demo sets (`teachbot.store.demo_sets`): made from the
+-- synthetic dataset once, read on every later start.
+CREATE TABLE demo_sets (
+    fingerprint TEXT NOT NULL,          -- what they were made from (dataset code, seed)
+    position    INTEGER NOT NULL,       -- their order on the start screen
+    relation    TEXT NOT NULL,
+    scenes      TEXT NOT NULL,          -- JSON list of teachbot-scene/1 documents
+    created     TEXT NOT NULL,
+    PRIMARY KEY (fingerprint, position)
+);
+"""
+
+
+def _migrate_to_v6(connection: sqlite3.Connection) -> None:
+    _run_script(connection, _V6)
+
+
 # version -> (description, function bringing the schema from version - 1 to version)
 MIGRATIONS: dict[int, tuple[str, Callable[[sqlite3.Connection], None]]] = {
     1: (
@@ -236,6 +257,7 @@ MIGRATIONS: dict[int, tuple[str, Callable[[sqlite3.Connection], None]]] = {
     3: ("results.scene_id (scored placements as scenes); studies", _migrate_to_v3),
     4: ("scenes.label_group: dataset relation classes without N² label rows", _migrate_to_v4),
     5: ("results.search_options: how each placement was searched", _migrate_to_v5),
+    6: ("demo_sets: the start screen's built-in demo sets", _migrate_to_v6),
 }
 
 

@@ -8,7 +8,6 @@ the store themselves (the records live in `teachbot.tui.records`).
 from __future__ import annotations
 
 import getpass
-import json
 import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -31,96 +30,25 @@ from teachbot.tui.records import (
     summarize_scene,
 )
 
-DEMOS_PER_RELATION = 3
 EPS_THRESHOLD = EPS_STAR_PERCENT / 100  # shown to the teacher; the rule is teaching.keeps_prior
 
 
-def builtin_demo_sets(per_relation: int = DEMOS_PER_RELATION, seed: int = 0) -> list[DemoSet]:
-    """Demo sets of the held-out relations: the first scenes of each in the default dataset."""
-    from teachbot.datasets import HELD_OUT_RELATIONS, default_dataset
+def stored_demo_sets(store: Any) -> list[DemoSet]:
+    """The built-in demo sets of the held-out relations, kept in the database.
 
-    dataset = default_dataset(seed=seed)
-    sets = []
-    for relation in HELD_OUT_RELATIONS:
-        scenes = [
-            scene
-            for scene, held in zip(dataset.scenes, dataset.held_out, strict=True)
-            if held and scene.relation == relation
-        ][:per_relation]
-        if scenes:
-            sets.append(DemoSet(f"{relation}  ({len(scenes)} demos, built-in)", relation, scenes))
-    return sets
-
-
-DEMO_CACHE_FORMAT = "teachbot-demo-sets/1"
-
-
-def _demo_fingerprint(per_relation: int, seed: int) -> str:
-    """What the built-in demo sets depend on: the dataset code, and which demos are taken."""
-    import hashlib
-
-    import teachbot.datasets
-
-    digest = hashlib.sha256(f"{DEMO_CACHE_FORMAT} {per_relation} {seed}".encode())
-    for source in sorted(Path(teachbot.datasets.__file__).parent.glob("*.py")):
-        digest.update(source.read_bytes())
-    return digest.hexdigest()
-
-
-def cached_demo_sets(
-    cache: Path | None, per_relation: int = DEMOS_PER_RELATION, seed: int = 0
-) -> list[DemoSet]:
-    """`builtin_demo_sets`, kept in a JSON file beside the database after the first time.
-
-    Generating them means generating the synthetic dataset (~5 s); read back they take a
-    fraction of a second.  The file is rebuilt when the dataset code changes, and ignored
-    (and rewritten) when it cannot be read or is not a demo-set file.
+    Read from the database (`teachbot.store.demo_sets`); made from the synthetic dataset
+    and stored there the first time a database has none (slow: call it from a worker).
     """
-    from teachbot.scene import scene_from_json
+    from teachbot.store.demo_sets import builtin_demo_sets
 
-    key = _demo_fingerprint(per_relation, seed)
-    if cache is not None and cache.is_file():
-        try:
-            data = json.loads(cache.read_text(encoding="utf-8"))
-            if data.get("format") == DEMO_CACHE_FORMAT and data.get("key") == key:
-                return [
-                    DemoSet(
-                        item["title"],
-                        item["relation"],
-                        [scene_from_json(scene, cache) for scene in item["scenes"]],
-                    )
-                    for item in data["sets"]
-                ]
-        except (OSError, ValueError, KeyError, TypeError, InputError):
-            pass  # unreadable or foreign: generate again and replace it
-    sets = builtin_demo_sets(per_relation, seed)
-    if cache is not None:
-        payload = {
-            "format": DEMO_CACHE_FORMAT,
-            "key": key,
-            "sets": [
-                {
-                    "title": item.title,
-                    "relation": item.relation,
-                    "scenes": [scene.to_json() for scene in item.scenes],
-                }
-                for item in sets
-            ],
-        }
-        try:
-            partial = cache.with_name(cache.name + ".tmp")
-            partial.write_text(json.dumps(payload), encoding="utf-8")
-            partial.replace(cache)
-        except OSError:
-            pass  # a read-only folder: generate each time
-    return sets
-
-
-def demo_cache_path(database: Path) -> Path | None:
-    """Where the built-in demo sets are kept for a database file (None: not a file)."""
-    if not database.parent.is_dir():
-        return None
-    return database.with_name(database.name + ".demos.json")
+    return [
+        DemoSet(
+            f"{item.relation}  ({len(item.scenes)} demos, built-in)",
+            item.relation,
+            list(item.scenes),
+        )
+        for item in builtin_demo_sets(store)
+    ]
 
 
 class TeachBackend:
@@ -131,16 +59,15 @@ class TeachBackend:
     store : teachbot.store.Store
         The open database.
     demo_sets : callable, optional
-        Returns the built-in demo sets (default: `cached_demo_sets`, kept beside the
-        database after the first start; the start screen calls it in a worker).
+        Returns the built-in demo sets (default: `stored_demo_sets`, kept in the database;
+        the start screen calls it in a worker).
     """
 
     def __init__(self, store: Any, demo_sets: Callable[[], list[DemoSet]] | None = None) -> None:
         self.store = store
         # a server's masked URL stays as it is (a Path would fold its //)
         self.path = store.path if getattr(store, "is_server", False) else Path(store.path)
-        cache = None if getattr(store, "is_server", False) else demo_cache_path(self.path)
-        self._demo_sets = demo_sets or (lambda: cached_demo_sets(cache))
+        self._demo_sets = demo_sets or (lambda: stored_demo_sets(store))
         self._summaries: dict[Any, SceneSummary] = {}
 
     # ------------------------------------------------------------------ database

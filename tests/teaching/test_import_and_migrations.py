@@ -113,19 +113,14 @@ def test_old_schema_is_migrated(tmp_path):
     path = tmp_path / "v1.sqlite"
     make_v1(path)
     with Store.open(path, create=False) as store:
-        assert store.schema_version == SCHEMA_VERSION == 5
-        assert [r[0] for r in store.query("SELECT version FROM migrations ORDER BY version")] == [
-            1,
-            2,
-            3,
-            4,
-            5,
-        ]
+        assert store.schema_version == SCHEMA_VERSION == 6
+        versions = [r[0] for r in store.query("SELECT version FROM migrations ORDER BY version")]
+        assert versions == [1, 2, 3, 4, 5, 6]
         columns = [r[1] for r in store.query("PRAGMA table_info(metrics)")]
         assert "training" in columns
         assert "scene_id" in [r[1] for r in store.query("PRAGMA table_info(results)")]
         tables = {r[0] for r in store.query("SELECT name FROM sqlite_master WHERE type='table'")}
-        assert {"studies", "study_placements"} <= tables
+        assert {"studies", "study_placements", "demo_sets"} <= tables
         assert "label_group" in [r[1] for r in store.query("PRAGMA table_info(scenes)")]
         assert "search_options" in [r[1] for r in store.query("PRAGMA table_info(results)")]
 

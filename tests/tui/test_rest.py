@@ -1,15 +1,12 @@
 """The rest of the teacher's list: q everywhere, the picked query's scenes, demo warnings,
-built-in demo sets kept beside the database, new objects, nothing cut at 80×24."""
+built-in demo sets kept in the database, new objects, nothing cut at 80×24."""
 
 from __future__ import annotations
 
-import json
-
 from rich.cells import cell_len
-from textual.widgets import Label, Static
+from textual.widgets import Label, OptionList, Static
 from tui_helpers import press, run_async, settle
 
-from teachbot.tui.backend import cached_demo_sets, demo_cache_path
 from teachbot.tui.screens.placement import PlacementScreen
 from teachbot.tui.screens.queries import QueriesScreen
 from teachbot.tui.screens.start import StartScreen
@@ -71,32 +68,50 @@ async def test_changing_an_answer_shows_that_querys_scenes(make_app):
         assert not neighbour.words.startswith("query")
 
 
-def test_demo_sets_are_kept_beside_the_database(tmp_path, monkeypatch):
-    from tui_scenes import demo_sets
+def start_screen_titles(app) -> list[str]:
+    demo_list = app.screen.query_one("#demo-sets", OptionList)
+    return [str(demo_list.get_option_at_index(i).prompt) for i in range(demo_list.option_count)]
 
-    import teachbot.tui.backend as backend
 
+@run_async
+async def test_second_start_reads_the_demo_sets_from_the_database(
+    backend, db_path, new_server_location, monkeypatch
+):
+    from tui_scenes import SEARCH_OPTIONS, demo_sets
+
+    from teachbot.store import Store
+    from teachbot.store import demo_sets as stored
+    from teachbot.store.copying import copy_database
+    from teachbot.tui import TeachApp, TeachBackend, TeachOptions
+    from teachbot.viewer import NullViewer
+
+    location = db_path
+    if backend == "postgresql":  # the same small knowledge base on the server
+        location = new_server_location("demos")
+        with Store.open(db_path, create=False) as source:
+            copy_database(source, location)
     calls = []
 
-    def generate(per_relation, seed):
-        calls.append(1)
-        return demo_sets()
+    def generate(per_relation=3, seed=0):
+        calls.append(per_relation)
+        return [stored.BuiltinDemos(d.relation, tuple(d.scenes)) for d in demo_sets()]
 
-    monkeypatch.setattr(backend, "builtin_demo_sets", generate)
-    cache = demo_cache_path(tmp_path / "teachbot.sqlite")
-    first = cached_demo_sets(cache)
-    again = cached_demo_sets(cache)
-    assert len(calls) == 1  # the second start reads the file
-    assert [s.title for s in again] == [s.title for s in first]
-    assert [x.to_json() for x in again[0].scenes] == [x.to_json() for x in first[0].scenes]
-    cache.write_text("{not json")
-    assert [s.title for s in cached_demo_sets(cache)] == [s.title for s in first]
-    assert len(calls) == 2 and json.loads(cache.read_text())["format"]
-    data = json.loads(cache.read_text())
-    data["key"] = "made with other dataset code"
-    cache.write_text(json.dumps(data))
-    cached_demo_sets(cache)
-    assert len(calls) == 3
+    def never(per_relation=3, seed=0):
+        raise AssertionError("the dataset was generated again")
+
+    expected = [d.title for d in demo_sets()]
+    for generator in (generate, never):  # the first start makes them, the second reads them
+        monkeypatch.setattr(stored, "generate", generator)
+        with Store.open(location, create=False) as store:
+            options = TeachOptions(teacher="ada", search_options=SEARCH_OPTIONS, neighbours=3)
+            app = TeachApp(TeachBackend(store), NullViewer(), options)
+            async with app.run_test(size=(80, 24)) as pilot:
+                await settle(pilot)
+                assert isinstance(app.screen, StartScreen)
+                assert start_screen_titles(app) == expected
+                scenes = app.screen._demo_sets[0].scenes
+                assert [s.to_json() for s in scenes] == [s.to_json() for s in demo_sets()[0].scenes]
+    assert calls == [3]
 
 
 def test_demos_of_different_relations_are_warned_about(make_app, db_path):
