@@ -23,6 +23,7 @@ from teachbot.imitation.options import (
     SearchEstimate,
     SearchOptionError,
     SearchOptions,
+    options_items,
     options_summary,
 )
 from teachbot.imitation.physics import (
@@ -79,6 +80,7 @@ __all__ = [
     "is_stable",
     "loss_of_descriptors",
     "loss_of_poses",
+    "options_items",
     "options_summary",
     "search_pose",
     "search_rotations",

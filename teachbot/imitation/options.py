@@ -287,15 +287,29 @@ class SearchOptions:
             raise InputError(f"unknown descriptor preset {preset!r}")
         return cls(**values)
 
-    def summary(self) -> str:
-        """One line for people: what differs from the paper's search."""
+    def changes(self) -> list[str]:
+        """What differs from the paper's search, one item per option (``top=2``)."""
         base = SearchOptions()
-        changed = [
+        return [
             _show(f.name, getattr(self, f.name))
             for f in dataclasses.fields(self)
             if f.name not in ("workers", "chunk") and getattr(self, f.name) != getattr(base, f.name)
         ]
+
+    def summary(self) -> str:
+        """One line for people: what differs from the paper's search."""
+        changed = self.changes()
         return "the paper's search" + (f" with {', '.join(changed)}" if changed else "")
+
+
+def _stored(data: dict | None) -> SearchOptions | str:
+    """A placement's stored options, or why there are none to read."""
+    if data is None:
+        return "search options not recorded"
+    try:
+        return SearchOptions.from_json(data)
+    except (InputError, TypeError, ValueError):
+        return "search options not readable"
 
 
 def options_summary(data: dict | None) -> str:
@@ -304,12 +318,18 @@ def options_summary(data: dict | None) -> str:
     Never raises: results stored before the options were saved, or options this version
     cannot read, are said to be so.
     """
-    if data is None:
-        return "search options not recorded"
-    try:
-        return SearchOptions.from_json(data).summary()
-    except (InputError, TypeError, ValueError):
-        return "search options not readable"
+    options = _stored(data)
+    return options if isinstance(options, str) else options.summary()
+
+
+def options_items(data: dict | None) -> list[str]:
+    """`options_summary` as items: the options that differ from the paper's search
+    (``["grid x …", "top=2"]``), else one item saying it was the paper's search, or that the
+    options were not recorded or cannot be read.  Never raises."""
+    options = _stored(data)
+    if isinstance(options, str):
+        return [options]
+    return options.changes() or ["the paper's search"]
 
 
 def _plain(value):

@@ -15,12 +15,13 @@ from typing import Any
 
 from teachbot.errors import InputError
 from teachbot.geometry import Pose, load_model
-from teachbot.imitation import SearchOptions, options_summary
+from teachbot.imitation import SearchOptions, options_items
 from teachbot.scene import Placement, Scene
 from teachbot.teaching import EPS_STAR_PERCENT, TeachingSession
 from teachbot.text import plain_text
 from teachbot.tui.records import (
     DemoSet,
+    PartsLine,
     Placed,
     SceneSummary,
     SessionRow,
@@ -215,7 +216,7 @@ class TeachBackend:
                 f" {plain_text(model_name(result['reference_model']))}:"
                 f" loss {result['loss']:.3f}, {score}"
             )
-            lines.append(f"searched with {options_summary(result['search_options'])}")
+            lines.append(PartsLine("searched with ", options_items(result["search_options"])))
         placed = report.get("placements", [])
         if placed:
             labels = sum(sum(p["labels"].values()) for p in placed)

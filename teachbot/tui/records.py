@@ -140,18 +140,58 @@ def summarize_scene(
     )
 
 
+def ellipsis_split(width: int) -> tuple[int, int]:
+    """How many characters `middle_ellipsis` keeps before and after the ``…`` (width ≥ 1)."""
+    keep = width - 1
+    head = (keep + 1) // 2
+    return head, keep - head
+
+
 def middle_ellipsis(text: str, width: int) -> str:
     """``text`` shortened to ``width`` characters by an ellipsis in the middle (``ab…yz``)."""
     if width <= 0:
         return ""
     if len(text) <= width:
         return text
-    if width == 1:
-        return "…"
-    keep = width - 1
-    head = (keep + 1) // 2
-    tail = keep - head
+    head, tail = ellipsis_split(width)
     return text[:head] + "…" + (text[-tail:] if tail else "")
+
+
+class PartsLine(str):
+    """A line of plain text (no markup) made of a head and parts: ``searched with a, b, c``.
+
+    `fit` shortens it to a width by shortening the longest parts in the middle (…), so
+    that every part stays in view; only if that is not enough is the whole line shortened.
+    """
+
+    head: str
+    parts: tuple[str, ...]
+    separator: str
+    SHORTEST = 5  # a part is never shortened below this many characters
+
+    def __new__(cls, head: str, parts: Sequence[str], separator: str = ", ") -> PartsLine:
+        line = super().__new__(cls, head + separator.join(parts))
+        line.head, line.parts, line.separator = head, tuple(parts), separator
+        return line
+
+    def fit(self, width: int) -> str:
+        """The line in at most ``width`` characters: the parts longer than a common length
+        are shortened to it (the longest first), then, if need be, the whole line."""
+        if len(self) <= width:
+            return str(self)
+        lengths = [len(part) for part in self.parts]
+        room = width - (len(self) - sum(lengths))  # what the head and separators leave
+        cap = max(lengths, default=0)
+        while cap > self.SHORTEST and sum(min(n, cap) for n in lengths) > room:
+            cap -= 1
+        spare = room - sum(min(n, cap) for n in lengths)
+        parts = []
+        for part in self.parts:
+            keep = min(len(part), cap)
+            if len(part) > cap and spare > 0:  # what rounding left goes to the first ones
+                keep, spare = keep + 1, spare - 1
+            parts.append(middle_ellipsis(part, keep))
+        return middle_ellipsis(self.head + self.separator.join(parts), width)
 
 
 def load_scene_files(text: str) -> list[Scene]:

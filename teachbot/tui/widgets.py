@@ -15,7 +15,7 @@ from textual.widgets import DataTable, Label, ProgressBar, Static
 
 from teachbot.text import clean_text
 from teachbot.tui.pictures import ScenePicture
-from teachbot.tui.records import SceneSummary, middle_ellipsis
+from teachbot.tui.records import PartsLine, SceneSummary, ellipsis_split, middle_ellipsis
 
 _CARD_LINES = ("objects", "reference", "words")
 ANSWER_TEXT = {True: "yes", False: "no", None: "·", "skipped": "skipped"}
@@ -55,6 +55,48 @@ class FitLabel(Static):
     def render(self) -> Text:
         width = self.content_size.width or len(self._text)
         return Text(middle_ellipsis(self._text, width), style=self._style, no_wrap=True)
+
+
+class FitLines(Static):
+    """Lines of markup that never wrap: a line too long is shortened in the middle (…).
+
+    For texts made with `teachbot.text.plain_text` (names escaped), several to a widget; a
+    `PartsLine` is plain text, shortened part by part (`PartsLine.fit`).
+    """
+
+    DEFAULT_CSS = "FitLines { height: auto; width: 1fr; }"
+
+    def __init__(self, lines: Sequence[str] = (), **kwargs) -> None:
+        super().__init__("", **kwargs)
+        self._lines = list(lines)
+
+    @property
+    def lines(self) -> list[str]:
+        """The whole lines, as markup (what is shown may be shortened)."""
+        return list(self._lines)
+
+    def set_lines(self, lines: Sequence[str]) -> None:
+        self._lines = list(lines)
+        self.refresh(layout=True)
+
+    def render(self) -> Text:
+        width = self.content_size.width
+        shown = Text("\n").join(
+            Text(line.fit(width) if width else line)
+            if isinstance(line, PartsLine)  # plain text, shortened part by part
+            else _fit(Text.from_markup(line), width)
+            for line in self._lines
+        )
+        shown.no_wrap = True
+        return shown
+
+
+def _fit(text: Text, width: int) -> Text:
+    """``text`` (styles kept) shortened to ``width`` cells in the middle, as `middle_ellipsis`."""
+    if width <= 0 or text.cell_len <= width:
+        return text
+    head, tail = ellipsis_split(width)
+    return Text.assemble(text[:head], "…", text[len(text) - tail :] if tail else "")
 
 
 class SceneCard(Vertical):

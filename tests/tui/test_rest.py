@@ -3,26 +3,13 @@ built-in demo sets kept in the database, new objects, nothing cut at 80×24."""
 
 from __future__ import annotations
 
-from rich.cells import cell_len
-from textual.widgets import Label, OptionList, Static
-from tui_helpers import press, run_async, settle
+from textual.widgets import OptionList
+from tui_helpers import assert_nothing_cut, press, run_async, settle
 
 from teachbot.tui.screens.placement import PlacementScreen
 from teachbot.tui.screens.queries import QueriesScreen
 from teachbot.tui.screens.start import StartScreen
 from teachbot.tui.widgets import FitLabel, SceneCard
-
-
-def assert_nothing_cut(screen) -> None:
-    """Every one-line text fits its width (long names are shortened with … instead)."""
-    for widget in screen.query(Static).results():
-        if not widget.display or widget.region.width == 0:
-            continue
-        if widget.region.height != 1 and not isinstance(widget, Label | FitLabel):
-            continue  # several lines: wrapping is its layout
-        width = widget.content_size.width
-        for line in str(widget.render()).splitlines():
-            assert cell_len(line) <= width, f"cut: {line!r} in {width} columns ({widget})"
 
 
 @run_async

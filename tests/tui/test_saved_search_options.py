@@ -1,7 +1,9 @@
-"""Each placement is stored with the options it was searched with, and review says them."""
+"""Each placement is stored with the options it was searched with, and review says them
+(on one line at 80 columns)."""
 
 from __future__ import annotations
 
+from tui_helpers import assert_nothing_cut, press, run_async, settle
 from tui_scenes import SEARCH_OPTIONS, demo_sets
 
 from teachbot.cli import main
@@ -10,6 +12,10 @@ from teachbot.imitation import SearchOptions
 from teachbot.store import Store
 from teachbot.teaching import TeachingSession
 from teachbot.tui import TeachBackend
+from teachbot.tui.records import PartsLine
+from teachbot.tui.screens.review import ReviewScreen
+from teachbot.tui.screens.session_detail import SessionDetailScreen
+from teachbot.tui.widgets import FitLines
 
 
 def _placed_session(store: Store, options: SearchOptions) -> TeachingSession:
@@ -52,3 +58,42 @@ def test_results_stored_before_the_options_say_so(db_path):
             )
         lines = TeachBackend(store).session_lines(session.id)
     assert "searched with search options not recorded" in lines
+
+
+@run_async
+async def test_review_shows_the_options_on_one_line_at_80x24(make_app, db_path):
+    options = SEARCH_OPTIONS.replace(upright_yaws=1)  # with the grid: 97 characters
+    with Store.open(db_path, create=False) as store:
+        session = _placed_session(store, options)
+        session.score(1.0)
+        session.finish()
+    app = make_app(review=True)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await settle(pilot)
+        for screen_type, key, widget_id in (
+            (ReviewScreen, None, "#session-details"),
+            (SessionDetailScreen, "enter", "#detail-lines"),
+        ):
+            if key:
+                await press(pilot, key)
+            assert isinstance(app.screen, screen_type)
+            details = app.screen.query_one(widget_id, FitLines)
+            shown = str(details.render()).splitlines()
+            assert details.region.height == len(details.lines) == len(shown)  # none wrapped
+            assert_nothing_cut(app.screen)
+            searched = next(line for line in shown if line.startswith("searched with"))
+            # every option stays in view; the longest value (the grid) is shortened
+            grid, *rest = searched.removeprefix("searched with ").split(", ")
+            assert grid.startswith("grid x") and "…" in grid and grid.endswith("step 0.05")
+            assert rest == ["rotations=2", "top=2", "upright_yaws=1"]
+
+
+def test_a_parts_line_shortens_its_longest_parts_first():
+    line = PartsLine("searched with ", ["g" * 40, "h" * 30, "top=2"])
+    assert line == "searched with " + ", ".join(line.parts) and len(line) == 93
+    assert line.fit(93) == line and line.fit(200) == line
+    fitted = line.fit(78)  # 15 too many: the 40 and the 30 shortened to 28 and 27
+    head, g, h, top = fitted[:14], *fitted[14:].split(", ")
+    assert len(fitted) == 78 and head == "searched with " and top == "top=2"
+    assert (g, h) == ("g" * 14 + "…" + "g" * 13, "h" * 13 + "…" + "h" * 13)
+    assert len(line.fit(30)) == 30 and "…" in line.fit(30)  # parts at their shortest: the line

@@ -35,3 +35,21 @@ async def press(pilot, *keys: str) -> None:
     for key in keys:
         await pilot.press(key)
         await settle(pilot)
+
+
+def assert_nothing_cut(screen) -> None:
+    """Every one-line text fits its width (long names are shortened with … instead), and so
+    does every line of a `FitLines`."""
+    from rich.cells import cell_len
+    from textual.widgets import Label, Static
+
+    from teachbot.tui.widgets import FitLabel, FitLines
+
+    for widget in screen.query(Static).results():
+        if not widget.display or widget.region.width == 0:
+            continue
+        if widget.region.height != 1 and not isinstance(widget, Label | FitLabel | FitLines):
+            continue  # several lines: wrapping is its layout
+        width = widget.content_size.width
+        for line in str(widget.render()).splitlines():
+            assert cell_len(line) <= width, f"cut: {line!r} in {width} columns ({widget})"

@@ -12,6 +12,7 @@ from textual.widgets import DataTable, Footer, Header, Static
 
 from teachbot.text import plain_text
 from teachbot.tui.records import score_words
+from teachbot.tui.widgets import FitLines
 
 
 class ReviewScreen(Screen[None]):
@@ -31,7 +32,7 @@ class ReviewScreen(Screen[None]):
                 "[b]Past sessions[/b] — ↑ ↓ pick one, enter shows its queries", id="review-title"
             )
             yield DataTable(id="session-table", cursor_type="row", zebra_stripes=True)
-            yield Static("", id="session-details")
+            yield FitLines(id="session-details")
         yield Footer()
 
     def on_mount(self) -> None:
@@ -53,8 +54,8 @@ class ReviewScreen(Screen[None]):
                 key=str(row.id),
             )
         if not self.rows:
-            self.query_one("#session-details", Static).update(
-                "No sessions yet: teach a relation from the start screen."
+            self.query_one("#session-details", FitLines).set_lines(
+                ["No sessions yet: teach a relation from the start screen."]
             )
         table.focus()
 
@@ -62,7 +63,7 @@ class ReviewScreen(Screen[None]):
         if event.row_key is None or event.row_key.value is None:
             return
         lines = self.app.backend.session_lines(int(event.row_key.value))
-        self.query_one("#session-details", Static).update("\n".join(lines))
+        self.query_one("#session-details", FitLines).set_lines(lines)
 
     def _selected(self):
         table = self.query_one("#session-table", DataTable)

@@ -8,7 +8,9 @@ from textual.app import ComposeResult
 from textual.binding import Binding, BindingType
 from textual.containers import Vertical
 from textual.screen import Screen
-from textual.widgets import DataTable, Footer, Header, Static
+from textual.widgets import DataTable, Footer, Header
+
+from teachbot.tui.widgets import FitLines
 
 
 class SessionDetailScreen(Screen[None]):
@@ -26,15 +28,13 @@ class SessionDetailScreen(Screen[None]):
     def compose(self) -> ComposeResult:
         yield Header()
         with Vertical(id="session-detail"):
-            yield Static("", id="detail-lines")
+            yield FitLines(id="detail-lines")
             yield DataTable(id="detail-queries", cursor_type="row", zebra_stripes=True)
         yield Footer()
 
     def on_mount(self) -> None:
         backend = self.app.backend
-        self.query_one("#detail-lines", Static).update(
-            "\n".join(backend.session_lines(self.session_id))
-        )
+        self.query_one("#detail-lines", FitLines).set_lines(backend.session_lines(self.session_id))
         table = self.query_one("#detail-queries", DataTable)
         table.add_columns("query", "demo", "neighbour", "its relation", "answer")
         for row in backend.session_queries(self.session_id):
