@@ -6,9 +6,10 @@ The reference stands at the origin with identity rotation on the table z = 0.
 from __future__ import annotations
 
 import weakref
+from collections.abc import Callable
 
 import numpy as np
-from scipy.spatial import Delaunay, QhullError
+from scipy.spatial import ConvexHull, QhullError
 
 from teachbot.geometry import ObjectModel, Pose, in_collision
 
@@ -24,6 +25,8 @@ _SETTLE_BISECTIONS = 10
 CONTACT_TOLERANCE = 0.003
 # Object surface samples this close (m) to the reference's samples touch it (`is_stable`).
 LEAN_TOLERANCE = 0.006
+# A centre of mass this close (m) outside its support's hull still counts as over it.
+HULL_TOLERANCE = 1e-9
 
 
 def lowest_offsets(model: ObjectModel, rotations: np.ndarray) -> np.ndarray:
@@ -71,6 +74,7 @@ def settle_pose(
     pose: Pose,
     max_drop: float,
     clearance: float = SETTLE_CLEARANCE,
+    cancelled: Callable[[], bool] | None = None,
 ) -> Pose | None:
     """Lower the object straight down until it rests on the reference or on the table.
 
@@ -80,13 +84,17 @@ def settle_pose(
     (`foot_rests`): a tilted object caught by its side on the reference's edge, its foot
     in the air, would slide on down.
 
+    ``cancelled()`` is asked before each collision check of the drop (a search's cancel):
+    once it says so, the drop stops and None is returned.
+
     Returns
     -------
     Pose or None
         The resting pose, or None when the pose is not free to begin with, the object
         would have to fall farther than ``max_drop`` (m) (it floats), or it would not stay
-        where the drop stops it (its foot does not rest).
+        where the drop stops it (its foot does not rest), or when cancelled.
     """
+    stop = cancelled or _never
     if not is_free(reference_model, object_model, pose):
         return None
     rotation = pose.rotation_matrix
@@ -103,21 +111,31 @@ def settle_pose(
     step = max(min(_SETTLE_STEP, limit / 2), 1e-6)
     free = 0.0
     while free < limit:
+        if stop():
+            return None
         nxt = min(free + step, limit)
         if collides(nxt):
             blocked = nxt
             for _ in range(_SETTLE_BISECTIONS):
+                if stop():
+                    return None
                 middle = 0.5 * (free + blocked)
                 if collides(middle):
                     blocked = middle
                 else:
                     free = middle
             resting = dropped(max(free - clearance, 0.0))
+            if stop():
+                return None
             return resting if foot_rests(reference_model, object_model, resting) else None
         free = nxt
     if to_table <= max_drop:
         return dropped(to_table)
     return None
+
+
+def _never() -> bool:
+    return False
 
 
 def foot_rests(
@@ -207,10 +225,15 @@ def is_stable(
     if len(points) < 3:
         return False
     centre = pose.apply(_centre_of_mass(object_model)[None])[0, :2]
+    # The hull's edges, not a triangulation of the points: a Delaunay triangulation of a
+    # few dozen contacts along a thin strip (a drawer lying on its side) took qhull ~0.5 s
+    # of CPU, the hull ~0.3 ms, with the same answers.
     try:
-        return bool(Delaunay(points).find_simplex(centre) >= 0)
+        hull = ConvexHull(points)
     except QhullError:  # all support points on a line
         return False
+    inside = hull.equations[:, :2] @ centre + hull.equations[:, 2] <= HULL_TOLERANCE
+    return bool(np.all(inside))
 
 
 def is_feasible(

@@ -77,8 +77,9 @@ def search_pose(
     progress : callable(done, total), optional
         Called after each chunk of poses (from worker threads); ``done`` reaches ``total``.
     cancel : threading.Event, optional
-        Checked between chunks and before each feasibility check; when set, the search
-        stops and returns the best feasible poses found so far (``cancelled=True``).
+        Checked between chunks, before each feasibility check and within the drop of
+        settling (`settle_pose`); when set, the search stops and returns the best feasible
+        poses found so far (``cancelled=True``).
     stage : callable(SearchStage), optional
         Told the phase at the start of each describing pass and before each pose of a
         feasibility walk (from the search's threads).
@@ -252,15 +253,19 @@ def _select_feasible(
     for i in np.argsort(loss, kind="stable"):
         if not np.isfinite(loss[i]) or checked >= options.max_checks:
             break
-        # Every pose: settling and the stability test take ~10 ms each, so a cancel
-        # is seen within one check.
+        # Before every pose, within the drop of settling and between settling and the
+        # stability test: a cancel is seen within one collision check.
         if state.cancelled():
             break
         state.tell("feasible", checked, limit, len(found), count)
         checked += 1
         pose = Pose.from_rotation_matrix(rotations[ev.rotation_index[i]], ev.translations[i])
         if options.require_support:
-            pose = settle_pose(reference, obj, pose, state.support_tolerance)
+            pose = settle_pose(
+                reference, obj, pose, state.support_tolerance, cancelled=state.cancelled
+            )
+            if state.cancelled():
+                break
             if pose is None or any(same_pose(pose, c.pose) for c in found):
                 continue
             if options.require_stable and not is_stable(reference, obj, pose):

@@ -457,3 +457,27 @@ def test_stability_ends_support_at_the_reference_edge(box, cylinder, past_the_ed
     resting = settle_pose(box, cylinder, Pose(np.array([x, 0.0, box.bounds[1, 2] + 0.005])), 0.02)
     assert resting is not None
     assert is_stable(box, cylinder, resting) is stays
+
+
+def test_stability_of_a_drawer_lying_on_a_board_takes_milliseconds():
+    """Its few dozen contacts lie along a thin strip: a Delaunay triangulation of them took
+    qhull 0.17–0.55 s of CPU (a cancel waited for it); the support's hull takes ~1 ms."""
+    import time
+
+    from teachbot.imitation import is_stable, settle_pose, support_points
+
+    board, drawer = load_model("builtin:cutting_board"), load_model("builtin:drawer")
+    on_its_side = np.array([np.sqrt(0.5), np.sqrt(0.5), 0.0, 0.0])  # 90° about x
+    resting = settle_pose(board, drawer, Pose(np.array([0.1, 0.1, 0.3]), on_its_side), 0.5)
+    assert resting is not None and len(support_points(board, drawer, resting)) >= 20
+    began = time.thread_time()
+    stable = is_stable(board, drawer, resting)
+    assert time.thread_time() - began < 0.05
+    # The same answer as the triangulation's (the slow way, once).
+    from scipy.spatial import Delaunay
+
+    from teachbot.imitation.physics import _centre_of_mass
+
+    contacts = support_points(board, drawer, resting)[:, :2]
+    centre = resting.apply(_centre_of_mass(drawer)[None])[0, :2]
+    assert stable == bool(Delaunay(contacts).find_simplex(centre) >= 0)

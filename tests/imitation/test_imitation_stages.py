@@ -50,3 +50,59 @@ def test_cancel_stops_the_feasibility_walk_at_the_next_pose(
     assert result.cancelled
     assert result.checked == 4  # the pose being checked when esc came, no more
     assert "upright" not in [s.phase for s in seen]
+
+
+def test_a_cancel_mid_settling_ends_the_search_within_a_second(
+    box, cylinder, euclidean, monkeypatch
+):
+    """Esc while a pose is being lowered onto its support: the drop stops at its next
+    collision check.  Each check is made to take 50 ms, so settling one pose from high up
+    (a 30 cm drop in 5 mm steps, then bisections) takes seconds when the drop is not
+    cooperative."""
+    import time
+
+    import numpy as np
+
+    from teachbot.descriptor import describe
+    from teachbot.geometry import Pose
+    from teachbot.imitation import physics
+
+    high = Pose(np.array([0.0, 0.0, 0.30]))  # demos of a cylinder high above the box
+    demo = describe(box.downsampled(0.03), high.apply(cylinder.downsampled(0.03)))[None]
+    cancel = threading.Event()
+    walking, calls, cancelled_at = threading.Event(), [], []
+    collide = physics.in_collision
+
+    def slow_collision(*args):
+        time.sleep(0.05)
+        if walking.is_set():
+            calls.append(1)
+            if len(calls) == 3 and not cancel.is_set():  # inside a drop: is_free, 2 steps
+                cancelled_at.append(time.perf_counter())
+                cancel.set()
+        return collide(*args)
+
+    monkeypatch.setattr(physics, "in_collision", slow_collision)
+
+    def stage(s: SearchStage) -> None:
+        if s.phase == "feasible":
+            walking.set()
+
+    options = SearchOptions(
+        grid=COARSE, rotations=1, top=50, require_support=True, support_tolerance=0.3
+    )
+    done = {}
+
+    def run() -> None:
+        done["result"] = search_pose(
+            demo, euclidean, box, cylinder, options, cancel=cancel, stage=stage
+        )
+        done["at"] = time.perf_counter()
+
+    thread = threading.Thread(target=run)
+    thread.start()
+    thread.join(120)
+    assert not thread.is_alive() and cancelled_at
+    assert done["result"].cancelled
+    assert done["at"] - cancelled_at[0] < 1.0
+    assert len(calls) <= 4  # at most the check running when the cancel came, and one more

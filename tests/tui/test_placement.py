@@ -186,3 +186,47 @@ async def test_esc_frees_the_screen_even_during_a_long_check(make_app):
         await settle(pilot)
         # Only the newer search's outcome is shown.
         assert app.screen.result is not None and app.screen.watch.cancelled_at is None
+
+
+@run_async
+async def test_the_search_thread_ends_within_a_second_of_esc_mid_settling(make_app, monkeypatch):
+    """The real search, each collision check made to take 50 ms: settling a pose from high
+    up takes seconds, and esc in the middle of it used to wait for the whole drop."""
+    from tui_scenes import SEARCH_OPTIONS
+
+    from teachbot.imitation import Grid, physics
+
+    collide, calls = physics.in_collision, []
+
+    def slow_collision(*args):
+        calls.append(time.perf_counter())
+        time.sleep(0.05)
+        return collide(*args)
+
+    high = Grid(x=(-0.10, 0.10), y=(-0.10, 0.10), z=(0.0, 0.30), step=0.05)  # up to 30 cm
+    options = SEARCH_OPTIONS.replace(grid=high, require_support=True, support_tolerance=0.3)
+    app = make_app(search_options=options)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await to_placement(pilot)
+        monkeypatch.setattr(physics, "in_collision", slow_collision)
+        place, returned = app.backend.place, []
+
+        def timed_place(*args, **kwargs):
+            try:
+                return place(*args, **kwargs)
+            finally:
+                returned.append(time.perf_counter())  # the search thread's work is done
+
+        monkeypatch.setattr(app.backend, "place", timed_place)
+        await pilot.press("p")
+        screen = app.screen
+        for _ in range(400):  # until the walk is a few collision checks in
+            await asyncio.sleep(0.02)
+            if screen.watch.phase == "feasible" and len(calls) >= 3:
+                break
+        assert screen.watch.phase == "feasible"
+        pressed = time.perf_counter()
+        await pilot.press("escape")
+        await settle(pilot)
+        assert returned and returned[0] - pressed < 1.0
+        assert str(screen.query_one("#placement-status").render()).startswith("Search cancelled")

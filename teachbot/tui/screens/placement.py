@@ -301,9 +301,10 @@ class PlacementScreen(Screen[None]):
     def action_cancel(self) -> None:
         """Stop the search; the screen is the teacher's again at once.
 
-        One feasibility check (a stability test of a large object) can take seconds: the
-        search thread stops after it, and its best pose so far is shown when it arrives —
-        unless the teacher has started another search meanwhile.
+        The search thread stops at its next check (between chunks of poses, before each
+        pose of the feasibility walk, within the drop of settling), and its best pose so
+        far is shown when it arrives — unless the teacher has started another search
+        meanwhile.
         """
         if self._cancel is None:
             self.set_focus(None)
