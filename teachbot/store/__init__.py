@@ -2,7 +2,8 @@
 
 ``from teachbot.store import Store``; see `teachbot.store.database` for the tables' meaning,
 `teachbot.store.schema` for the schema and its checks, `teachbot.store.building` for the
-default database built on first use, `teachbot.store.merging` for ``teachbot db import``.
+default database built on first use, `teachbot.store.merging` for ``teachbot db import``,
+`teachbot.store.demo_sets` for the start screen's built-in demo sets.
 """
 
 from teachbot.store import server
