@@ -35,6 +35,7 @@ from teachbot.metrics.triplets import (
     TripletSet,
     find_targets,
     impostor_triplets,
+    triplet_weights,
 )
 
 # A block column is M[:, c] / Σ M[:, c] with M ≥ 0 (L-BFGS-B bounds): the identity is
@@ -326,7 +327,8 @@ def _fit_blocks(
         space = chi2_space(mapped([_normalise_columns(M) for M in unpack(flat)]))
         d_target = space.distance(targets.i, targets.j)
         p, imp = impostor_triplets(space, labels, targets, d_target + margin + slack, impostors)
-        return TripletSet(targets, p, imp, n), d_target, space
+        weights = triplet_weights(labels, targets, p, imp)
+        return TripletSet(targets, p, imp, n, weights), d_target, space
 
     iterations, loss = 0, np.nan
     flat0 = np.concatenate([A.ravel() for A in initial])

@@ -27,6 +27,7 @@ from teachbot.metrics.triplets import (
     find_targets,
     impostor_triplets,
     target_distances,
+    triplet_weights,
 )
 
 
@@ -172,7 +173,8 @@ class GBLMNN(Metric):
                     # candidates within twice the margin
                     reach = target_distances(phi, targets) + 2.0 * self.margin
                     p, imp = impostor_triplets(phi, Y, targets, reach, self.impostors)
-                    candidates = TripletSet(targets, p, imp, len(X))
+                    weights = triplet_weights(Y, targets, p, imp)
+                    candidates = TripletSet(targets, p, imp, len(X), weights)
                 loss, grad = candidates.euclidean(phi, self.margin, self.push_weight)
                 step = -grad
                 self.loss_ = loss

@@ -7,7 +7,11 @@ same information sparsely:
   their groups are equal and dissimilar otherwise (the relation classes of a dataset);
   −1 means no group;
 * explicit pairs (a, b, y), a < b, y ∈ {0, 1} (a teacher's answers, their implications),
-  which override what the groups say about that pair.
+  which override what the groups say about that pair;
+* optionally a weight per explicit pair (``w``, > 0; grouped pairs weigh 1): how much the
+  pair counts in a fit's loss (`teachbot.metrics.triplets`), so that a label the robot paid
+  dearly for (a teacher's score of its own placement) can outweigh a dataset label.  With
+  no weights (``w`` is None) every pair weighs 1 and the fits are exactly the unweighted ones.
 
 Every other pair is missing.  Every metric's ``fit`` accepts a `Labels` or a dense Y
 (`as_labels`); a dense Y that is a partition becomes groups, anything else pairs.
@@ -36,6 +40,7 @@ class Labels:
     a: np.ndarray  # (m,) int64, a < b, sorted by a * n + b, no repeats
     b: np.ndarray
     y: np.ndarray  # (m,) int8, 0 / 1
+    w: np.ndarray | None = None  # (m,) float64 > 0, the pairs' weights; None: all 1
 
     @classmethod
     def create(
@@ -43,13 +48,17 @@ class Labels:
         n: int,
         groups: Sequence[int] | np.ndarray | None = None,
         pairs: Iterable[tuple[int, int, int]] | np.ndarray | None = None,
+        weights: Sequence[float] | np.ndarray | None = None,
     ) -> Labels:
         """Checked labels; a pair stated twice keeps its last value; i == j pairs are dropped.
+
+        ``weights``: one per row of ``pairs`` (positive, finite), or None for all 1.
 
         Raises
         ------
         InputError
-            Indices outside 0..n−1, labels other than 0 / 1, groups of the wrong length.
+            Indices outside 0..n−1, labels other than 0 / 1, groups of the wrong length,
+            weights that are not one positive number per pair.
         """
         n = int(n)
         if groups is None:
@@ -65,6 +74,7 @@ class Labels:
         if rows.ndim != 2 or rows.shape[1] != 3:
             raise InputError(f"pairs must be (i, j, y) rows, got shape {rows.shape}")
         i, j, y = (rows[:, c].astype(np.int64) for c in range(3))
+        w = None if weights is None else _checked_weights(weights, len(i))
         if len(i) and (min(i.min(), j.min()) < 0 or max(i.max(), j.max()) >= n):
             raise InputError(f"a label pair names an example outside 0..{n - 1}")
         if not np.all((y == 0) | (y == 1)):
@@ -76,7 +86,8 @@ class Labels:
         # the last statement of a pair wins: unique over the reversed order
         _, first = np.unique(key[::-1], return_index=True)
         chosen = (len(key) - 1 - first)[np.argsort(key[::-1][first], kind="stable")]
-        return cls(n, g, a[chosen], b[chosen], y[chosen].astype(np.int8))
+        w = None if w is None else w[keep][chosen]
+        return cls(n, g, a[chosen], b[chosen], y[chosen].astype(np.int8), w)
 
     @classmethod
     def from_relations(
@@ -135,16 +146,46 @@ class Labels:
         both = (self.groups[self.a] >= 0) & (self.groups[self.b] >= 0)
         return from_groups + int(np.sum(~both))
 
+    @property
+    def weighted(self) -> bool:
+        """Whether the pairs carry weights (otherwise every pair weighs 1)."""
+        return self.w is not None
+
+    def pair_weights(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """The weights of pairs (i[t], j[t]): an explicit pair's weight, 1 for any other."""
+        i, j = np.asarray(i, dtype=np.int64), np.asarray(j, dtype=np.int64)
+        out = np.ones(len(i))
+        if self.w is not None and self.pair_count:
+            pos, hit = self._positions(i, j)
+            out[hit] = self.w[pos[hit]]
+        return out
+
+    def weigh(self, examples: Sequence[int] | np.ndarray, weight: float) -> Labels:
+        """These labels with ``weight`` on every explicit pair that touches one of ``examples``.
+
+        The other pairs keep their weight (1 when there were none).
+        """
+        weight = float(_checked_weights([weight], 1)[0])
+        touched = np.zeros(self.n, dtype=bool)
+        touched[np.asarray(examples, dtype=np.int64)] = True
+        w = np.ones(self.pair_count) if self.w is None else self.w.copy()
+        w[touched[self.a] | touched[self.b]] = weight
+        return Labels(self.n, self.groups, self.a, self.b, self.y, w)
+
+    def _positions(self, i: np.ndarray, j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Where the pairs (i[t], j[t]) are among the explicit pairs, and whether they are."""
+        key = np.minimum(i, j) * self.n + np.maximum(i, j)
+        keys = self.a * self.n + self.b
+        pos = np.minimum(np.searchsorted(keys, key), len(keys) - 1)
+        return pos, keys[pos] == key
+
     def lookup(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:
         """The labels of pairs (i[t], j[t]): 1.0, 0.0 or NaN (missing); i == j gives 1."""
         i, j = np.asarray(i, dtype=np.int64), np.asarray(j, dtype=np.int64)
         gi, gj = self.groups[i], self.groups[j]
         out = np.where((gi >= 0) & (gj >= 0), (gi == gj).astype(float), np.nan)
         if self.pair_count:
-            key = np.minimum(i, j) * self.n + np.maximum(i, j)
-            keys = self.a * self.n + self.b
-            pos = np.minimum(np.searchsorted(keys, key), len(keys) - 1)
-            hit = keys[pos] == key
+            pos, hit = self._positions(i, j)
             out[hit] = self.y[pos[hit]]
         out[i == j] = 1.0
         return out
@@ -163,7 +204,8 @@ class Labels:
         pa, pb = position[self.a], position[self.b]
         keep = (pa >= 0) & (pb >= 0)
         pairs = np.column_stack([pa[keep], pb[keep], self.y[keep].astype(np.int64)])
-        return Labels.create(len(indices), self.groups[indices], pairs)
+        weights = None if self.w is None else self.w[keep]
+        return Labels.create(len(indices), self.groups[indices], pairs, weights)
 
     def to_dense(self) -> np.ndarray:
         """The N×N Y (1 / 0 / NaN, diagonal 1): for small problems and tests only."""
@@ -174,6 +216,15 @@ class Labels:
         Y[self.b, self.a] = self.y
         np.fill_diagonal(Y, 1.0)
         return Y
+
+
+def _checked_weights(weights: Sequence[float] | np.ndarray, count: int) -> np.ndarray:
+    w = np.asarray(weights, dtype=float)
+    if w.shape != (count,):
+        raise InputError(f"weights must have one entry per pair ({count}), got shape {w.shape}")
+    if not np.all(np.isfinite(w) & (w > 0)):
+        raise InputError("a pair's weight must be a positive finite number")
+    return w
 
 
 def as_labels(Y: object, n: int) -> Labels:

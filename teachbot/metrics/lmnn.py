@@ -35,6 +35,7 @@ from teachbot.metrics.triplets import (
     find_targets,
     impostor_triplets,
     target_distances,
+    triplet_weights,
     typical_target_distance,
 )
 
@@ -308,7 +309,7 @@ def fit_linear_lmnn(
         if not sampled:
             return targets
         keep = np.isin(targets.i, rng.choice(anchors, batch, replace=False))
-        return Targets(targets.i[keep], targets.j[keep])
+        return targets.select(keep)
 
     scale = schedule.prior_strength / max(float(np.sum(L0**2)), 1e-300)
     tg = round_targets()
@@ -353,8 +354,9 @@ def _candidates(
     reach = target_distances(Z, tg) + schedule.margin + schedule.slack
     p, imp = impostor_triplets(Z, labels, tg, reach, schedule.impostors)
     rows = np.unique(np.concatenate([tg.i, tg.j, imp]))
-    local = Targets(np.searchsorted(rows, tg.i), np.searchsorted(rows, tg.j))
-    return rows, TripletSet(local, p, np.searchsorted(rows, imp), len(rows))
+    local = Targets(np.searchsorted(rows, tg.i), np.searchsorted(rows, tg.j), tg.w)
+    weights = triplet_weights(labels, tg, p, imp)
+    return rows, TripletSet(local, p, np.searchsorted(rows, imp), len(rows), weights)
 
 
 def _objective(

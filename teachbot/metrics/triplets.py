@@ -8,6 +8,9 @@ inside the margin: d(i, l) < d(i, j) + margin.  Missing labels are neither.  Wit
     Σ_(i,j) d(i, j)  +  λ Σ_(i,j,l) [margin + d(i, j) − d(i, l)]_+
 
 (Weinberger & Saul's μ = 0.5, scaled by 2: pull and push weigh the same for λ = 1).
+With weighted labels (`Labels.w`) a target pair's pull is multiplied by its weight and a
+triplet's hinge by the product of the weights of its two pairs (i, j) and (i, l); without
+weights every term weighs 1 and the arithmetic is exactly the unweighted one.
 The loss is linear in the pair distances once the active hinges are fixed, so every kind
 of metric only needs the coefficient of each pair (`TripletSet.weights`) for its gradient.
 
@@ -35,14 +38,19 @@ IMPOSTORS = 50
 
 @dataclass(frozen=True)
 class Targets:
-    """Target-neighbour pairs (i[p], j[p]), sorted by i."""
+    """Target-neighbour pairs (i[p], j[p]), sorted by i; ``w``: their weights (None: all 1)."""
 
     i: np.ndarray
     j: np.ndarray
+    w: np.ndarray | None = None
 
     @property
     def count(self) -> int:
         return len(self.i)
+
+    def select(self, keep: np.ndarray) -> Targets:
+        """The targets where ``keep`` (a boolean mask) holds."""
+        return Targets(self.i[keep], self.j[keep], None if self.w is None else self.w[keep])
 
 
 @dataclass(frozen=True)
@@ -124,7 +132,7 @@ def find_targets(Z: np.ndarray | SearchSpace, labels: Labels, k: int) -> Targets
     similar = labels.lookup(i, j) == 1
     i, j = i[similar], j[similar]
     i, j, _ = _keep_nearest(i, j, space.distance(i, j), k)
-    return Targets(i=i, j=j)
+    return Targets(i=i, j=j, w=labels.pair_weights(i, j) if labels.weighted else None)
 
 
 def impostor_triplets(
@@ -190,6 +198,16 @@ def impostor_triplets(
     return p[keep], imp[c[keep]]
 
 
+def triplet_weights(
+    labels: Labels, targets: Targets, p: np.ndarray, imp: np.ndarray
+) -> np.ndarray | None:
+    """Each triplet's weight: target pair's times impostor pair's (None when unweighted)."""
+    if not labels.weighted:
+        return None
+    target_w = np.ones(targets.count) if targets.w is None else targets.w
+    return target_w[p] * labels.pair_weights(targets.i[p], imp)
+
+
 @numba.njit(cache=True)
 def _pair_sq(Z: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: no cover
     out = np.empty(len(a))
@@ -223,14 +241,24 @@ class TripletSet:
     """A fixed set of candidate triplets, evaluated many times by an optimiser.
 
     Every pair the loss touches is listed once (``a``, ``b``); a metric gives the distance
-    of each pair and gets back each pair's coefficient in the loss.
+    of each pair and gets back each pair's coefficient in the loss.  ``weights``: each
+    triplet's weight (`triplet_weights`), the pulls weighted by ``targets.w``; None (and
+    targets without weights): the unweighted loss.
     """
 
-    def __init__(self, targets: Targets, p: np.ndarray, imp: np.ndarray, n: int) -> None:
+    def __init__(
+        self,
+        targets: Targets,
+        p: np.ndarray,
+        imp: np.ndarray,
+        n: int,
+        weights: np.ndarray | None = None,
+    ) -> None:
         self.targets = targets
         self.n = n
         self.p = p
         self.imp = imp
+        self.triplet_w = weights
         target_key = targets.i * n + targets.j
         impostor_key = targets.i[p] * n + imp
         self.keys = np.unique(np.concatenate([target_key, impostor_key]))
@@ -259,11 +287,20 @@ class TripletSet:
         d_target = d_pairs[self.target_pos]
         hinge = margin + d_target[self.p] - d_pairs[self.impostor_pos]
         on = hinge > 0
-        per_target = np.bincount(self.p[on], minlength=self.targets.count)
-        loss = float(d_target.sum() + push_weight * hinge[on].sum())
         m = len(self.keys)
-        w = np.bincount(self.target_pos, weights=1.0 + push_weight * per_target, minlength=m)
-        w -= push_weight * np.bincount(self.impostor_pos[on], minlength=m)
+        if self.triplet_w is None and self.targets.w is None:
+            per_target = np.bincount(self.p[on], minlength=self.targets.count)
+            loss = float(d_target.sum() + push_weight * hinge[on].sum())
+            w = np.bincount(self.target_pos, weights=1.0 + push_weight * per_target, minlength=m)
+            w -= push_weight * np.bincount(self.impostor_pos[on], minlength=m)
+            return loss, w, int(on.sum())
+        pull = np.ones(self.targets.count) if self.targets.w is None else self.targets.w
+        tw = np.ones(len(self.p)) if self.triplet_w is None else self.triplet_w
+        per_target = np.bincount(self.p[on], weights=tw[on], minlength=self.targets.count)
+        # products then sums, so that weights of 1 give the unweighted loss bit for bit
+        loss = float((pull * d_target).sum() + push_weight * (tw[on] * hinge[on]).sum())
+        w = np.bincount(self.target_pos, weights=pull + push_weight * per_target, minlength=m)
+        w -= push_weight * np.bincount(self.impostor_pos[on], weights=tw[on], minlength=m)
         return loss, w, int(on.sum())
 
     def weights_distances(self, Z: np.ndarray) -> np.ndarray:
