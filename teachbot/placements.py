@@ -5,9 +5,13 @@ where the metric and the search decided something about new objects.  So every s
 placement is stored as a scene (source ``placement``, the session's id) and labelled against
 the session's demos with the teacher's source:
 
-* good (1) → y = 1 to every demo, and the scene carries the session's relation;
-* wrong (0) → y = 0 to every demo (a hard negative: the metric ranked it first);
+* good (1) → y = 1 to every demo and to every neighbour the teacher said yes to (they show
+  the relation too), and the scene carries the session's relation;
+* wrong (0) → y = 0 to them (a hard negative: the metric ranked it first);
 * half (0.5) → the scene is stored without labels and without a relation.
+
+In a fit of the prior these labels weigh `PLACEMENT_WEIGHT` times a dataset label
+(`weigh_placements`): a handful of them must move a map fitted on hundreds of scenes.
 
 Scoring again replaces the previous labels.  Like the demos, the scene joins the database D
 when its session is finished (`Store.scene_ids`), so `teachbot retrain` learns from its
@@ -19,7 +23,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -28,9 +32,17 @@ from teachbot.geometry import DEFAULT_LEAF, Pose
 from teachbot.scene import Placement, Scene
 from teachbot.store import Store
 
+if TYPE_CHECKING:
+    from teachbot.metrics.labels import Labels
+
 PLACEMENT_SOURCE = "placement"
 GOOD, HALF, WRONG = 1.0, 0.5, 0.0
 SCORES = (WRONG, HALF, GOOD)
+#: The weight of a scored placement's labels in a fit (`weigh_placements`; dataset labels
+#: and answers weigh 1); chosen with ``teachbot eval generalize --feedback`` (README).
+PLACEMENT_WEIGHT = 10.0
+#: Label a placement against every scene of D that carries the session's relation too.
+LABEL_RELATION_SCENES = False
 
 
 def label_of_score(score: float) -> int | None:
@@ -69,7 +81,8 @@ def record_scored_placement(
     preset: str,
     leaf: float = DEFAULT_LEAF,
 ) -> int:
-    """Store result ``result_id`` as a scene and label it against the demos by ``score``.
+    """Store result ``result_id`` as a scene and label it by ``score`` against the demos and
+    the neighbours the teacher said yes to.
 
     The scene is created on the first score and relabelled on later ones.  Its descriptor is
     cached under the session's preset, so the session's local metric can use it at once.
@@ -90,7 +103,8 @@ def record_scored_placement(
     reference, obj, pose, scene_id = rows[0]
     scene = placement_scene(reference, obj, _pose_from_json(json.loads(pose)))
     descriptor = None if scene_id is not None else scene.descriptor(preset, leaf)
-    pairs = [(scene_id, d) for d in demo_ids] if scene_id is not None else []
+    partners = placement_partners(store, session_id, demo_ids, relation)
+    pairs = [(scene_id, d) for d in partners] if scene_id is not None else []
     with store.transaction() as db:
         if scene_id is None:
             scene_id = store.add_scene(
@@ -108,8 +122,42 @@ def record_scored_placement(
             )
             store.remove_labels(pairs, "teacher", session_id)
         if y is not None:
-            store.add_labels([(scene_id, d, y) for d in demo_ids], "teacher", session_id)
+            store.add_labels([(scene_id, d, y) for d in partners], "teacher", session_id)
     return scene_id
+
+
+def placement_partners(
+    store: Store, session_id: int, demo_ids: Sequence[int], relation: str
+) -> list[int]:
+    """The scenes a placement is labelled against: the session's demos, the neighbours the
+    teacher said yes to and, under `LABEL_RELATION_SCENES`, the scenes of D that carry the
+    session's relation (earlier sessions' demos and good placements)."""
+    partners = list(dict.fromkeys(int(d) for d in demo_ids))
+    said_yes = store.query(
+        "SELECT DISTINCT scene_id FROM queries WHERE session_id = ? AND answer = 'yes'",
+        (session_id,),
+    )
+    partners += [int(r[0]) for r in said_yes]
+    if LABEL_RELATION_SCENES:
+        in_database = set(store.scene_ids(in_database=True))
+        same = store.query(
+            "SELECT id FROM scenes WHERE relation = ? AND session_id IS NOT ?",
+            (relation, session_id),
+        )
+        partners += [int(r[0]) for r in same if int(r[0]) in in_database]
+    return list(dict.fromkeys(partners))
+
+
+def weigh_placements(
+    store: Store, scene_ids: Sequence[int], labels: Labels, weight: float = PLACEMENT_WEIGHT
+) -> Labels:
+    """``labels`` (of ``scene_ids``) with ``weight`` on every pair that has a placement scene."""
+    placed = {
+        int(r[0])
+        for r in store.query("SELECT id FROM scenes WHERE source = ?", (PLACEMENT_SOURCE,))
+    }
+    examples = [t for t, scene_id in enumerate(scene_ids) if int(scene_id) in placed]
+    return labels.weigh(examples, weight) if examples else labels
 
 
 def placement_answers(store: Store, session_id: int) -> list[tuple[int, bool]]:

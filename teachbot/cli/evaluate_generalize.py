@@ -63,6 +63,13 @@ def _metric_list(text: str) -> list[str]:
     help="Also run each metric with the oracle scoring every session's best candidate"
     " (good when the relation check holds, else wrong); both curves, same orders.",
 )
+@click.option(
+    "--loss",
+    type=click.Choice(["min", "mean"]),
+    default=None,
+    help="How a candidate's distances to the session's demos rank it: min (paper eq. 2) or"
+    " mean [default: the experiment's, see the README].",
+)
 @seed_option
 @json_option
 def generalize(
@@ -72,6 +79,7 @@ def generalize(
     workers: int | None,
     full_retrain: bool,
     feedback: bool,
+    loss: str | None,
     seed: int,
     as_json: bool,
 ) -> None:
@@ -88,7 +96,12 @@ def generalize(
     Example:
       teachbot eval generalize --orders 5 --plot generalize.png
     """
-    from teachbot.evaluation.generalize import GeneralizeOptions, plot_generalize, run_generalize
+    from teachbot.evaluation.generalize import (
+        DEFAULT_LOSS,
+        GeneralizeOptions,
+        plot_generalize,
+        run_generalize,
+    )
 
     if metric_names is None:
         from teachbot.store.building import PRIOR_KIND
@@ -101,6 +114,7 @@ def generalize(
         workers=workers,
         fast_retrain=not full_retrain,
         feedback=feedback,
+        loss=loss or DEFAULT_LOSS,
     )
     if plot is not None and plot.suffix.lower() not in (".png", ".svg", ".pdf"):
         raise InputError(f"--plot must end in .png, .svg or .pdf, got {plot.name}")

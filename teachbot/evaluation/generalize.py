@@ -51,6 +51,10 @@ NEIGHBOURS = 8
 # Keys a metric does not have are ignored (LMNN / χ²-LMNN: max_iter, max_outer; GB-LMNN:
 # lmnn_max_iter, n_estimators).
 FAST_RETRAIN = {"max_iter": 30, "max_outer": 2, "lmnn_max_iter": 30, "n_estimators": 20}
+#: How a candidate's loss aggregates its distances to the session's demos: "min" is paper
+#: eq. 2 (the nearest demo, each demo a mode of the relation), "mean" their mean.
+LOSSES = ("min", "mean")
+DEFAULT_LOSS = "min"
 
 Progress = Callable[[int, int], None] | None
 
@@ -62,6 +66,7 @@ __all__ = [
     "StepRecord",
     "average_precision",
     "build_tasks",
+    "candidate_losses",
     "choose_new_objects",
     "feedback_gain",
     "plot_generalize",
@@ -85,6 +90,24 @@ def average_precision(losses: np.ndarray, correct: np.ndarray) -> float:
     if not correct.any():
         raise ValueError("average precision needs at least one correct candidate")
     return float(average_precision_score(correct, -np.asarray(losses, dtype=float)))
+
+
+def candidate_losses(
+    demo_descriptors: np.ndarray, metric, descriptors: np.ndarray, loss: str = DEFAULT_LOSS
+) -> np.ndarray:
+    """(C,) the candidates' losses under ``metric``: paper eq. 2 ("min") or the mean distance.
+
+    See `LOSSES`.
+    """
+    if loss == "min":
+        from teachbot.imitation import loss_of_descriptors
+
+        return loss_of_descriptors(demo_descriptors, metric, descriptors)
+    if loss == "mean":
+        demos = np.atleast_2d(np.asarray(demo_descriptors, dtype=float))
+        candidates = np.atleast_2d(np.asarray(descriptors, dtype=float))
+        return np.asarray(metric.pairwise(candidates, demos), dtype=float).mean(axis=1)
+    raise InputError(f"--loss must be one of {', '.join(LOSSES)}, got {loss!r}")
 
 
 # --------------------------------------------------------------------------- the setup
@@ -266,6 +289,7 @@ class GeneralizeOptions:
     neighbours : Q, neighbours per demo.
     workers : processes over (metric, order) jobs; None: all cores.
     fast_retrain : re-learn the prior warm-started with a small budget (see `retrain_prior`).
+    loss : how the candidates are ranked (`LOSSES`, `candidate_losses`).
     feedback : also run every metric with the oracle scoring each session's best candidate
         (`teachbot.evaluation.feedback`), on the same orders; those runs are reported as
         ``KIND+feedback``.
@@ -282,9 +306,12 @@ class GeneralizeOptions:
     workers: int | None = None
     fast_retrain: bool = True
     feedback: bool = False
+    loss: str = DEFAULT_LOSS
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "metrics", tuple(self.metrics))
+        if self.loss not in LOSSES:
+            raise InputError(f"--loss must be one of {', '.join(LOSSES)}, got {self.loss!r}")
         for name in ("orders", "steps", "per_step", "neighbours"):
             if getattr(self, name) < 1:
                 raise InputError(f"--{name} must be at least 1, got {getattr(self, name)}")
@@ -367,7 +394,6 @@ def _session_step(
     (`teachbot.evaluation.feedback.oracle_feedback`) before the session is saved.
     """
     from teachbot.evaluation.feedback import oracle_feedback
-    from teachbot.imitation import loss_of_descriptors
     from teachbot.teaching import TeachingSession
 
     began = time.perf_counter()
@@ -383,8 +409,8 @@ def _session_step(
     while (query := session.current) is not None:
         session.answer(query.scene.relation == task.relation)
     decision = session.decide()
-    losses = loss_of_descriptors(
-        task.descriptors[chosen], decision.metric, task.candidate_descriptors
+    losses = candidate_losses(
+        task.descriptors[chosen], decision.metric, task.candidate_descriptors, job.options.loss
     )
     if job.feedback:
         oracle_feedback(
@@ -410,11 +436,17 @@ def _session_step(
 
 
 def _relearn_prior(store, kind: str, options: GeneralizeOptions, step: int) -> None:
-    """The prior re-learned from the whole database after ``step``."""
+    """The prior re-learned from the whole database after ``step``.
+
+    The labels are read sparse, and scored placements weigh more than the other labels
+    (`teachbot.placements.weigh_placements`).
+    """
+    from teachbot.placements import weigh_placements
+
     _, previous = store.prior_metric()
     ids = store.scene_ids(in_database=True)
     X = store.descriptors(ids, options.preset, options.leaf)
-    Y = store.similarity(ids)
+    Y = weigh_placements(store, ids, store.labels(ids))
     prior = retrain_prior(kind, previous, X, Y, options.seed, options.fast_retrain)
     store.add_metric(
         prior, prior=True, preset=options.preset, note=f"re-learned after step {step + 1}"
@@ -482,6 +514,7 @@ def run_generalize(
         seed=options.seed,
         seconds=time.perf_counter() - started,
         timings=timings,
+        loss=options.loss,
     )
 
 

@@ -38,6 +38,7 @@ class GeneralizeResult:
     seed: int
     seconds: float
     timings: dict[str, dict[str, float]] = field(default_factory=dict)
+    loss: str = "min"  # how the candidates were ranked (`generalize.LOSSES`)
 
     def mean_ap(self, kind: str) -> np.ndarray:
         """(steps,) mAP over orders and relations."""
@@ -120,6 +121,7 @@ class GeneralizeResult:
             "experiment": "generalize",
             "orders": self.orders,
             "seed": self.seed,
+            "loss": self.loss,
             "relations": self.relations,
             "objects": {rel: list(pair) for rel, pair in self.objects.items()},
             "demos": self.demos,

@@ -173,3 +173,45 @@ def test_import_carries_placements_and_they_delete_by_session(setup, database, t
         assert store.query("SELECT scene_id FROM results WHERE session_id = ?", (sid,)) == [(None,)]
         with pytest.raises(Exception, match="no scene"):
             store.scene(scene_id)
+
+
+def test_a_placement_is_labelled_against_the_yes_neighbours_too_and_weighs_more(setup, database):
+    """A second session of the relation is asked about the first one's demos (yes); its
+    wrong placement is labelled y = 0 to its demos and to those neighbours, and a fit reads
+    these labels with `PLACEMENT_WEIGHT` (every other pair weighs 1)."""
+    from teachbot.placements import PLACEMENT_WEIGHT, weigh_placements
+
+    with Store.open(database, create=False) as store:
+        first = TeachingSession.start(
+            store, RELATION, "oracle", setup.demos[:3], descriptors=setup.demo_X[:3]
+        )
+        while (query := first.current) is not None:
+            first.answer(query.scene.relation == RELATION)
+        first.decide()
+        first.finish()
+        second = TeachingSession.start(
+            store, RELATION, "oracle", setup.demos[3:], descriptors=setup.demo_X[3:]
+        )
+        yes = []
+        while (query := second.current) is not None:
+            second.answer(query.scene.relation == RELATION)
+            if query.scene.relation == RELATION:
+                yes.append(query.scene_id)
+        second.decide()
+        assert set(yes) == set(first.demo_ids)
+        _place(second, setup, _hard_negative(second.decision.metric, setup), WRONG)
+        (placed,) = placement_answers(store, second.id)[0][:1]
+        labels = _placement_labels(store, second.id)
+        partners = {a if b == placed else b for a, b, _ in labels}
+        assert partners == set(second.demo_ids) | set(yes)
+        assert {y for _, _, y in labels} == {0}
+        second.finish()
+        ids = store.scene_ids(in_database=True)
+        weighted = weigh_placements(store, ids, store.labels(ids))
+        at = ids.index(placed)
+        others = [ids.index(d) for d in second.demo_ids + yes]
+        np.testing.assert_array_equal(
+            weighted.pair_weights([at] * len(others), others), PLACEMENT_WEIGHT
+        )
+        demos = [ids.index(d) for d in second.demo_ids]
+        np.testing.assert_array_equal(weighted.pair_weights(demos[:1], demos[1:]), 1.0)
