@@ -5,8 +5,9 @@ where the metric and the search decided something about new objects.  So every s
 placement is stored as a scene (source ``placement``, the session's id) and labelled against
 the session's demos with the teacher's source:
 
-* good (1) → y = 1 to every demo and to every neighbour the teacher said yes to (they show
-  the relation too), and the scene carries the session's relation;
+* good (1) → y = 1 to every demo, to every neighbour the teacher said yes to and to the
+  scenes of D that carry the session's relation (they all show it; `placement_partners`),
+  and the scene carries the session's relation;
 * wrong (0) → y = 0 to them (a hard negative: the metric ranked it first);
 * half (0.5) → the scene is stored without labels and without a relation.
 
@@ -39,10 +40,13 @@ PLACEMENT_SOURCE = "placement"
 GOOD, HALF, WRONG = 1.0, 0.5, 0.0
 SCORES = (WRONG, HALF, GOOD)
 #: The weight of a scored placement's labels in a fit (`weigh_placements`; dataset labels
-#: and answers weigh 1); chosen with ``teachbot eval generalize --feedback`` (README).
-PLACEMENT_WEIGHT = 10.0
-#: Label a placement against every scene of D that carries the session's relation too.
-LABEL_RELATION_SCENES = False
+#: and answers weigh 1); chosen with ``teachbot eval generalize --feedback`` on dev seeds
+#: (README, "Learning from scored placements").
+PLACEMENT_WEIGHT = 30.0
+#: Label a placement against the scenes of D that carry the session's relation too (at
+#: most `RELATION_PARTNERS` of them, the latest), not only the demos and yes-neighbours.
+LABEL_RELATION_SCENES = True
+RELATION_PARTNERS = 100
 
 
 def label_of_score(score: float) -> int | None:
@@ -141,10 +145,10 @@ def placement_partners(
     if LABEL_RELATION_SCENES:
         in_database = set(store.scene_ids(in_database=True))
         same = store.query(
-            "SELECT id FROM scenes WHERE relation = ? AND session_id IS NOT ?",
+            "SELECT id FROM scenes WHERE relation = ? AND session_id IS NOT ? ORDER BY id DESC",
             (relation, session_id),
         )
-        partners += [int(r[0]) for r in same if int(r[0]) in in_database]
+        partners += [int(r[0]) for r in same if int(r[0]) in in_database][:RELATION_PARTNERS]
     return list(dict.fromkeys(partners))
 
 

@@ -176,9 +176,10 @@ def test_import_carries_placements_and_they_delete_by_session(setup, database, t
 
 
 def test_a_placement_is_labelled_against_the_yes_neighbours_too_and_weighs_more(setup, database):
-    """A second session of the relation is asked about the first one's demos (yes); its
-    wrong placement is labelled y = 0 to its demos and to those neighbours, and a fit reads
-    these labels with `PLACEMENT_WEIGHT` (every other pair weighs 1)."""
+    """A second session of the relation is asked about some of the first one's demos (yes);
+    its wrong placement is labelled y = 0 to its demos, to those neighbours and to the first
+    session's other demos (scenes of D with the relation), and a fit reads these labels with
+    `PLACEMENT_WEIGHT` (every other pair weighs 1)."""
     from teachbot.placements import PLACEMENT_WEIGHT, weigh_placements
 
     with Store.open(database, create=False) as store:
@@ -198,20 +199,38 @@ def test_a_placement_is_labelled_against_the_yes_neighbours_too_and_weighs_more(
             if query.scene.relation == RELATION:
                 yes.append(query.scene_id)
         second.decide()
-        assert set(yes) == set(first.demo_ids)
+        assert yes and set(yes) <= set(first.demo_ids)
         _place(second, setup, _hard_negative(second.decision.metric, setup), WRONG)
         (placed,) = placement_answers(store, second.id)[0][:1]
         labels = _placement_labels(store, second.id)
         partners = {a if b == placed else b for a, b, _ in labels}
-        assert partners == set(second.demo_ids) | set(yes)
+        assert partners == set(second.demo_ids) | set(first.demo_ids)
         assert {y for _, _, y in labels} == {0}
         second.finish()
         ids = store.scene_ids(in_database=True)
         weighted = weigh_placements(store, ids, store.labels(ids))
         at = ids.index(placed)
-        others = [ids.index(d) for d in second.demo_ids + yes]
+        others = [ids.index(d) for d in second.demo_ids + first.demo_ids]
         np.testing.assert_array_equal(
             weighted.pair_weights([at] * len(others), others), PLACEMENT_WEIGHT
         )
         demos = [ids.index(d) for d in second.demo_ids]
         np.testing.assert_array_equal(weighted.pair_weights(demos[:1], demos[1:]), 1.0)
+
+
+def test_candidate_losses_min_is_paper_eq2_and_mean_the_mean_distance(setup, database):
+    from teachbot.errors import InputError
+    from teachbot.evaluation.generalize import GeneralizeOptions, candidate_losses
+
+    with Store.open(database, create=False) as store:
+        _, prior = store.prior_metric()
+    D = prior.pairwise(setup.candidate_X, setup.demo_X)
+    np.testing.assert_allclose(
+        candidate_losses(setup.demo_X, prior, setup.candidate_X, "min"),
+        loss_of_descriptors(setup.demo_X, prior, setup.candidate_X),
+    )
+    np.testing.assert_allclose(
+        candidate_losses(setup.demo_X, prior, setup.candidate_X, "mean"), D.mean(axis=1)
+    )
+    with pytest.raises(InputError):
+        GeneralizeOptions(loss="median")
