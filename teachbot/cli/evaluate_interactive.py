@@ -14,26 +14,65 @@ from teachbot.errors import InputError
 @click.option(
     "--orders",
     type=int,
-    default=3,
+    default=10,
     show_default=True,
-    help="Random demo sets per held-out relation.",
+    help="Random orders (demos and a left-out scene) per held-out relation.",
 )
+@click.option("--demos", type=int, default=3, show_default=True, help="Demonstrations per session.")
 @click.option(
     "--metrics",
     "metric_names",
     default=None,
     help="Comma-separated metric kinds [default: the paper's eight].",
 )
+@click.option(
+    "--relations",
+    "relation_names",
+    default=None,
+    help="Comma-separated held-out relations [default: all five].",
+)
+@click.option(
+    "--objects",
+    type=click.Choice(["left-out", "reserved"]),
+    default="left-out",
+    show_default=True,
+    help="Place the objects of a left-out scene of the relation, or its reserved pair.",
+)
+@click.option(
+    "--search",
+    type=click.Choice(["resting", "placement", "paper"]),
+    default="resting",
+    show_default=True,
+    help="resting: every resting orientation, the metric chooses; placement: only the "
+    "demos' tilts (teachbot teach); paper: the paper's grid × 10 rotations, collision-free.",
+)
+@click.option(
+    "--grid-step", type=float, default=None, help="Search grid step (m) [default: 0.02, grown]."
+)
+@click.option("--workers", type=int, default=2, show_default=True, help="Processes over the jobs.")
 @seed_option
 @json_option
-def interactive(orders: int, metric_names: str | None, seed: int, as_json: bool) -> None:
+def interactive(
+    orders: int,
+    demos: int,
+    metric_names: str | None,
+    relation_names: str | None,
+    objects: str,
+    search: str,
+    grid_step: float | None,
+    workers: int,
+    seed: int,
+    as_json: bool,
+) -> None:
     """The interactive experiment (paper §7.F) with the oracle teacher and a geometric judge.
 
-    For each held-out relation and demo order: five demos, two new objects, the placement
-    under each metric (the pose search of `teachbot teach`), scored good 1 / half 0.5 /
-    wrong 0 by the dataset's relation check (half: the relation holds but the object is not
-    at rest or not tilted like the demos).  Prints the mean, standard error and count per
-    metric beside the paper's Table II (people's scores).
+    For each held-out relation and order: three demos, and a teaching session per metric
+    (the oracle answers the neighbour queries; the session keeps the prior or learns a local
+    metric); each metric places the objects of a left-out scene of the relation (one search,
+    ranked by every metric), scored good 1 / half 0.5 / wrong 0 by the dataset's relation
+    check (half: the relation holds but the object is not at rest or not tilted like the
+    demos).  Prints the mean, standard error and count per metric beside the paper's Table
+    II (people's scores).
 
     \b
     Example:
@@ -41,13 +80,17 @@ def interactive(orders: int, metric_names: str | None, seed: int, as_json: bool)
     """
     from teachbot.evaluation.interactive import PAPER_METHODS, InteractiveOptions, run_interactive
 
-    methods = PAPER_METHODS
-    if metric_names is not None:
-        methods = tuple(dict.fromkeys(n.strip() for n in metric_names.split(",") if n.strip()))
-        if not methods:
-            raise InputError("--metrics needs at least one metric name")
-    options = InteractiveOptions(methods=methods, orders=orders, seed=seed)
-
+    options = InteractiveOptions(
+        methods=_names(metric_names, "--metrics") or PAPER_METHODS,
+        orders=orders,
+        demos=demos,
+        seed=seed,
+        grid_step=grid_step,
+        relations=_names(relation_names, "--relations"),
+        workers=workers,
+        objects=objects,
+        search=search,
+    )
     result = run_with_progress("placements", functools.partial(run_interactive, options))
     payload = result.to_json()
     if as_json:
@@ -58,6 +101,16 @@ def interactive(orders: int, metric_names: str | None, seed: int, as_json: bool)
         f"{payload['orders']} orders ({payload['seconds']:.0f} s)",
         payload["methods"],
     )
+
+
+def _names(text: str | None, option: str) -> tuple[str, ...] | None:
+    """A comma-separated list as a tuple (None when not given)."""
+    if text is None:
+        return None
+    names = tuple(dict.fromkeys(n.strip() for n in text.split(",") if n.strip()))
+    if not names:
+        raise InputError(f"{option} needs at least one name")
+    return names
 
 
 def print_score_table(title: str, rows: list[dict]) -> None:
