@@ -40,11 +40,12 @@ from teachbot.errors import InputError
 )
 @click.option(
     "--search",
-    type=click.Choice(["resting", "placement", "paper"]),
-    default="resting",
+    type=click.Choice(["placement", "resting", "paper"]),
+    default="placement",
     show_default=True,
-    help="resting: every resting orientation, the metric chooses; placement: only the "
-    "demos' tilts (teachbot teach); paper: the paper's grid × 10 rotations, collision-free.",
+    help="placement: teachbot teach's search (the demos' tilts, settled, stable); resting: "
+    "every resting orientation, the metric chooses; paper: the paper's grid × 10 "
+    "rotations, collision-free.",
 )
 @click.option(
     "--grid-step", type=float, default=None, help="Search grid step (m) [default: 0.02, grown]."
@@ -91,7 +92,7 @@ def interactive(
         objects=objects,
         search=search,
     )
-    result = run_with_progress("placements", functools.partial(run_interactive, options))
+    result = run_with_progress("orders", functools.partial(run_interactive, options))
     payload = result.to_json()
     if as_json:
         emit_json(payload)

@@ -61,13 +61,14 @@ ORDERS = 10
 WORKERS = 2
 NEIGHBOURS = 8
 OBJECTS = ("left-out", "reserved")
-#: How the shared search looks for poses:
+#: How the shared search looks for poses (the default, ``placement``, chosen on a dev seed:
+#: README, "The interactive experiment"):
 #: ``resting``: the placement search without the tilt constraint — the grid × the paper's
 #: rotations, and every resting orientation (standing, lying, upside down) at a few yaws on
 #: the same grid, settled onto a support and stable; the metric chooses the orientation.
 #: ``placement``: `teachbot teach`'s (`SearchOptions.placement`): only the demos' tilts.
 #: ``paper``: the paper's (`SearchOptions.paper`): the grid × 10 rotations, collision-free.
-SEARCHES = ("resting", "placement", "paper")
+SEARCHES = ("placement", "resting", "paper")
 RESTING_TILTS = (0.0, 90.0, 180.0)
 RESTING_YAWS = 4
 
@@ -100,7 +101,7 @@ class InteractiveOptions:
     relations: tuple[str, ...] | None = None
     workers: int = WORKERS
     objects: str = "left-out"
-    search: str = "resting"
+    search: str = "placement"
     neighbours: int = NEIGHBOURS
 
     def __post_init__(self) -> None:

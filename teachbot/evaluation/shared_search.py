@@ -31,9 +31,9 @@ from teachbot.imitation import (
 from teachbot.imitation.physics import is_free, lowest_offsets
 from teachbot.imitation.result import same_pose
 
-# Feasible poses gathered per ranking before the settled ones are rescored (as `search_pose`
-# does with one pose wanted).
-POOL = 20
+# Feasible poses gathered per ranking before the settled ones are rescored (`search_pose`
+# gathers 20 for one wanted pose; 5 cost a quarter of the checks).
+POOL = 5
 
 
 @dataclass(frozen=True)

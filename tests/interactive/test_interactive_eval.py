@@ -10,8 +10,9 @@ from teachbot.errors import InputError
 from teachbot.evaluation.feedback import base_kind, oracle_feedback, variant_name
 from teachbot.evaluation.generalize import feedback_gain
 from teachbot.evaluation.interactive import InteractiveOptions, judge, run_interactive
+from teachbot.evaluation.shared_search import SharedSearch
 from teachbot.geometry import load_model
-from teachbot.imitation import loss_of_descriptors
+from teachbot.imitation import is_stable, loss_of_descriptors
 from teachbot.store import Store
 from teachbot.teaching import TeachingSession
 from tests.interactive.conftest import RELATION
@@ -34,21 +35,65 @@ def test_run_interactive_reports_table_ii(setup):
     from teachbot.datasets import default_dataset
 
     options = InteractiveOptions(
-        methods=("euclidean", "chi2"),
+        methods=("euclidean", "lmnn"),
         orders=2,
         demos=2,
         relations=("lying_on_top",),
+        workers=1,
+        grid_step=0.05,
     )
     result = run_interactive(options, dataset=default_dataset(0))
     payload = result.to_json()
     assert payload["judge"] == "geometric" and payload["relations"] == 1
     assert payload["orders"] == 2
-    assert [m["name"] for m in payload["methods"]] == ["Euclidean", "Chi2"]
+    assert [m["name"] for m in payload["methods"]] == ["Euclidean", "LMNN"]
     for row in payload["methods"]:
         scores = [p.score for p in result.placements if p.method == row["kind"]]
         assert row["n"] == len(scores) == 2 and set(scores) <= {0.0, 0.5, 1.0}
         assert row["mean"] == pytest.approx(np.mean(scores), abs=1e-4)
         assert row["sem"] == pytest.approx(np.std(scores, ddof=1) / np.sqrt(2), abs=1e-4)
+    # No base scene shows a held-out relation: the oracle says no to every neighbour, so
+    # each session learns a local metric (ε_NN = 0 < 77 %).
+    assert all(p.eps_nn == 0.0 and not p.prior_kept for p in result.placements)
+    # Each order places the objects of a scene left out of its demos.
+    objects = payload["new_objects"]["lying_on_top"]
+    assert len(objects) == 2 and all(r.startswith("builtin:") for pair in objects for r in pair)
+    # The score is the judge's verdict on the pose the metric chose.
+    for p in result.placements:
+        assert (p.score > 0) == (p.shown == "lying_on_top")
+
+
+def test_shared_search_ranks_like_search_pose(setup):
+    """Without settling, the shared search's best pose is the pose search's best."""
+    from teachbot.imitation import Grid, SearchOptions, search_pose
+    from teachbot.metrics import baseline
+
+    reference, obj = load_model(setup.reference), load_model(setup.object)
+    options = SearchOptions.paper(grid=Grid(step=0.05), top=1)
+    shared = SharedSearch(reference, obj, options)
+    for name in ("euclidean", "chi2"):
+        metric = baseline(name)
+        expected = search_pose(setup.demo_X, metric, reference, obj, options).best
+        placed = shared.best(metric, setup.demo_X)
+        assert np.allclose(placed.pose.translation, expected.pose.translation)
+        assert np.allclose(placed.pose.rotation_matrix, expected.pose.rotation_matrix)
+        assert placed.loss == pytest.approx(expected.loss, rel=1e-5)
+    assert shared.count == options.search_grid(reference, obj).count * 10
+
+
+def test_shared_search_settles_each_pose_once(setup):
+    from teachbot.imitation import Grid, SearchOptions
+    from teachbot.metrics import baseline
+
+    reference, obj = load_model(setup.reference), load_model(setup.object)
+    options = SearchOptions.placement(match_tilt=False, grid=Grid(step=0.05), upright_yaws=2)
+    shared = SharedSearch(reference, obj, options, upright_tilts=(0, 90, 180), upright_on_grid=True)
+    first = shared.best(baseline("euclidean"), setup.demo_X)
+    checked = shared.checked
+    again = shared.best(baseline("euclidean"), setup.demo_X)
+    assert shared.checked == checked and again == first  # answered from the cache
+    assert shared.feasible(first.index) is first.pose
+    assert is_stable(reference, obj, first.pose)
 
 
 @pytest.mark.parametrize(
@@ -60,6 +105,10 @@ def test_run_interactive_reports_table_ii(setup):
         {"methods": ()},
         {"grid_step": 1.0},
         {"relations": ("on_top",)},
+        {"workers": 0},
+        {"demos": 30},
+        {"objects": "any"},
+        {"search": "nope"},
     ],
 )
 def test_interactive_options_are_bounded(options):
