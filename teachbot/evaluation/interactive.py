@@ -230,6 +230,19 @@ class InteractiveResult:
                 for relation in self.relations
             },
             "new_objects": self.objects,
+            "placements": [
+                {
+                    "relation": p.relation,
+                    "order": p.order,
+                    "method": p.method,
+                    "score": p.score,
+                    "shown": p.shown,
+                    "tilt": None if p.tilt is None else round(p.tilt, 1),
+                    "eps_nn": round(p.eps_nn, 4),
+                    "prior_kept": p.prior_kept,
+                }
+                for p in self.placements
+            ],
             "seconds": round(self.seconds, 1),
             "timings": {k: round(v, 1) for k, v in self.timings.items()},
         }

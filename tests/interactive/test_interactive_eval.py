@@ -61,6 +61,9 @@ def test_run_interactive_reports_table_ii(setup):
     # The score is the judge's verdict on the pose the metric chose.
     for p in result.placements:
         assert (p.score > 0) == (p.shown == "lying_on_top")
+    assert [(p["method"], p["score"]) for p in payload["placements"]] == [
+        (p.method, p.score) for p in result.placements
+    ]
 
 
 def test_shared_search_ranks_like_search_pose(setup):
