@@ -11,8 +11,9 @@ the session's demos with the teacher's source:
 * wrong (0) → y = 0 to them (a hard negative: the metric ranked it first);
 * half (0.5) → the scene is stored without labels and without a relation.
 
-In a fit of the prior these labels weigh `PLACEMENT_WEIGHT` times a dataset label
-(`weigh_placements`): a handful of them must move a map fitted on hundreds of scenes.
+`weigh_placements` gives these labels `PLACEMENT_WEIGHT` times the weight of a dataset
+label in a fit (the generalization experiment's retrain uses it; `teachbot retrain` does
+not yet): a handful of them must move a map fitted on hundreds of scenes.
 
 Scoring again replaces the previous labels.  Like the demos, the scene joins the database D
 when its session is finished (`Store.scene_ids`), so `teachbot retrain` learns from its

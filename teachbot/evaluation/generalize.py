@@ -33,8 +33,12 @@ import numpy as np
 from teachbot.descriptor import DEFAULT_PRESET
 from teachbot.errors import InputError
 from teachbot.evaluation.generalize_result import (
+    DEFAULT_LOSS,
+    LOSSES,
     GeneralizeResult,
     StepRecord,
+    average_precision,
+    candidate_losses,
     feedback_gain,
     plot_generalize,
 )
@@ -51,15 +55,13 @@ NEIGHBOURS = 8
 # Keys a metric does not have are ignored (LMNN / χ²-LMNN: max_iter, max_outer; GB-LMNN:
 # lmnn_max_iter, n_estimators).
 FAST_RETRAIN = {"max_iter": 30, "max_outer": 2, "lmnn_max_iter": 30, "n_estimators": 20}
-#: How a candidate's loss aggregates its distances to the session's demos: "min" is paper
-#: eq. 2 (the nearest demo, each demo a mode of the relation), "mean" their mean.
-LOSSES = ("min", "mean")
-DEFAULT_LOSS = "min"
 
 Progress = Callable[[int, int], None] | None
 
 __all__ = [
+    "DEFAULT_LOSS",
     "DEFAULT_METRICS",
+    "LOSSES",
     "GeneralizeOptions",
     "GeneralizeResult",
     "RelationTask",
@@ -76,38 +78,6 @@ __all__ = [
 
 
 # --------------------------------------------------------------------------- scoring
-
-
-def average_precision(losses: np.ndarray, correct: np.ndarray) -> float:
-    """Average precision of ranking candidates by ascending loss.
-
-    Tied losses form one rank (scikit-learn's convention), so ties cannot favour either
-    class by the candidates' order.
-    """
-    from sklearn.metrics import average_precision_score
-
-    correct = np.asarray(correct, dtype=bool)
-    if not correct.any():
-        raise ValueError("average precision needs at least one correct candidate")
-    return float(average_precision_score(correct, -np.asarray(losses, dtype=float)))
-
-
-def candidate_losses(
-    demo_descriptors: np.ndarray, metric, descriptors: np.ndarray, loss: str = DEFAULT_LOSS
-) -> np.ndarray:
-    """(C,) the candidates' losses under ``metric``: paper eq. 2 ("min") or the mean distance.
-
-    See `LOSSES`.
-    """
-    if loss == "min":
-        from teachbot.imitation import loss_of_descriptors
-
-        return loss_of_descriptors(demo_descriptors, metric, descriptors)
-    if loss == "mean":
-        demos = np.atleast_2d(np.asarray(demo_descriptors, dtype=float))
-        candidates = np.atleast_2d(np.asarray(descriptors, dtype=float))
-        return np.asarray(metric.pairwise(candidates, demos), dtype=float).mean(axis=1)
-    raise InputError(f"--loss must be one of {', '.join(LOSSES)}, got {loss!r}")
 
 
 # --------------------------------------------------------------------------- the setup

@@ -1,4 +1,5 @@
-"""The generalization experiment's results: per-step records, mAP curves, JSON and the plot.
+"""The generalization experiment's results: the candidates' losses and their average
+precision, per-step records, mAP curves, JSON and the plot.
 
 A run's name is its metric kind, or ``KIND+feedback`` for the run in which the oracle scored
 each session's best candidate (`teachbot.evaluation.feedback`); with both runs of a kind the
@@ -11,6 +12,45 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from teachbot.errors import InputError
+
+#: How a candidate's loss aggregates its distances to the session's demos: "min" is paper
+#: eq. 2 (the nearest demo, each demo a mode of the relation), "mean" their mean.
+LOSSES = ("min", "mean")
+DEFAULT_LOSS = "min"
+
+
+def average_precision(losses: np.ndarray, correct: np.ndarray) -> float:
+    """Average precision of ranking candidates by ascending loss.
+
+    Tied losses form one rank (scikit-learn's convention), so ties cannot favour either
+    class by the candidates' order.
+    """
+    from sklearn.metrics import average_precision_score
+
+    correct = np.asarray(correct, dtype=bool)
+    if not correct.any():
+        raise ValueError("average precision needs at least one correct candidate")
+    return float(average_precision_score(correct, -np.asarray(losses, dtype=float)))
+
+
+def candidate_losses(
+    demo_descriptors: np.ndarray, metric, descriptors: np.ndarray, loss: str = DEFAULT_LOSS
+) -> np.ndarray:
+    """(C,) the candidates' losses under ``metric``: paper eq. 2 ("min") or the mean distance.
+
+    See `LOSSES`.
+    """
+    if loss == "min":
+        from teachbot.imitation import loss_of_descriptors
+
+        return loss_of_descriptors(demo_descriptors, metric, descriptors)
+    if loss == "mean":
+        demos = np.atleast_2d(np.asarray(demo_descriptors, dtype=float))
+        candidates = np.atleast_2d(np.asarray(descriptors, dtype=float))
+        return np.asarray(metric.pairwise(candidates, demos), dtype=float).mean(axis=1)
+    raise InputError(f"--loss must be one of {', '.join(LOSSES)}, got {loss!r}")
 
 
 @dataclass
@@ -38,7 +78,7 @@ class GeneralizeResult:
     seed: int
     seconds: float
     timings: dict[str, dict[str, float]] = field(default_factory=dict)
-    loss: str = "min"  # how the candidates were ranked (`generalize.LOSSES`)
+    loss: str = DEFAULT_LOSS  # how the candidates were ranked (`LOSSES`)
 
     def mean_ap(self, kind: str) -> np.ndarray:
         """(steps,) mAP over orders and relations."""
