@@ -16,12 +16,12 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import trimesh
-from scipy.spatial.transform import Rotation
 
 from teachbot.errors import InputError, ModelLoadError
+from teachbot.lazy_module import LazyModule
 from teachbot.pointcloud import PCD_SUFFIX, hull_mesh, read_pcd
 
 # The shape builders live in `teachbot.shapes` and are re-exported from here (`x as x`: the
@@ -35,6 +35,11 @@ from teachbot.shapes import (
 )
 from teachbot.shapes import open_box_mesh as open_box_mesh
 from teachbot.shapes import revolved_mesh as revolved_mesh
+
+if TYPE_CHECKING:
+    from scipy.spatial.transform import Rotation
+
+trimesh = LazyModule("trimesh")
 
 BUILTIN_PREFIX = "builtin:"
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".glb", ".gltf", ".dae", ".off")
@@ -113,11 +118,15 @@ class Pose:
 
     @classmethod
     def from_rotation_matrix(cls, rotation: np.ndarray, translation: Iterable[float]) -> Pose:
+        from scipy.spatial.transform import Rotation
+
         quat = Rotation.from_matrix(np.asarray(rotation, dtype=float)).as_quat(scalar_first=True)
         return cls(np.asarray(translation, dtype=float), quat)
 
     @property
     def scipy_rotation(self) -> Rotation:
+        from scipy.spatial.transform import Rotation
+
         return Rotation.from_quat(self.rotation, scalar_first=True)
 
     @property

@@ -17,9 +17,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import trimesh
 
 from teachbot.errors import ModelLoadError
+from teachbot.lazy_module import LazyModule
+
+trimesh = LazyModule("trimesh")
 
 PCD_SUFFIX = ".pcd"
 MAX_PCD_BYTES = 512 * 1024**2

@@ -9,7 +9,10 @@ from __future__ import annotations
 from collections.abc import Iterable
 
 import numpy as np
-import trimesh
+
+from teachbot.lazy_module import LazyModule
+
+trimesh = LazyModule("trimesh")
 
 
 def box_mesh(extents: Iterable[float], on_table: bool = True) -> trimesh.Trimesh:

@@ -12,7 +12,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-import trimesh
 
 from teachbot.errors import ModelLoadError
 from teachbot.geometry import (
@@ -28,6 +27,9 @@ from teachbot.geometry import (
     register_builtin_resolver,
     revolved_mesh,
 )
+from teachbot.lazy_module import LazyModule
+
+trimesh = LazyModule("trimesh")
 
 SECTIONS = 32  # facets around revolved shapes: keeps meshes small for fast collision checks
 

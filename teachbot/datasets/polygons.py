@@ -6,11 +6,12 @@ Polygons are (n, 2) arrays of vertices in counter-clockwise order.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
 
 
 def convex_hull(points: np.ndarray) -> np.ndarray:
     """Counter-clockwise convex hull of 2-D points (degenerate input gives a tiny square)."""
+    from scipy.spatial import ConvexHull, QhullError  # here: scipy.spatial costs 0.5 s to load
+
     points = np.asarray(points, dtype=float)[:, :2]
     try:
         hull = ConvexHull(points)

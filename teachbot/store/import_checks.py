@@ -21,7 +21,6 @@ from typing import Any
 
 import numpy as np
 
-from teachbot.datasets.objects import instance_scale
 from teachbot.descriptor import get_preset
 from teachbot.errors import InputError, ModelLoadError
 from teachbot.geometry import BUILTIN_PREFIX, MESH_SUFFIXES, Pose, builtin_names, check_leaf
@@ -78,6 +77,9 @@ def check_model_spec(spec: Any) -> str | None:
     if not isinstance(spec, str) or not spec or len(spec) > MAX_TEXT:
         return "the model must be a non-empty string"
     if spec.startswith(BUILTIN_PREFIX):
+        # imported here: the object library pulls in trimesh, which reading a database lacks
+        from teachbot.datasets.objects import instance_scale
+
         try:  # an instance of a family, ``builtin:NAME@SXxSYxSZ``, or a plain model
             if instance_scale(spec) is not None:
                 return None
