@@ -8,8 +8,9 @@ measure, each in a fresh process where a user would run a command:
 
 * ``teachbot retrain --json``: wall seconds and peak resident memory (``wait4``);
 * neighbour retrieval for one demo: the 8 nearest scenes of D under the prior, with the
-  store open (as ``teachbot teach`` holds it); median over 20 demos, and the first call,
-  which also reads D's descriptors;
+  store open (as ``teachbot teach`` holds it), through the teaching path's own
+  `nearest_queries`; median over 20 demos, and the first call, which also reads D's
+  descriptors and maps them through the prior;
 * ``teachbot sessions list --json`` and ``teachbot sessions show ID --json``: wall seconds;
 * ``teachbot db import`` of another database of min(N, 20,000) generated scenes (another
   seed) into a copy of this one: wall seconds.
@@ -213,26 +214,26 @@ def timed_child(args: list[str], env: dict) -> tuple[float, float, str, float]:
 
 
 def neighbour_retrieval(path: Path) -> dict:
-    """Median ms to find one demo's 8 nearest scenes of D with the store open."""
+    """Median ms to find one demo's 8 nearest scenes of D with the store open, as a
+    teaching session asks (`teaching_demos.nearest_queries`); the first query, which
+    prepares D for the prior, is reported apart."""
+    from teachbot.geometry import DEFAULT_LEAF
     from teachbot.store import Store
+    from teachbot.teaching_demos import nearest_queries
 
     with Store.open(path, create=False) as store:
-        prior_id, prior = store.prior_metric()
+        prior_id = store.prior_metric_id()
         preset = store.metric_info(prior_id).preset
         demo_ids = [r[0] for r in store.query("SELECT id FROM scenes WHERE source = 'session'")]
         demo_ids = demo_ids[:20] or store.scene_ids()[:20]
         demo_X = store.descriptors(demo_ids, preset)
         times = []
-        first = None
         for x in demo_X:
             start = time.perf_counter()
             database = store.scene_ids(in_database=True)
-            X = store.descriptors(database, preset)
-            prior.kneighbors(x[None, :], X, NEIGHBOURS)
-            elapsed = 1000.0 * (time.perf_counter() - start)
-            first = elapsed if first is None else first
-            times.append(elapsed)
-    return {"neighbours_ms": float(np.median(times[1:] or times)), "neighbours_first_ms": first}
+            nearest_queries(store, prior_id, x[None, :], database, NEIGHBOURS, preset, DEFAULT_LEAF)
+            times.append(1000.0 * (time.perf_counter() - start))
+    return {"neighbours_ms": float(np.median(times[1:] or times)), "neighbours_first_ms": times[0]}
 
 
 def measure(

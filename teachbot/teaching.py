@@ -159,15 +159,16 @@ class TeachingSession(SessionView):
         and those of the relation in D are reused as the demo (`teachbot.teaching_demos`).
         """
         relation, teacher = _checked_names(relation, teacher, demos, neighbours)
-        prior_id, prior = store.prior_metric()
+        prior_id = store.prior_metric_id()
         preset = store.metric_info(prior_id).preset
         demos, hashes, demo_X = distinct_demos(
             demos, describe_demos(demos, descriptors, preset, leaf)
         )
         in_database = store.scene_ids(in_database=True)
         same, reuse = reused_scenes(store, relation, hashes, demo_X, in_database, preset, leaf)
-        database = [i for i in in_database if i not in same]
-        order = nearest_queries(store, prior, demo_X, database, neighbours, preset, leaf)
+        order = nearest_queries(
+            store, prior_id, demo_X, in_database, neighbours, preset, leaf, exclude=same
+        )
         with store.transaction() as db:
             session_id = db.execute(
                 "INSERT INTO sessions(uid, relation, teacher, status, started, neighbours, preset,"

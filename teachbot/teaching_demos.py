@@ -10,8 +10,7 @@ each demo of a set looks like, before a session is started with it.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Collection, Sequence
 
 import numpy as np
 
@@ -132,21 +131,23 @@ def reused_scenes(
 
 def nearest_queries(
     store: Store,
-    prior: Any,
+    prior_id: int,
     demo_X: np.ndarray,
-    database: Sequence[int],
+    in_database: Sequence[int],
     neighbours: int,
     preset: str,
     leaf: float,
+    exclude: Collection[int] = (),
 ) -> list[tuple[int, int, int, float]]:
     """The queries of D_NN in asking order (`round_robin`): each demo's ``neighbours``
-    nearest scenes of ``database`` under the ``prior`` metric."""
-    if not database:
+    nearest scenes of ``in_database`` under the stored metric ``prior_id``, ``exclude``
+    (scenes identical to a demo) left out."""
+    distances, neighbour_ids = store.nearest_scenes(
+        prior_id, demo_X, in_database, neighbours, preset, leaf, exclude
+    )
+    if neighbour_ids.shape[1] == 0:
         raise InputError(f"{store.path} holds no scenes to ask about")
-    X_database = store.descriptors(database, preset, leaf)
-    k = min(neighbours, len(database))
-    distances, indices = prior.kneighbors(demo_X, X_database, k)
-    return round_robin(np.asarray(database)[indices], distances)
+    return round_robin(neighbour_ids, distances)
 
 
 # --------------------------------------------------------------------------- demo sets
@@ -161,18 +162,16 @@ def demo_relations(
     Demos of one relation usually look alike; demos that look like different relations were
     probably not meant to be taught together.
     """
-    prior_id, prior = store.prior_metric()
+    prior_id = store.prior_metric_id()
     preset = store.metric_info(prior_id).preset
     database = store.scene_ids(in_database=True)
     if not database or not demos:
         return [None] * len(demos)
     X = np.array([scene.descriptor(preset, leaf) for scene in demos])
-    _, indices = prior.kneighbors(
-        X, store.descriptors(database, preset, leaf), min(k, len(database))
-    )
-    relations = store.scene_relations(database)
+    _, neighbour_ids = store.nearest_scenes(prior_id, X, database, k, preset, leaf)
+    relations = dict(zip(database, store.scene_relations(database), strict=True))
     looks = []
-    for row in indices:
+    for row in neighbour_ids:
         names = [relations[i] for i in row if relations[i]]
         looks.append(max(sorted(set(names)), key=names.count) if names else None)
     return looks

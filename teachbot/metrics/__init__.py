@@ -8,7 +8,7 @@ matrix of 1 / 0 / NaN (missing), ``transform(X)`` for the learned ones, ``pairwi
 
 from __future__ import annotations
 
-from teachbot.metrics.base import Metric
+from teachbot.metrics.base import Metric, Reference
 from teachbot.metrics.baselines import BASELINE_NAMES, Baseline, baseline
 from teachbot.metrics.chi2_lmnn import Chi2LMNN
 from teachbot.metrics.gb_lmnn import GBLMNN
@@ -33,6 +33,7 @@ __all__ = [
     "Baseline",
     "Chi2LMNN",
     "Metric",
+    "Reference",
     "baseline",
     "load_metric",
     "make_metric",

@@ -9,6 +9,7 @@ A metric is a scikit-learn style estimator: the constructor only stores paramete
 from __future__ import annotations
 
 import itertools
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar, Self
 
@@ -104,6 +105,28 @@ def block_slices(block_sizes: tuple[int, ...]) -> list[slice]:
 _KNEIGHBORS_BLOCK = 1 << 23
 
 
+@dataclass(frozen=True, eq=False)
+class Reference:
+    """Reference rows of `Metric.kneighbors`, prepared by one metric (`Metric.reference`).
+
+    ``rows`` are what the metric compares queries with — for a learned map, the mapped
+    descriptors — so querying a lifetime's database maps it once instead of per query.
+    """
+
+    metric: Metric
+    dim: int
+    rows: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def extended(self, X_new: Any) -> Reference:
+        """This reference with the rows ``X_new`` (descriptors) appended."""
+        X_new = as_descriptors(X_new, "X_new", self.dim)
+        added = self.metric._prepare(X_new)
+        return Reference(self.metric, self.dim, np.concatenate([self.rows, added]))
+
+
 class Metric(BaseEstimator):
     """Base class: pairwise distances, neighbour queries, saving.
 
@@ -153,6 +176,31 @@ class Metric(BaseEstimator):
         B = A if B is None else as_descriptors(B, "B", A.shape[1])
         return self._pairwise(A, B, self._blocks_for(A.shape[1]))
 
+    def _prepare(self, B: np.ndarray) -> np.ndarray:
+        """What `_prepared_pairwise` needs of reference rows ``B`` (default: ``B`` itself;
+        metrics with a map: the mapped rows, so a reference set is mapped once)."""
+        return B
+
+    def _prepared_pairwise(self, A: np.ndarray, prepared: np.ndarray) -> np.ndarray:
+        """`pairwise` (A, B) from ``prepared`` = `_prepare` (B)."""
+        return self._pairwise(A, prepared, self._blocks_for(A.shape[1]))
+
+    def reference(self, X_ref: Any) -> Reference:
+        """``X_ref`` prepared for many `kneighbors` queries (mapped once, not per query).
+
+        Parameters
+        ----------
+        X_ref : (m, K) array
+
+        Returns
+        -------
+        Reference
+            Pass it to `kneighbors` instead of ``X_ref``; same results, less work.
+        """
+        dim = self.n_features_ if self.block_sizes is not None else None
+        X_ref = as_descriptors(X_ref, "X_ref", dim)
+        return Reference(self, X_ref.shape[1], self._prepare(X_ref))
+
     def kneighbors(
         self, X: Any, X_ref: Any, k: int, exclude_self: bool = False
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -161,7 +209,7 @@ class Metric(BaseEstimator):
         Parameters
         ----------
         X : (n, K) array
-        X_ref : (m, K) array
+        X_ref : (m, K) array, or a `Reference` of this metric (`reference`)
         k : int
         exclude_self : bool
             ``X`` is ``X_ref`` itself: row i never returns itself.
@@ -171,9 +219,23 @@ class Metric(BaseEstimator):
         distances, indices : (n, k) arrays, nearest first.
         """
         dim = self.n_features_ if self.block_sizes is not None else None
-        X = as_descriptors(X, "X", dim)
-        X_ref = as_descriptors(X_ref, "X_ref", X.shape[1])
-        n, m = len(X), len(X_ref)
+        if isinstance(X_ref, Reference):
+            if X_ref.metric is not self:
+                raise ValueError("the reference was prepared by another metric")
+            X = as_descriptors(X, "X", X_ref.dim)
+            prepared, m = X_ref.rows, len(X_ref)
+
+            def distances_of(A: np.ndarray) -> np.ndarray:
+                return self._prepared_pairwise(A, prepared)
+        else:
+            X = as_descriptors(X, "X", dim)
+            X_ref = as_descriptors(X_ref, "X_ref", X.shape[1])
+            m = len(X_ref)
+
+            def distances_of(A: np.ndarray) -> np.ndarray:
+                return self.pairwise(A, X_ref)
+
+        n = len(X)
         if exclude_self and n != m:
             raise InputError("exclude_self needs X and X_ref to be the same rows")
         if not 1 <= k <= m - int(exclude_self):
@@ -182,7 +244,7 @@ class Metric(BaseEstimator):
         step = max(1, _KNEIGHBORS_BLOCK // max(1, m))
         out_d, out_i = [], []
         for start in range(0, n, step):
-            distances = self.pairwise(X[start : start + step], X_ref)
+            distances = distances_of(X[start : start + step])
             if exclude_self:
                 rows = np.arange(len(distances))
                 distances[rows, rows + start] = np.inf

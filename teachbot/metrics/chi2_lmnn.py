@@ -207,6 +207,12 @@ class Chi2LMNN(Metric):
     def _pairwise(self, A: np.ndarray, B: np.ndarray, blocks: tuple[int, ...]) -> np.ndarray:
         return chi2_distances(A @ self.L_.T, B @ self.L_.T)
 
+    def _prepare(self, B: np.ndarray) -> np.ndarray:
+        return B @ self.L_.T
+
+    def _prepared_pairwise(self, A: np.ndarray, prepared: np.ndarray) -> np.ndarray:
+        return chi2_distances(A @ self.L_.T, prepared)
+
     def _arrays(self) -> dict[str, np.ndarray]:
         return {"L": self.L_, "margin": np.array([self.margin_])}
 

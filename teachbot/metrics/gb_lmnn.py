@@ -198,6 +198,12 @@ class GBLMNN(Metric):
     def _pairwise(self, A: np.ndarray, B: np.ndarray, blocks: tuple[int, ...]) -> np.ndarray:
         return euclidean_distances(self.transform(A), self.transform(B))
 
+    def _prepare(self, B: np.ndarray) -> np.ndarray:
+        return self.transform(B)
+
+    def _prepared_pairwise(self, A: np.ndarray, prepared: np.ndarray) -> np.ndarray:
+        return euclidean_distances(self.transform(A), prepared)
+
     def get_params(self, deep: bool = True) -> dict[str, Any]:
         params = super().get_params(deep=False)
         params["linear"] = None  # fit-time starting points, not part of the metric

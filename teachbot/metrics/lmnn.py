@@ -215,6 +215,12 @@ class LMNN(Metric):
     def _pairwise(self, A: np.ndarray, B: np.ndarray, blocks: tuple[int, ...]) -> np.ndarray:
         return euclidean_distances(self.transform(A), self.transform(B))
 
+    def _prepare(self, B: np.ndarray) -> np.ndarray:
+        return self.transform(B)
+
+    def _prepared_pairwise(self, A: np.ndarray, prepared: np.ndarray) -> np.ndarray:
+        return euclidean_distances(self.transform(A), prepared)
+
     def _arrays(self) -> dict[str, np.ndarray]:
         return {"L": self.L_}
 

@@ -36,6 +36,7 @@ from teachbot.store.dialect import ServerConnection
 from teachbot.store.label_rows import LABEL_PRECEDENCE, LabelRows
 from teachbot.store.location import ServerLocation, parse_location
 from teachbot.store.metric_rows import MetricInfo, MetricRows
+from teachbot.store.neighbour_cache import ReferenceCache, SceneIdsCache, prepared_reference
 from teachbot.store.schema import now
 from teachbot.store.session_rows import SessionRows
 
@@ -119,6 +120,9 @@ class Store(LabelRows, MetricRows, SessionRows):
         # the last matrix returned, per key: D grows at its end, so the next request for
         # D (neighbour retrieval) only stacks the new rows under it
         self._last_matrix: dict[tuple[str, float, str], tuple[np.ndarray, np.ndarray]] = {}
+        # D's ids and D prepared per metric, between the neighbour queries of a session
+        self._database_ids = SceneIdsCache()
+        self._references = ReferenceCache()
 
     # ------------------------------------------------------------------ opening
 
@@ -436,6 +440,9 @@ class Store(LabelRows, MetricRows, SessionRows):
         """
         if not in_database:
             return [r[0] for r in self.query("SELECT id FROM scenes ORDER BY id")]
+        return self._database_ids.get(self._change_token(), self._read_database_ids)
+
+    def _read_database_ids(self) -> list[int]:
         return [
             r[0]
             for r in self.query(
@@ -444,6 +451,58 @@ class Store(LabelRows, MetricRows, SessionRows):
                 " SELECT id FROM scenes WHERE session_id IN"
                 " (SELECT id FROM sessions WHERE status = 'finished') ORDER BY 1"
             )
+        ]
+
+    def _change_token(self) -> tuple[int, int] | None:
+        """Changes when anything is written to the file, by this connection or another
+        (``None`` where that cannot be told cheaply: a server, an open transaction)."""
+        if self.is_server or self._depth:
+            return None
+        with self._lock:
+            version = self.connection.execute("PRAGMA data_version").fetchone()[0]
+            return version, self.connection.total_changes
+
+    def nearest_scenes(
+        self,
+        metric_id: int,
+        X: np.ndarray,
+        scene_ids: Sequence[int],
+        k: int,
+        preset: str = DEFAULT_PRESET,
+        leaf: float = DEFAULT_LEAF,
+        exclude: Iterable[int] = (),
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The ``k`` nearest of ``scene_ids`` to each row of ``X`` under the stored metric.
+
+        ``exclude``: scenes never returned.  Returns (distances, scene ids), (len X, k′)
+        arrays nearest first, k′ = ``k`` or fewer when fewer scenes are left.  A long-lived
+        store keeps ``scene_ids`` prepared by the metric, so the next query (the next demo,
+        the next session over a grown D) maps only what is new.
+        """
+        rows = self.query("SELECT blob FROM metrics WHERE id = ?", (metric_id,))
+        if not rows:
+            raise InputError(f"no metric with id {metric_id}")
+        ids = np.asarray(scene_ids, dtype=np.int64)
+        skip = np.isin(ids, np.fromiter(exclude, dtype=np.int64))
+        k = min(k, len(ids) - int(np.count_nonzero(skip)))
+        if k < 1:
+            return np.zeros((len(X), 0)), np.zeros((len(X), 0), dtype=np.int64)
+
+        def read(wanted: Sequence[int]) -> np.ndarray:
+            return self.descriptors(wanted, preset, leaf)
+
+        if self._depth:  # D may yet roll back: prepare it for this query only
+            metric = _load_metric(bytes(rows[0][0]))
+            reference = prepared_reference(metric, read(ids.tolist()))
+        else:
+            metric, reference = self._references.reference(
+                bytes(rows[0][0]), _load_metric, ids.tolist(), read, preset, leaf
+            )
+        distances, indices = metric.kneighbors(X, reference, k + int(np.count_nonzero(skip)))
+        keep = ~skip[indices]
+        order = np.argsort(~keep, axis=1, kind="stable")[:, :k]  # kept ones first, in order
+        return np.take_along_axis(distances, order, axis=1), ids[
+            np.take_along_axis(indices, order, axis=1)
         ]
 
     def scene_relations(self, scene_ids: Sequence[int]) -> list[str | None]:

@@ -176,3 +176,19 @@ def test_tree_traversal_matches_scikit_learn(small):
         trees = trees.append_sklearn(tree)
         expected += tree.predict(query)
     np.testing.assert_allclose(trees.predict(query), expected, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", METRIC_NAMES)
+def test_prepared_reference_gives_the_same_neighbours(name, small):
+    X, Y = small
+    metric = make_metric(name).fit(X, Y)
+    expected = metric.kneighbors(X[:9], X, k=5)
+    reference = metric.reference(X)
+    got = metric.kneighbors(X[:9], reference, k=5)
+    np.testing.assert_array_equal(got[1], expected[1])
+    np.testing.assert_allclose(got[0], expected[0], rtol=1e-12, atol=1e-12)
+    # grown at its end: the appended rows are prepared alone, the answers do not change
+    grown = metric.reference(X[:20]).extended(X[20:])
+    np.testing.assert_array_equal(metric.kneighbors(X[:9], grown, k=5)[1], expected[1])
+    with pytest.raises(ValueError, match="another metric"):
+        make_metric(name).fit(X, Y).kneighbors(X[:2], reference, k=2)

@@ -30,10 +30,11 @@ def cli(capsys, *args):
 @pytest.mark.real_metrics
 def test_default_database_session_review_and_retrain(tmp_path, capsys):
     path = tmp_path / "sessions" / "teachbot.sqlite"
-    began = time.perf_counter()
+    began = time.process_time()
     with Store.open(path) as store:
-        build_seconds = time.perf_counter() - began
-        assert build_seconds < 90
+        # CPU, not wall: on a loaded 2-core machine the wall time of the build says little
+        build_cpu_seconds = time.process_time() - began
+        assert build_cpu_seconds < 90
         prior_id = store.prior_metric_id()
         assert store.metric_info(prior_id).kind == "lmnn"
         assert len(store.scene_ids()) == 546
