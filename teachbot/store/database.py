@@ -36,7 +36,7 @@ from teachbot.store.dialect import ServerConnection
 from teachbot.store.label_rows import LABEL_PRECEDENCE, LabelRows
 from teachbot.store.location import ServerLocation, parse_location
 from teachbot.store.metric_rows import MetricInfo, MetricRows
-from teachbot.store.neighbour_cache import ReferenceCache, SceneIdsCache, prepared_reference
+from teachbot.store.neighbour_cache import NeighbourQueries, ReferenceCache, SceneIdsCache
 from teachbot.store.schema import now
 from teachbot.store.session_rows import SessionRows
 
@@ -102,11 +102,12 @@ def holding(purpose: str) -> Callable:
     return decorate
 
 
-class Store(LabelRows, MetricRows, SessionRows):
+class Store(LabelRows, MetricRows, SessionRows, NeighbourQueries):
     """The teachbot database.
 
     Use `Store.open`; a `Store` is a context manager that closes its connection.  Its labels,
-    metrics and session readers are in `LabelRows`, `MetricRows` and `SessionRows`.
+    metrics and session readers are in `LabelRows`, `MetricRows` and `SessionRows`, its
+    neighbour queries in `NeighbourQueries`.
     """
 
     def __init__(self, connection: sqlite3.Connection, path: Path) -> None:
@@ -453,58 +454,6 @@ class Store(LabelRows, MetricRows, SessionRows):
             )
         ]
 
-    def _change_token(self) -> tuple[int, int] | None:
-        """Changes when anything is written to the file, by this connection or another
-        (``None`` where that cannot be told cheaply: a server, an open transaction)."""
-        if self.is_server or self._depth:
-            return None
-        with self._lock:
-            version = self.connection.execute("PRAGMA data_version").fetchone()[0]
-            return version, self.connection.total_changes
-
-    def nearest_scenes(
-        self,
-        metric_id: int,
-        X: np.ndarray,
-        scene_ids: Sequence[int],
-        k: int,
-        preset: str = DEFAULT_PRESET,
-        leaf: float = DEFAULT_LEAF,
-        exclude: Iterable[int] = (),
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """The ``k`` nearest of ``scene_ids`` to each row of ``X`` under the stored metric.
-
-        ``exclude``: scenes never returned.  Returns (distances, scene ids), (len X, k′)
-        arrays nearest first, k′ = ``k`` or fewer when fewer scenes are left.  A long-lived
-        store keeps ``scene_ids`` prepared by the metric, so the next query (the next demo,
-        the next session over a grown D) maps only what is new.
-        """
-        rows = self.query("SELECT blob FROM metrics WHERE id = ?", (metric_id,))
-        if not rows:
-            raise InputError(f"no metric with id {metric_id}")
-        ids = np.asarray(scene_ids, dtype=np.int64)
-        skip = np.isin(ids, np.fromiter(exclude, dtype=np.int64))
-        k = min(k, len(ids) - int(np.count_nonzero(skip)))
-        if k < 1:
-            return np.zeros((len(X), 0)), np.zeros((len(X), 0), dtype=np.int64)
-
-        def read(wanted: Sequence[int]) -> np.ndarray:
-            return self.descriptors(wanted, preset, leaf)
-
-        if self._depth:  # D may yet roll back: prepare it for this query only
-            metric = _load_metric(bytes(rows[0][0]))
-            reference = prepared_reference(metric, read(ids.tolist()))
-        else:
-            metric, reference = self._references.reference(
-                bytes(rows[0][0]), _load_metric, ids.tolist(), read, preset, leaf
-            )
-        distances, indices = metric.kneighbors(X, reference, k + int(np.count_nonzero(skip)))
-        keep = ~skip[indices]
-        order = np.argsort(~keep, axis=1, kind="stable")[:, :k]  # kept ones first, in order
-        return np.take_along_axis(distances, order, axis=1), ids[
-            np.take_along_axis(indices, order, axis=1)
-        ]
-
     def scene_relations(self, scene_ids: Sequence[int]) -> list[str | None]:
         return self._scene_column("relation", scene_ids)
 
@@ -622,6 +571,9 @@ class Store(LabelRows, MetricRows, SessionRows):
         return np.array([cached[i] for i in scene_ids], dtype=np.float64)
 
     # ------------------------------------------------------------------ metrics (`MetricRows`)
+
+    def _load_metric_blob(self, blob: bytes):
+        return _load_metric(blob)  # the module's hook, looked up at each call
 
     def metric(self, metric_id: int):
         """The metric with this id, loaded without pickle (through the `_load_metric` hook)."""

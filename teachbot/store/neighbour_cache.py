@@ -16,11 +16,15 @@ from __future__ import annotations
 
 import hashlib
 from collections import OrderedDict
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from teachbot.descriptor import DEFAULT_PRESET
+from teachbot.errors import InputError
+from teachbot.geometry import DEFAULT_LEAF
 
 #: Metrics whose prepared reference is kept at once (the prior, a local metric, a study's).
 KEPT_METRICS = 4
@@ -99,3 +103,61 @@ def _extended(reference: Any, X_new: np.ndarray) -> Any:
     if isinstance(reference, np.ndarray):
         return np.concatenate([reference, X_new])
     return reference.extended(X_new)
+
+
+class NeighbourQueries:
+    """The neighbour queries of `teachbot.store.database.Store`, a mixin: the store supplies
+    ``query``, ``descriptors``, ``connection``, ``is_server``, ``_lock``, ``_depth``,
+    ``_references`` and ``_load_metric_blob``."""
+
+    def _change_token(self) -> tuple[int, int] | None:
+        """Changes when anything is written to the file, by this connection or another
+        (``None`` where that cannot be told cheaply: a server, an open transaction)."""
+        if self.is_server or self._depth:
+            return None
+        with self._lock:
+            version = self.connection.execute("PRAGMA data_version").fetchone()[0]
+            return version, self.connection.total_changes
+
+    def nearest_scenes(
+        self,
+        metric_id: int,
+        X: np.ndarray,
+        scene_ids: Sequence[int],
+        k: int,
+        preset: str = DEFAULT_PRESET,
+        leaf: float = DEFAULT_LEAF,
+        exclude: Iterable[int] = (),
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The ``k`` nearest of ``scene_ids`` to each row of ``X`` under the stored metric.
+
+        ``exclude``: scenes never returned.  Returns (distances, scene ids), (len X, k′)
+        arrays nearest first, k′ = ``k`` or fewer when fewer scenes are left.  A long-lived
+        store keeps ``scene_ids`` prepared by the metric, so the next query (the next demo,
+        the next session over a grown D) maps only what is new.
+        """
+        rows = self.query("SELECT blob FROM metrics WHERE id = ?", (metric_id,))
+        if not rows:
+            raise InputError(f"no metric with id {metric_id}")
+        ids = np.asarray(scene_ids, dtype=np.int64)
+        skip = np.isin(ids, np.fromiter(exclude, dtype=np.int64))
+        k = min(k, len(ids) - int(np.count_nonzero(skip)))
+        if k < 1:
+            return np.zeros((len(X), 0)), np.zeros((len(X), 0), dtype=np.int64)
+
+        def read(wanted: Sequence[int]) -> np.ndarray:
+            return self.descriptors(wanted, preset, leaf)
+
+        if self._depth:  # D may yet roll back: prepare it for this query only
+            metric = self._load_metric_blob(bytes(rows[0][0]))
+            reference = prepared_reference(metric, read(ids.tolist()))
+        else:
+            metric, reference = self._references.reference(
+                bytes(rows[0][0]), self._load_metric_blob, ids.tolist(), read, preset, leaf
+            )
+        distances, indices = metric.kneighbors(X, reference, k + int(np.count_nonzero(skip)))
+        keep = ~skip[indices]
+        order = np.argsort(~keep, axis=1, kind="stable")[:, :k]  # kept ones first, in order
+        return np.take_along_axis(distances, order, axis=1), ids[
+            np.take_along_axis(indices, order, axis=1)
+        ]

@@ -111,6 +111,6 @@ def test_default_database_session_review_and_retrain(tmp_path, capsys):
         assert store.prior_metric_id() == retrained["prior"]["id"]
         assert len(store.prior_history()) == 2
     print(
-        f"default database built in {build_seconds:.1f} s; ε_NN {decision.eps_nn}; "
+        f"default database built in {build_cpu_seconds:.1f} s of CPU; ε_NN {decision.eps_nn}; "
         f"5-NN success {retrained['knn_success']}"
     )

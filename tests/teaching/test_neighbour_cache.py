@@ -62,8 +62,7 @@ def test_what_is_kept_follows_writes_of_this_and_other_connections(tmp_path):
         # another process adds scenes right beside the query
         with Store.open(path, create=False) as other:
             new = [
-                other.add_scene(block_scene(f"n{i}", 5 + i, "r1"), relation="r1")
-                for i in range(3)
+                other.add_scene(block_scene(f"n{i}", 5 + i, "r1"), relation="r1") for i in range(3)
             ]
             X_new = query + rng.normal(0, 1e-4, (3, 39))
             other.put_descriptors(new, X_new, "iros2017")
@@ -71,9 +70,7 @@ def test_what_is_kept_follows_writes_of_this_and_other_connections(tmp_path):
         assert grown == ids + new
         _, got = store.nearest_scenes(prior_id, query, grown, 8, "iros2017")
         assert set(new) <= set(got[0, :3].tolist())
-        np.testing.assert_array_equal(
-            got, _brute(prior, query, np.vstack([X, X_new]), grown, 8)
-        )
+        np.testing.assert_array_equal(got, _brute(prior, query, np.vstack([X, X_new]), grown, 8))
         # this connection deletes one: D no longer grows at its end, D is prepared afresh
         store.execute("DELETE FROM descriptors WHERE scene_id = ?", (new[0],))
         store.execute("DELETE FROM scenes WHERE id = ?", (new[0],))
