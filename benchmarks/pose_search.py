@@ -137,20 +137,39 @@ def _run_case(
     return row
 
 
-def run_relations(out: Path, step: float | None = None, variants: list[str] | None = None) -> None:
+def _placement_changes() -> dict:
+    """The fields in which `SearchOptions.placement()` differs from the paper's search."""
+    import dataclasses
+
+    placement, paper = SearchOptions.placement(), SearchOptions.paper()
+    return {
+        f.name: getattr(placement, f.name)
+        for f in dataclasses.fields(placement)
+        if getattr(placement, f.name) != getattr(paper, f.name)
+    }
+
+
+def run_relations(
+    out: Path,
+    step: float | None = None,
+    variants: list[str] | None = None,
+    seed: int = 0,
+) -> None:
     from teachbot.datasets import classify_relation, default_dataset
     from teachbot.evaluation.imitation_cases import imitation_cases
+    from teachbot.imitation.contact import scene_contact
     from teachbot.metrics import make_metric
     from teachbot.scene import Placement, Scene
     from teachbot.store.building import relation_similarity
 
-    dataset = default_dataset()
+    dataset = default_dataset(seed)
     base = [i for i, held in enumerate(dataset.held_out) if not held]
     X = dataset.descriptors()
     lmnn = make_metric("lmnn").fit(
         X[base], relation_similarity([dataset.scenes[i].relation for i in base])
     )
     options_of = {
+        "placement": _placement_changes(),  # the default of teach and imitate
         "plain": {},
         "refine": {"refine": True},
         "support": {"require_support": True},
@@ -180,10 +199,13 @@ def run_relations(out: Path, step: float | None = None, variants: list[str] | No
         relation, ref_spec, obj_spec = case.relation, case.reference, case.object
         demos = X[case.demos]
         tilts = [dataset.scenes[i].object_tilt() for i in case.demos]
+        contacts = [scene_contact(dataset.scenes[i]) for i in case.demos]
         reference, obj = load_model(ref_spec), load_model(obj_spec)
         for name, changes in options_of.items():
             options = SearchOptions(grid=grid, top=5, **changes)
-            result = search_pose(demos, lmnn, reference, obj, options, demo_tilts=tilts)
+            result = search_pose(
+                demos, lmnn, reference, obj, options, demo_tilts=tilts, demo_contacts=contacts
+            )
             best = result.best
             top5 = [
                 classify_relation(
@@ -227,6 +249,7 @@ def run_relations(out: Path, step: float | None = None, variants: list[str] | No
             {
                 "benchmark": "pose_search_relations",
                 "grid_step": step,
+                "dataset_seed": seed,
                 "summary": summary,
                 "rows": rows,
             },
@@ -249,11 +272,15 @@ def main() -> None:
     parser.add_argument(
         "--variant", action="append", help="with --relations: only these variants (repeatable)"
     )
+    parser.add_argument(
+        "--seed", type=int, default=0, help="with --relations: the dataset's seed [0]"
+    )
     parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args()
     if args.relations:
         name = "pose_search_relations" + ("" if args.step is None else f"_step{args.step:g}")
-        run_relations(ROOT / "results" / f"{name}.json", args.step, args.variant)
+        name += "" if args.seed == 0 else f"_seed{args.seed}"
+        run_relations(ROOT / "results" / f"{name}.json", args.step, args.variant, args.seed)
         return
     leaves = args.leaf or [0.03, 0.01]
     rows = []

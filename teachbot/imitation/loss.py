@@ -81,9 +81,12 @@ def evaluate(
     """Losses of every (rotation, translation) pair, rotation-major, in chunks.
 
     Adds the poses described to ``state.evaluated``; ``progress`` counts from
-    ``done_before``.
+    ``done_before``.  ``translations`` (T, 3) are the same for every rotation, or (R, T, 3)
+    one set per rotation (the rest pass's, whose heights depend on the rotation).
     """
-    n_rot, n_trans = len(rotations), len(translations)
+    translations = np.asarray(translations, dtype=float)
+    per_rotation = translations.ndim == 3
+    n_rot, n_trans = len(rotations), translations.shape[-2]
     chunk, cancel, progress = state.options.chunk, state.cancel, state.progress
     jobs = [(r, s, min(s + chunk, n_trans)) for r in range(n_rot) for s in range(0, n_trans, chunk)]
     loss = np.full(n_rot * n_trans, np.inf)
@@ -97,9 +100,8 @@ def evaluate(
         count = stop - start
         began = time.perf_counter()
         rot = np.broadcast_to(rotations[r], (count, 3, 3))
-        desc = describe_poses(
-            state.reference_points, state.object_points, rot, translations[start:stop], state.preset
-        )
+        moved = translations[r, start:stop] if per_rotation else translations[start:stop]
+        desc = describe_poses(state.reference_points, state.object_points, rot, moved, state.preset)
         seconds = time.perf_counter() - began
         loss[r * n_trans + start : r * n_trans + stop] = losses(state.metric, desc, state.demos)
         with lock:
@@ -119,7 +121,9 @@ def evaluate(
     state.evaluated += counts["evaluated"]
     return Evaluation(
         rotation_index=np.repeat(np.arange(n_rot), n_trans),
-        translations=np.tile(translations, (n_rot, 1)),
+        translations=(
+            translations.reshape(-1, 3) if per_rotation else np.tile(translations, (n_rot, 1))
+        ),
         loss=loss,
         cancelled=state.cancelled(),
         seconds_descriptors=counts["seconds"],

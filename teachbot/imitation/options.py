@@ -25,6 +25,7 @@ from teachbot.descriptor import DEFAULT_PRESET, PRESETS, Preset, get_preset
 from teachbot.errors import InputError
 from teachbot.geometry import DEFAULT_LEAF, ObjectModel
 from teachbot.imitation.grid import Grid, grid_for
+from teachbot.imitation.rest import LEAN_SEEDS, rest_rotation_counts
 from teachbot.imitation.rotations import (
     TILT_TOLERANCE,
     UPRIGHT_TILTS,
@@ -108,6 +109,15 @@ class SearchEstimate:
             )
 
 
+def rest_pose_count(grid: Grid, tilts: Sequence[float]) -> int:
+    """Poses the rest pass describes at most: its upright rotations × the x, y of the
+    half-step grid, its tilted ones × the grid's, and the leaning poses."""
+    upright, tilted = rest_rotation_counts(tilts)
+    hx, hy, _ = grid.halved().shape
+    x, y, _ = grid.shape
+    return upright * hx * hy + tilted * x * y + LEAN_SEEDS
+
+
 def _gib(count: int) -> str:
     return f"{count / 1024**3:.1f} GiB"
 
@@ -152,6 +162,17 @@ class SearchOptions:
         (the search then needs the demos' tilts, ``demo_tilts``).
     tilt_tolerance : float
         Degrees (see ``match_tilt``).
+    rest_poses : bool
+        Also try the object resting on what is under it (`teachbot.imitation.rest`): the
+        upright pass's tilts at several yaws (tilted ones towards several directions) at
+        every x, y of a grid of half the step, lowered onto a height map of the
+        reference or the table; the best tilted ones are also slid, foot on their
+        support, until they lean on the reference.
+    match_contact : bool
+        Keep only poses that touch what the demos' objects touched (the reference, the
+        table, both; `teachbot.imitation.contact`), when the search is given each demo's
+        contact (``demo_contacts``); without them nothing is matched.  When no pose
+        touches as a demo did, the best of the others are returned.
     workers : int or None
         Threads over chunks of translations; None: 1 when the descriptor kernel
         parallelises itself (numba), else the number of cores.
@@ -174,6 +195,8 @@ class SearchOptions:
     require_stable: bool = False
     match_tilt: bool = False
     tilt_tolerance: float = TILT_TOLERANCE
+    rest_poses: bool = False
+    match_contact: bool = False
     workers: int | None = None
     chunk: int = DEFAULT_CHUNK
     max_checks: int = DEFAULT_MAX_CHECKS
@@ -205,8 +228,16 @@ class SearchOptions:
 
     @classmethod
     def placement(cls, **changes) -> SearchOptions:
-        """`teachbot teach`'s placement: tilted as the demos' objects, settled, stable."""
-        fixed = {"match_tilt": True, "require_support": True, "require_stable": True}
+        """How `teachbot teach` and `teachbot imitate` place by default: tilted as the
+        demos' objects, also at rest on their support and leaning on the reference,
+        touching what the demos' objects touched, settled and stable."""
+        fixed = {
+            "match_tilt": True,
+            "require_support": True,
+            "require_stable": True,
+            "rest_poses": True,
+            "match_contact": True,
+        }
         return cls(**{**fixed, **changes})
 
     def replace(self, **changes) -> SearchOptions:
@@ -255,6 +286,9 @@ class SearchOptions:
             poses += self.upright_yaws * len(upright_tilts) * upright
         if self.refine:
             poses += REFINE_POSES
+        if self.rest_poses:
+            poses += rest_pose_count(grid, upright_tilts)
+            translations += grid.halved().count
         return SearchEstimate(
             poses=poses,
             bytes=poses * BYTES_PER_POSE + translations * BYTES_PER_TRANSLATION,

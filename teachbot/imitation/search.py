@@ -20,9 +20,15 @@ import numpy as np
 
 from teachbot.descriptor import describe_poses, get_preset
 from teachbot.errors import InputError
-from teachbot.geometry import ObjectModel, Pose
+from teachbot.geometry import ObjectModel, Pose, tilt_degrees
+from teachbot.imitation.contact import check_contacts, pose_contact
 from teachbot.imitation.loss import Evaluation, check_inputs, evaluate, kernel_is_parallel, losses
-from teachbot.imitation.options import REFINE_POSES, REFINE_SEEDS, SearchOptions
+from teachbot.imitation.options import (
+    REFINE_POSES,
+    REFINE_SEEDS,
+    SearchOptions,
+    rest_pose_count,
+)
 from teachbot.imitation.physics import (
     TABLE_TOLERANCE,
     is_free,
@@ -31,6 +37,15 @@ from teachbot.imitation.physics import (
     settle_pose,
 )
 from teachbot.imitation.refine import refine
+from teachbot.imitation.rest import (
+    LEAN_MIN_TILT,
+    LEAN_SEEDS,
+    UPRIGHT_BELOW,
+    height_map,
+    lean_pose,
+    rest_heights,
+    rest_rotations,
+)
 from teachbot.imitation.result import Candidate, SearchResult, merge, same_pose
 from teachbot.imitation.rotations import check_tilts, tilt_matches, upright_rotations
 from teachbot.imitation.state import Progress, SearchState, Stage
@@ -46,6 +61,7 @@ def search_pose(
     options: SearchOptions | None = None,
     *,
     demo_tilts: Sequence[float] | None = None,
+    demo_contacts: Sequence[str] | None = None,
     progress: Progress | None = None,
     cancel: threading.Event | None = None,
     stage: Stage | None = None,
@@ -74,6 +90,10 @@ def search_pose(
         Each demo's object tilt from upright (degrees, `teachbot.scene.Scene.object_tilt`);
         needed, and used, with ``options.match_tilt`` (the descriptor sees orientation only
         faintly; the demos say how the object was held).
+    demo_contacts : sequence of str, optional
+        What each demo's object touched (`teachbot.imitation.contact.scene_contact`:
+        ``reference``, ``table``, ``both`` or ``none``); used with
+        ``options.match_contact``.
     progress : callable(done, total), optional
         Called after each chunk of poses (from worker threads); ``done`` reaches ``total``.
     cancel : threading.Event, optional
@@ -98,13 +118,21 @@ def search_pose(
     started = time.perf_counter()
     options = SearchOptions() if options is None else options
     state = _prepare(demo_descriptors, metric, reference_model, object_model, options, demo_tilts)
+    if options.match_contact and demo_contacts is not None:
+        if len(demo_contacts) != len(state.demos):
+            raise InputError(f"{len(demo_contacts)} demo contacts for {len(state.demos)} demos")
+        state.demo_contacts = check_contacts(demo_contacts)
     state.progress, state.cancel, state.stage = progress, cancel, stage
     pool = max(_SETTLED_POOL * options.top, 20) if options.require_support else options.top
     found = _grid_pass(state, pool)
     if options.upright_yaws and not state.cancelled():
         found = _upright_pass(state, found, pool)
+    if options.rest_poses and not state.cancelled():
+        found = _rest_pass(state, found, pool)
     if options.refine and found and not state.cancelled():
         found = _refine_pass(state, found, pool)
+    if not found and state.unmatched:
+        found = merge([], state.unmatched)  # nothing touches as a demo did: the best others
     cancelled = state.cancelled()
     if progress is not None and not cancelled:
         progress(state.total, state.total)
@@ -170,9 +198,15 @@ def _upright_total(state: SearchState) -> int:
     return state.options.upright_yaws * len(state.upright_tilts) * state.grid.halved().count
 
 
+def _rest_total(state: SearchState) -> int:
+    if not state.options.rest_poses:
+        return 0
+    return rest_pose_count(state.grid, state.upright_tilts)
+
+
 def _grid_total(state: SearchState) -> int:
-    """Poses of the grid and the upright pass (the refinement's come after)."""
-    return len(state.rotations) * state.grid.count + _upright_total(state)
+    """Poses of the grid, the upright and the rest pass (the refinement's come after)."""
+    return len(state.rotations) * state.grid.count + _upright_total(state) + _rest_total(state)
 
 
 # --------------------------------------------------------------------------- passes
@@ -188,23 +222,114 @@ def _grid_pass(state: SearchState, pool: int) -> list[Candidate]:
     began = time.perf_counter()
     # Refinement starts from the best few poses: find at least that many.
     want = max(pool, REFINE_SEEDS) if state.options.refine and not ev.cancelled else pool
-    found = _best_feasible(state, state.rotations, ev, want)
+    found = _best_feasible(state, state.rotations, ev, want, _first_checks(state))
     state.timings["feasibility"] = time.perf_counter() - began
     return found
 
 
+# With rest poses the grid's and the upright pass's walks check at most this share of
+# ``max_checks``: the rest pass tries the poses those settle into, already at rest.
+_FIRST_CHECKS_SHARE = 0.2
+
+
+def _first_checks(state: SearchState) -> int | None:
+    if not state.options.rest_poses:
+        return None
+    return max(1, int(state.options.max_checks * _FIRST_CHECKS_SHARE))
+
+
 def _upright_pass(state: SearchState, found: list[Candidate], pool: int) -> list[Candidate]:
     """Standing and lying rotations (or the demos' tilts) at several yaws, half the step."""
-    done_before = _grid_total(state) - _upright_total(state)
+    done_before = _grid_total(state) - _upright_total(state) - _rest_total(state)
     state.tell("upright", done_before, state.total)
     began = time.perf_counter()
     options = state.options
     rotations = upright_rotations(options.upright_yaws, state.upright_tilts)
     ev = evaluate(state, rotations, state.grid.halved().translations(), done_before)
     want = max(pool, REFINE_SEEDS) if options.refine else pool
-    found = merge(found, _best_feasible(state, rotations, ev, want))
+    found = merge(found, _best_feasible(state, rotations, ev, want, _first_checks(state)))
     state.timings["upright"] = time.perf_counter() - began
     return found
+
+
+def _rest_pass(state: SearchState, found: list[Candidate], pool: int) -> list[Candidate]:
+    """The object at rest on what is under it at every x, y of the half-step grid, and the
+    best tilted of those slid until they lean on the reference (`teachbot.imitation.rest`)."""
+    done_before = _grid_total(state) - _rest_total(state)
+    state.tell("rest", done_before, state.total)
+    began = time.perf_counter()
+    rotations = rest_rotations(state.upright_tilts)
+    upright = tilt_degrees(rotations) < UPRIGHT_BELOW
+    heights = height_map(state.reference_model)
+    parts = []
+    # Standing ones on the half-step grid (centred on a top, in a cup), tilted ones on the
+    # grid (leaning then slides them to their contact).
+    for chosen, grid in ((upright, state.grid.halved()), (~upright, state.grid)):
+        if not chosen.any() or state.cancelled():
+            continue
+        rots = rotations[chosen]
+        xy = np.stack(np.meshgrid(grid.axis(grid.x), grid.axis(grid.y), indexing="ij"), -1)
+        xy = xy.reshape(-1, 2)
+        z = rest_heights(heights, state.object_model, rots, xy)
+        moved = np.concatenate([np.broadcast_to(xy, (len(rots), len(xy), 2)), z[..., None]], -1)
+        parts.append((rots, evaluate(state, rots, moved, done_before)))
+        done_before += len(rots) * len(xy)
+    if not parts:
+        return found
+    rotations, ev = _joined_evaluations(parts)
+    if not ev.cancelled:
+        rotations, ev = _with_leaning(state, rotations, ev, done_before)
+    want = max(pool, REFINE_SEEDS) if state.options.refine else pool
+    found = merge(found, _best_feasible(state, rotations, ev, want))
+    state.timings["rest"] = time.perf_counter() - began
+    return found
+
+
+_LEAN_PER_ROTATION = 3  # rest poses of one rotation slid at most
+
+
+def _with_leaning(
+    state: SearchState, rotations: np.ndarray, ev: Evaluation, done_before: int
+) -> tuple[np.ndarray, Evaluation]:
+    """``ev`` and the leaning poses of its best tilted rest poses (`lean_pose`)."""
+    tilted = tilt_degrees(rotations) >= LEAN_MIN_TILT
+    per_rotation = np.zeros(len(rotations), dtype=int)
+    leaning_rotations, leaning = [], []
+    for i in np.argsort(ev.loss, kind="stable"):
+        r = ev.rotation_index[i]
+        if len(leaning) >= LEAN_SEEDS or not np.isfinite(ev.loss[i]) or state.cancelled():
+            break
+        if not tilted[r] or per_rotation[r] >= _LEAN_PER_ROTATION:
+            continue
+        per_rotation[r] += 1
+        moved = lean_pose(
+            state.reference_model, state.object_model, rotations[r], ev.translations[i]
+        )
+        if moved is not None:
+            leaning_rotations.append(rotations[r])
+            leaning.append(moved)
+    if not leaning:
+        return rotations, ev
+    lean_rotations = np.stack(leaning_rotations)
+    lean_ev = evaluate(state, lean_rotations, np.stack(leaning)[:, None, :], done_before)
+    return _joined_evaluations([(rotations, ev), (lean_rotations, lean_ev)])
+
+
+def _joined_evaluations(
+    parts: list[tuple[np.ndarray, Evaluation]],
+) -> tuple[np.ndarray, Evaluation]:
+    """Several (rotations, evaluation) as one: the rotations concatenated, indices shifted."""
+    offsets = np.cumsum([0] + [len(rots) for rots, _ in parts[:-1]])
+    evaluation = Evaluation(
+        rotation_index=np.concatenate(
+            [ev.rotation_index + off for (_, ev), off in zip(parts, offsets, strict=True)]
+        ),
+        translations=np.concatenate([ev.translations for _, ev in parts]),
+        loss=np.concatenate([ev.loss for _, ev in parts]),
+        cancelled=any(ev.cancelled for _, ev in parts),
+        seconds_descriptors=sum(ev.seconds_descriptors for _, ev in parts),
+    )
+    return np.concatenate([rots for rots, _ in parts]), evaluation
 
 
 def _refine_pass(state: SearchState, found: list[Candidate], pool: int) -> list[Candidate]:
@@ -221,9 +346,14 @@ def _refine_pass(state: SearchState, found: list[Candidate], pool: int) -> list[
 
 
 def _best_feasible(
-    state: SearchState, rotations: np.ndarray, ev: Evaluation, count: int
+    state: SearchState,
+    rotations: np.ndarray,
+    ev: Evaluation,
+    count: int,
+    checks: int | None = None,
 ) -> list[Candidate]:
-    """The best ``count`` feasible poses by loss (settled and rescored with support)."""
+    """The best ``count`` feasible poses by loss (settled and rescored with support),
+    checking at most ``checks`` poses (default ``options.max_checks``)."""
     # Cheap vectorised pre-filter: poses whose lowest point is below the table.
     lowest = lowest_offsets(state.object_model, rotations)[ev.rotation_index]
     lowest = lowest + ev.translations[:, 2]
@@ -231,14 +361,19 @@ def _best_feasible(
     if state.demo_tilts is not None:
         matched = tilt_matches(rotations, state.demo_tilts, state.options.tilt_tolerance)
         loss = np.where(matched[ev.rotation_index], loss, np.inf)
-    chosen = _select_feasible(state, rotations, ev, loss, count)
+    chosen = _select_feasible(state, rotations, ev, loss, count, checks)
     if state.options.require_support:
         chosen = _rescore(state, chosen)
     return chosen
 
 
 def _select_feasible(
-    state: SearchState, rotations: np.ndarray, ev: Evaluation, loss: np.ndarray, count: int
+    state: SearchState,
+    rotations: np.ndarray,
+    ev: Evaluation,
+    loss: np.ndarray,
+    count: int,
+    checks: int | None = None,
 ) -> list[Candidate]:
     """Walk poses in order of ``loss``; keep the first ``count`` feasible ones.
 
@@ -249,9 +384,10 @@ def _select_feasible(
     reference, obj = state.reference_model, state.object_model
     found: list[Candidate] = []
     checked = 0
-    limit = min(int(options.max_checks), int(np.isfinite(loss).sum()))
+    most = int(options.max_checks if checks is None else checks)
+    limit = min(most, int(np.isfinite(loss).sum()))
     for i in np.argsort(loss, kind="stable"):
-        if not np.isfinite(loss[i]) or checked >= options.max_checks:
+        if not np.isfinite(loss[i]) or checked >= most:
             break
         # Before every pose, within the drop of settling and between settling and the
         # stability test: a cancel is seen within one collision check.
@@ -271,6 +407,12 @@ def _select_feasible(
             if options.require_stable and not is_stable(reference, obj, pose):
                 continue
         elif not is_free(reference, obj, pose):
+            continue
+        if state.demo_contacts is not None and (
+            pose_contact(reference, obj, pose) not in state.demo_contacts
+        ):
+            if len(state.unmatched) < options.top:
+                state.unmatched.append(Candidate(pose, float(loss[i]), True))
             continue
         found.append(Candidate(pose, float(loss[i]), True))
         if len(found) >= count:

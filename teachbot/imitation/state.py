@@ -78,6 +78,10 @@ class SearchState:
         Poses described and poses checked for feasibility so far.
     timings : dict
         Seconds per stage.
+    demo_contacts : frozenset of str or None
+        What the demos' objects touched, when matched (``options.match_contact``).
+    unmatched : list of Candidate
+        Feasible poses that touch otherwise (returned when no pose matches).
     """
 
     options: SearchOptions
@@ -101,6 +105,8 @@ class SearchState:
     evaluated: int = 0
     checked: int = 0
     timings: dict[str, float] = field(default_factory=dict)
+    demo_contacts: frozenset[str] | None = None
+    unmatched: list = field(default_factory=list)
 
     def cancelled(self) -> bool:
         return self.cancel is not None and self.cancel.is_set()

@@ -1,0 +1,179 @@
+"""Rest poses: where the object comes to rest on its support, and leaning on the reference.
+
+The grid of the paper puts the object at fixed heights; past it, the search also tries
+each rotation at every x, y resting on what is under it.  What is under it is a height map
+of the reference (upright at the origin, on the table z = 0) seen from above: the highest
+surface sample of the reference in each cell, so that over a box it reads its top face,
+over a cup's opening its bottom, over its wall its rim, and 0 (the table) beside it.  The
+object at (x, y) rests where its samples first meet that map when lowered: centred on a
+top face, standing on a container's bottom, on the table beside the reference.
+
+Leaning (`lean_pose`): a tilted object whose foot rests is slid, foot on its support,
+towards where its top leans until it touches the reference (python-fcl), then settled:
+a bottle leaning on a box, a spoon in a mug leaning on its rim.
+"""
+
+from __future__ import annotations
+
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import maximum_filter
+from scipy.spatial.transform import Rotation
+
+from teachbot.geometry import ObjectModel, Pose, in_collision
+
+# Height map cell (m); the reference's surface samples lie a few millimetres apart.
+CELL = 0.005
+# Object samples looked at per rotation (the map sees the object's underside among them).
+REST_SAMPLES = 600
+# Above the first contact by this (m): the settling of the feasibility walk closes it.
+REST_CLEARANCE = 0.002
+# Rest rotations: yaws of upright (tilt ≈ 0) rotations over a half turn, and azimuths of
+# tilted ones over a full turn (where they lean matters), each at this many spins of the
+# object about its own axis.
+REST_YAWS = 4
+REST_AZIMUTHS = 8
+REST_SPINS = 1
+UPRIGHT_BELOW = 3.0  # degrees: a tilt below this is upright (its azimuth means nothing)
+# Leaning: slid at most this far (m) in steps of this, then the contact found by bisection.
+LEAN_REACH = 0.30
+LEAN_STEP = 0.005
+LEAN_BISECTIONS = 7
+LEAN_GAP = 0.001  # backed off from the contact by this (m)
+LEAN_MIN_TILT = 10.0  # degrees; objects tilted less stand and are not slid
+LEAN_SEEDS = 40  # tilted rest poses (best by loss) slid to a lean
+
+
+@dataclass(frozen=True)
+class HeightMap:
+    """The reference's top surface seen from above, on a square grid of cells.
+
+    ``heights[i, j]`` is the height of the cell whose lower corner is ``origin + (i, j) ·
+    cell``; off the map the table (0).
+    """
+
+    origin: np.ndarray  # (2,)
+    cell: float
+    heights: np.ndarray  # (I, J)
+
+    def at(self, xy: np.ndarray) -> np.ndarray:
+        """Heights at ``xy`` (..., 2): the map's cell, 0 off the map."""
+        index = np.floor((xy - self.origin) / self.cell).astype(np.int64)
+        i, j = index[..., 0], index[..., 1]
+        inside = (i >= 0) & (j >= 0) & (i < self.heights.shape[0]) & (j < self.heights.shape[1])
+        out = np.zeros(i.shape)
+        out[inside] = self.heights[i[inside], j[inside]]
+        return out
+
+
+_MAPS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def height_map(reference_model: ObjectModel, cell: float = CELL) -> HeightMap:
+    """The height map of a reference standing upright at the origin (cached per model).
+
+    Each cell holds the highest surface sample in it, then the highest of its 3 × 3
+    neighbourhood (no gaps between samples, and a contact is found at or above the true
+    one: the walk's settling lowers the object onto it).
+    """
+    cached = _MAPS.get(reference_model)
+    if cached is not None and cached.cell == cell:
+        return cached
+    points = np.asarray(reference_model.points, dtype=float)
+    origin = points[:, :2].min(axis=0) - 2 * cell
+    index = np.floor((points[:, :2] - origin) / cell).astype(np.int64)
+    shape = tuple(index.max(axis=0) + 3)
+    heights = np.zeros(shape)
+    np.maximum.at(heights, (index[:, 0], index[:, 1]), points[:, 2])
+    heights = maximum_filter(heights, size=3, mode="constant", cval=0.0)
+    result = HeightMap(origin=origin, cell=cell, heights=heights)
+    _MAPS[reference_model] = result
+    return result
+
+
+def rest_rotations(tilts: list[float]) -> np.ndarray:
+    """(R, 3, 3) rotations at each tilt (degrees): upright ones at `REST_YAWS` yaws, tilted
+    ones leaning towards `REST_AZIMUTHS` directions, each at `REST_SPINS` spins."""
+    rotations = []
+    for tilt in tilts:
+        spins = np.arange(REST_SPINS) * 90.0 / REST_SPINS
+        if tilt < UPRIGHT_BELOW:
+            turns = np.arange(REST_YAWS) * 180.0 / REST_YAWS
+            for turn in turns:
+                rotations.append(Rotation.from_euler("zx", [turn, tilt], degrees=True))
+            continue
+        for azimuth in np.arange(REST_AZIMUTHS) * 360.0 / REST_AZIMUTHS:
+            for spin in spins:
+                rotations.append(Rotation.from_euler("zxz", [spin, tilt, azimuth], degrees=True))
+    return np.stack([r.as_matrix() for r in rotations])
+
+
+def rest_rotation_counts(tilts) -> tuple[int, int]:
+    """How many upright and how many tilted rotations `rest_rotations` makes for ``tilts``."""
+    upright = sum(1 for t in tilts if t < UPRIGHT_BELOW)
+    return upright * REST_YAWS, (len(tilts) - upright) * REST_AZIMUTHS * REST_SPINS
+
+
+def rest_heights(
+    heights: HeightMap, object_model: ObjectModel, rotations: np.ndarray, xy: np.ndarray
+) -> np.ndarray:
+    """(R, T) translation heights at which each rotation rests at each ``xy`` (T, 2).
+
+    The object lowered at (x, y) stops at the first of its samples to meet the height map
+    (or its lowest point on the table): z = max over samples of map(x, y + sample) − sample z.
+    """
+    samples = np.asarray(object_model.points, dtype=float)
+    if len(samples) > REST_SAMPLES:
+        samples = samples[np.linspace(0, len(samples) - 1, REST_SAMPLES).astype(int)]
+    vertices = np.asarray(object_model.mesh.vertices, dtype=float)
+    out = np.empty((len(rotations), len(xy)))
+    for r, rotation in enumerate(rotations):
+        posed = samples @ rotation.T
+        under = heights.at(xy[:, None, :] + posed[None, :, :2])  # (T, S)
+        on_reference = np.max(under - posed[None, :, 2], axis=1)
+        on_table = -float((vertices @ rotation[2]).min())
+        out[r] = np.maximum(on_reference, on_table)
+    return out + REST_CLEARANCE
+
+
+def lean_direction(rotation: np.ndarray) -> np.ndarray | None:
+    """The horizontal direction the object's top leans to (its up axis seen from above)."""
+    up = rotation[:2, 2]
+    norm = float(np.linalg.norm(up))
+    return None if norm < 1e-6 else np.array([up[0] / norm, up[1] / norm, 0.0])
+
+
+def lean_pose(
+    reference_model: ObjectModel, object_model: ObjectModel, rotation: np.ndarray, start: np.ndarray
+) -> np.ndarray | None:
+    """Slide the object from ``start`` (a free rest translation) towards where its top
+    leans until it touches the reference; the translation `LEAN_GAP` short of the contact,
+    or None when it does not touch within `LEAN_REACH` or does not start free."""
+    direction = lean_direction(rotation)
+    if direction is None:
+        return None
+
+    def collides(translation: np.ndarray) -> bool:
+        pose = Pose.from_rotation_matrix(rotation, translation)
+        return in_collision(reference_model, Pose(), object_model, pose)
+
+    here = np.asarray(start, dtype=float)
+    if collides(here):
+        return None
+    travelled = 0.0
+    while travelled < LEAN_REACH:
+        nxt = here + direction * LEAN_STEP
+        if collides(nxt):
+            free, blocked = here, nxt
+            for _ in range(LEAN_BISECTIONS):
+                middle = (free + blocked) / 2
+                if collides(middle):
+                    blocked = middle
+                else:
+                    free = middle
+            backed = free - direction * LEAN_GAP
+            return backed if not collides(backed) else free
+        here, travelled = nxt, travelled + LEAN_STEP
+    return None
