@@ -8,9 +8,10 @@ rest) and with `--paper-search` (the paper's search alone).  The placed pose is 
 the dataset's relation checks.  Prints and writes for each set and search: the relation
 the placement shows, its loss, the poses evaluated and the wall time of the search.
 
-Run:  python benchmarks/teach_placement.py [--db PATH]
+Run:  python benchmarks/teach_placement.py [--db PATH] [--seed N]
 Writes benchmarks/results/teach_placement.json.  The database is copied (built first into
-a temporary folder when PATH does not exist), so no session is added to it.
+a temporary folder when PATH does not exist), so no session is added to it.  ``--seed N``
+(N ≠ 0) builds the built-in database from the dataset of seed N instead (to develop on).
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ ROOT = Path(__file__).resolve().parent
 RESULTS = ROOT / "results" / "teach_placement.json"
 
 
-def run(db: Path, out: Path) -> None:
+def run(db: Path, out: Path, seed: int = 0) -> None:
     from teachbot.cli.teach import open_store_with_progress
     from teachbot.datasets import classify_relation
     from teachbot.imitation import SearchOptions
@@ -37,7 +38,12 @@ def run(db: Path, out: Path) -> None:
     rows = []
     with tempfile.TemporaryDirectory() as folder:
         copy = Path(folder) / "teachbot.sqlite"
-        if db.exists():
+        if seed != 0:
+            from teachbot.store.building import build_default_database
+
+            print(f"building the built-in database of dataset seed {seed} …", flush=True)
+            build_default_database(copy, seed=seed)
+        elif db.exists():
             shutil.copy(db, copy)
         store = open_store_with_progress(copy)
         try:
@@ -87,6 +93,7 @@ def run(db: Path, out: Path) -> None:
             {
                 "benchmark": "teach_placement",
                 "machine": platform.platform(),
+                "dataset_seed": seed,
                 "rows": rows,
                 "summary": summary,
             },
@@ -101,9 +108,18 @@ def main() -> None:
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--db", type=Path, default=None, help="database [the default one]")
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="dataset seed of the database: 0 copies --db, another builds one [0]",
+    )
     parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args()
-    run(args.db or default_db_path(), args.out)
+    out = (
+        args.out if args.seed == 0 else args.out.with_name(f"{args.out.stem}_seed{args.seed}.json")
+    )
+    run(args.db or default_db_path(), out, args.seed)
 
 
 if __name__ == "__main__":

@@ -408,10 +408,11 @@ class TeachingSession(SessionView):
 
         ``options``: a `teachbot.imitation.SearchOptions` (default: the paper's search); its
         preset and leaf are the session's, and with ``match_tilt`` the demos' tilts are
-        matched; ``stage`` is `search_pose`'s.  The best candidate is stored as the
-        session's result (state ``placed``) with the options it was searched with,
-        replacing an earlier search's result that was not scored (searching again
-        supersedes it); a cancelled search that found nothing stores nothing.
+        matched (with ``match_contact`` what they touched); ``stage`` is `search_pose`'s.
+        The best candidate is stored as the session's result (state ``placed``) with the
+        options it was searched with, replacing an earlier search's result that was not
+        scored (searching again supersedes it); a cancelled search that found nothing
+        stores nothing.
         """
         self._require("decided", "placed", "scored")
         try:
@@ -429,6 +430,7 @@ class TeachingSession(SessionView):
             object_model,
             options,
             demo_tilts=self.demo_tilts() if options.match_tilt else None,
+            demo_contacts=self.demo_contacts() if options.match_contact else None,
             progress=progress,
             cancel=cancel,
             stage=stage,

@@ -139,3 +139,9 @@ class SessionView:
     def demo_tilts(self) -> list[float]:
         """Each demo's object tilt from upright (degrees; `Scene.object_tilt`)."""
         return [scene.object_tilt() for scene in self.store.scenes(self.demo_ids)]
+
+    def demo_contacts(self) -> list[str]:
+        """What each demo's object touches (`teachbot.imitation.contact.scene_contact`)."""
+        from teachbot.imitation.contact import scene_contact
+
+        return [scene_contact(scene) for scene in self.store.scenes(self.demo_ids)]

@@ -26,6 +26,7 @@ from teachbot.imitation import (
     check_inputs,
     search_pose,
 )
+from teachbot.imitation.contact import scene_contact
 from teachbot.scene import Placement, Scene, load_scene, save_scene
 
 
@@ -87,15 +88,17 @@ def _grid(x, y, z, step) -> Grid | None:
 
 
 def search_options_from_flags(flags: Mapping[str, Any]) -> SearchOptions:
-    """The search options of ``teachbot imitate``'s flags (the paper's search plus them).
+    """The search options of ``teachbot imitate``'s flags: `SearchOptions.placement()` (as
+    `teachbot teach` places), or with ``--paper-search`` the paper's search, plus them.
 
     Raises
     ------
     InputError
         A value out of its range, naming the flag.
     """
+    base = SearchOptions.paper() if flags.get("paper_search") else SearchOptions.placement()
     try:
-        return SearchOptions.paper(
+        return base.replace(
             preset=flags["preset"],
             leaf=flags["leaf"],
             grid=_grid(flags["grid_x"], flags["grid_y"], flags["grid_z"], flags["step"]),
@@ -104,9 +107,11 @@ def search_options_from_flags(flags: Mapping[str, Any]) -> SearchOptions:
             top=flags["top"],
             refine=flags["refine"],
             upright_yaws=flags["upright_yaws"],
-            require_support=flags["require_support"] or flags["require_stable"],
-            require_stable=flags["require_stable"],
-            match_tilt=flags["match_tilt"],
+            require_support=(
+                base.require_support or flags["require_support"] or flags["require_stable"]
+            ),
+            require_stable=base.require_stable or flags["require_stable"],
+            match_tilt=base.match_tilt or flags["match_tilt"],
             tilt_tolerance=flags["tilt_tolerance"],
         )
     except SearchOptionError as exc:
@@ -254,6 +259,13 @@ def _relative_model(spec: str, out: Path) -> str:
     show_default=True,
     help="With --match-tilt: degrees a pose's tilt may differ from the closest demo's.",
 )
+@click.option(
+    "--paper-search",
+    is_flag=True,
+    help="Search as the paper does (the grid × rotations, collision-free poses by loss), "
+    "plus only the flags given, instead of placing as `teachbot teach` does (tilted as the "
+    "demos, at rest or leaning, touching what the demos touched, settled and stable).",
+)
 @db_option
 @seed_option
 @json_option
@@ -277,6 +289,7 @@ def imitate(
     require_stable: bool,
     match_tilt: bool,
     tilt_tolerance: float,
+    paper_search: bool,
     db_path: Path | None,
     seed: int,
     as_json: bool,
@@ -285,8 +298,10 @@ def imitate(
 
     Searches a grid of the object's poses (the reference fixed at the origin, upright),
     ranks them by the metric distance to the closest demo (paper eq. 2) and prints the
-    best collision-free ones.  Past the paper: --match-tilt, --require-stable and
-    --upright 4 together place the objects the way the demos held theirs, at rest.
+    best collision-free ones.  By default it places as `teachbot teach` does: tilted as
+    the demos held their objects, also at rest on what is under them and leaning on the
+    reference, touching what the demos' objects touched, settled and stable;
+    --paper-search searches as the paper does (plus only the flags given).
 
     \b
     Example:
@@ -300,7 +315,8 @@ def imitate(
     reference_model = load_model(reference_spec)
     object_model = load_model(object_spec)
     demos = [load_scene(path) for path in demo_paths]
-    tilts = [scene.object_tilt() for scene in demos] if match_tilt else None
+    tilts = [scene.object_tilt() for scene in demos] if options.match_tilt else None
+    contacts = [scene_contact(scene) for scene in demos] if options.match_contact else None
     options.estimate(reference_model, object_model, tilts).check()
     preset_obj = get_preset(options.preset)
     descriptors = np.stack([scene.descriptor(preset_obj, leaf) for scene in demos])
@@ -316,6 +332,7 @@ def imitate(
             object_model,
             options,
             demo_tilts=tilts,
+            demo_contacts=contacts,
             progress=progress,
             cancel=cancel,
         )

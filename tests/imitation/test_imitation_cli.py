@@ -57,6 +57,7 @@ def test_imitate_json_and_scene_file(demo, tmp_path, capsys, fake_prior):
                 "--json",
                 "--out",
                 str(out_file),
+                "--paper-search",
                 *_grid_args(),
             ]
         )
@@ -76,6 +77,31 @@ def test_imitate_json_and_scene_file(demo, tmp_path, capsys, fake_prior):
     assert np.allclose(placed.object.pose.translation, best["translation"])
 
 
+def test_imitate_places_as_teach_does_unless_paper_search(demo, capsys, fake_prior, monkeypatch):
+    import teachbot.cli.imitate as imitate
+    from teachbot.imitation import Grid, SearchOptions
+
+    seen = []
+
+    def fake_search(*args, **kwargs):
+        seen.append((args[4], kwargs))
+        raise SystemExit(0)
+
+    monkeypatch.setattr(imitate, "search_pose", fake_search)
+    args = ["imitate", "--demo", str(demo), "--reference", "builtin:box"]
+    args += ["--object", "builtin:cylinder", *_grid_args()]
+    for extra in ([], ["--paper-search"]):
+        _run([*args, *extra], capsys)
+    (placed, placed_kwargs), (paper, paper_kwargs) = seen
+    grid = Grid(step=COARSE.step)
+    assert placed == SearchOptions.placement(grid=grid, rotations=2)
+    assert placed_kwargs["demo_tilts"] is not None and placed_kwargs["demo_contacts"] == [
+        "reference"
+    ]
+    assert paper == SearchOptions.paper(grid=grid, rotations=2)
+    assert paper_kwargs["demo_tilts"] is None and paper_kwargs["demo_contacts"] is None
+
+
 def test_imitate_match_tilt_keeps_the_demo_tilt(tmp_path, capsys, fake_prior):
     lying = np.array([np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0])  # 90° about x
     demo = save_scene(
@@ -89,7 +115,7 @@ def test_imitate_match_tilt_keeps_the_demo_tilt(tmp_path, capsys, fake_prior):
     args = ["imitate", "--demo", str(demo), "--reference", "builtin:box"]
     args += ["--object", "builtin:cylinder", "--top", "3", "--json", *_grid_args()]
     try:
-        main([*args, "--match-tilt", "--tilt-tolerance", "5"])
+        main([*args, "--paper-search", "--match-tilt", "--tilt-tolerance", "5"])
     except SystemExit as exc:
         assert exc.code in (0, None)
     poses = json.loads(capsys.readouterr().out)["poses"]
