@@ -11,12 +11,18 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
+import trimesh
+
 from teachbot.errors import InputError
 from teachbot.geometry import ObjectModel, Pose, distance
+from teachbot.imitation.rest import height_map
 
 # A mesh this close (m) to the other, or a lowest point this close to the table, touches.
 # Settled poses rest a millimetre above their contact; demos carry a few of noise.
 CONTACT_GAP = 0.006
+# A height-map cell at most this high (m) is the table (the reference is not under it).
+TABLE_HEIGHT = 1e-4
 
 # The contacts kept are those of at least this share of the demos (`check_contacts`).
 CONTACT_SHARE = 0.25
@@ -31,9 +37,20 @@ def contact_of(
     object_pose: Pose,
     gap: float = CONTACT_GAP,
 ) -> str:
-    """What the posed object touches (world frame, the table is z = 0): one of `CONTACTS`."""
-    lowest = float(object_pose.apply(object_model.mesh.vertices)[:, 2].min())
-    on_table = lowest <= gap
+    """What the posed object touches (world frame, the table is z = 0): one of `CONTACTS`.
+
+    It touches the reference when the meshes come within ``gap`` (m); the table when some
+    of its mesh vertices within ``gap`` of z = 0 are not also within ``gap`` of the
+    reference (a can standing on a cup's bottom a few millimetres above the table rests
+    on the cup, not on the table).
+    """
+    vertices = object_pose.apply(np.asarray(object_model.mesh.vertices, dtype=float))
+    low = vertices[vertices[:, 2] <= gap]
+    on_table = False
+    if len(low):
+        local = reference_pose.inverse().apply(low)
+        _, away, _ = trimesh.proximity.closest_point(reference_model.mesh, local)
+        on_table = bool(np.any(away > gap))
     on_reference = distance(reference_model, reference_pose, object_model, object_pose) <= gap
     if on_table and on_reference:
         return "both"
@@ -69,9 +86,23 @@ def check_contacts(demo_contacts: Sequence[str]) -> frozenset[str]:
     return frozenset(c for c in set(contacts) if contacts.count(c) >= least)
 
 
-def pose_contact(reference_model: ObjectModel, object_model: ObjectModel, pose: Pose) -> str:
-    """What the object at ``pose`` touches, the reference upright at the origin."""
-    return contact_of(reference_model, Pose(), object_model, pose)
+def pose_contact(
+    reference_model: ObjectModel, object_model: ObjectModel, pose: Pose, gap: float = CONTACT_GAP
+) -> str:
+    """What the object at ``pose`` touches, the reference upright at the origin (as
+    `contact_of`, the table told from the reference by the reference's height map: quick
+    enough for every pose of a search's walk)."""
+    vertices = pose.apply(np.asarray(object_model.mesh.vertices, dtype=float))
+    low = vertices[vertices[:, 2] <= gap]
+    on_table = bool(len(low)) and bool(
+        np.any(height_map(reference_model).at(low[:, :2]) <= TABLE_HEIGHT)
+    )
+    on_reference = distance(reference_model, Pose(), object_model, pose) <= gap
+    if on_table and on_reference:
+        return "both"
+    if on_reference:
+        return "reference"
+    return "table" if on_table else "none"
 
 
 def contacts_match(found: str, demo_contacts: frozenset[str]) -> bool:

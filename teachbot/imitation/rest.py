@@ -2,8 +2,8 @@
 
 The grid of the paper puts the object at fixed heights; past it, the search also tries
 each rotation at every x, y resting on what is under it.  What is under it is a height map
-of the reference (upright at the origin, on the table z = 0) seen from above: the highest
-surface sample of the reference in each cell, so that over a box it reads its top face,
+of the reference (upright at the origin, on the table z = 0) seen from above: where a ray
+straight down first meets the reference in each cell, so that over a box it reads its top face,
 over a cup's opening its bottom, over its wall its rim, and 0 (the table) beside it.  The
 object at (x, y) rests where its samples first meet that map when lowered: centred on a
 top face, standing on a container's bottom, on the table beside the reference.
@@ -19,13 +19,12 @@ import weakref
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import maximum_filter
 from scipy.spatial.transform import Rotation
 
 from teachbot.geometry import ObjectModel, Pose, in_collision
 
-# Height map cell (m); the reference's surface samples lie a few millimetres apart.
-CELL = 0.005
+# Height map cell (m): a can of 6.6 cm fits a cup opening of 7.2 cm.
+CELL = 0.0025
 # Object samples looked at per rotation (the map sees the object's underside among them).
 REST_SAMPLES = 600
 # Above the first contact by this (m): the settling of the feasibility walk closes it.
@@ -74,21 +73,25 @@ _MAPS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 def height_map(reference_model: ObjectModel, cell: float = CELL) -> HeightMap:
     """The height map of a reference standing upright at the origin (cached per model).
 
-    Each cell holds the highest surface sample in it, then the highest of its 3 × 3
-    neighbourhood (no gaps between samples, and a contact is found at or above the true
-    one: the walk's settling lowers the object onto it).
+    Each cell holds the height where a ray straight down through its centre first meets
+    the reference's mesh (0 where it meets none: the table).
     """
     cached = _MAPS.get(reference_model)
     if cached is not None and cached.cell == cell:
         return cached
-    points = np.asarray(reference_model.points, dtype=float)
-    origin = points[:, :2].min(axis=0) - 2 * cell
-    index = np.floor((points[:, :2] - origin) / cell).astype(np.int64)
-    shape = tuple(index.max(axis=0) + 3)
-    heights = np.zeros(shape)
-    np.maximum.at(heights, (index[:, 0], index[:, 1]), points[:, 2])
-    heights = maximum_filter(heights, size=3, mode="constant", cval=0.0)
-    result = HeightMap(origin=origin, cell=cell, heights=heights)
+    bounds = reference_model.bounds
+    origin = bounds[0, :2] - cell
+    shape = tuple(int(n) for n in np.ceil((bounds[1, :2] - origin) / cell) + 1)
+    i, j = np.meshgrid(np.arange(shape[0]), np.arange(shape[1]), indexing="ij")
+    centres = origin + (np.stack([i.ravel(), j.ravel()], axis=1) + 0.5) * cell
+    start = bounds[1, 2] + 0.01
+    origins = np.column_stack([centres, np.full(len(centres), start)])
+    down = np.tile([0.0, 0.0, -1.0], (len(origins), 1))
+    hits, rays, _ = reference_model.mesh.ray.intersects_location(origins, down, multiple_hits=True)
+    heights = np.zeros(len(origins))
+    if len(rays):
+        np.maximum.at(heights, rays, hits[:, 2])  # the first hit going down is the highest
+    result = HeightMap(origin=origin, cell=cell, heights=heights.reshape(shape))
     _MAPS[reference_model] = result
     return result
 

@@ -280,7 +280,7 @@ def _rest_pass(state: SearchState, found: list[Candidate], pool: int) -> list[Ca
     if not ev.cancelled:
         rotations, ev = _with_leaning(state, rotations, ev, done_before)
     want = max(pool, REFINE_SEEDS) if state.options.refine else pool
-    found = merge(found, _best_feasible(state, rotations, ev, want))
+    found = merge(found, _best_feasible(state, rotations, ev, want, at_rest=True))
     state.timings["rest"] = time.perf_counter() - began
     return found
 
@@ -351,9 +351,11 @@ def _best_feasible(
     ev: Evaluation,
     count: int,
     checks: int | None = None,
+    at_rest: bool = False,
 ) -> list[Candidate]:
     """The best ``count`` feasible poses by loss (settled and rescored with support),
-    checking at most ``checks`` poses (default ``options.max_checks``)."""
+    checking at most ``checks`` poses (default ``options.max_checks``); ``at_rest``: the
+    poses rest already (the rest pass), so what they touch is known before settling."""
     # Cheap vectorised pre-filter: poses whose lowest point is below the table.
     lowest = lowest_offsets(state.object_model, rotations)[ev.rotation_index]
     lowest = lowest + ev.translations[:, 2]
@@ -361,7 +363,7 @@ def _best_feasible(
     if state.demo_tilts is not None:
         matched = tilt_matches(rotations, state.demo_tilts, state.options.tilt_tolerance)
         loss = np.where(matched[ev.rotation_index], loss, np.inf)
-    chosen = _select_feasible(state, rotations, ev, loss, count, checks)
+    chosen = _select_feasible(state, rotations, ev, loss, count, checks, at_rest)
     if state.options.require_support:
         chosen = _rescore(state, chosen)
     return chosen
@@ -374,6 +376,7 @@ def _select_feasible(
     loss: np.ndarray,
     count: int,
     checks: int | None = None,
+    at_rest: bool = False,
 ) -> list[Candidate]:
     """Walk poses in order of ``loss``; keep the first ``count`` feasible ones.
 
@@ -396,6 +399,8 @@ def _select_feasible(
         state.tell("feasible", checked, limit, len(found), count)
         checked += 1
         pose = Pose.from_rotation_matrix(rotations[ev.rotation_index[i]], ev.translations[i])
+        if at_rest and len(state.unmatched) >= options.top and not _touches_as_a_demo(state, pose):
+            continue  # settling moves it by millimetres at most: it would not touch as a demo
         if options.require_support:
             pose = settle_pose(
                 reference, obj, pose, state.support_tolerance, cancelled=state.cancelled
@@ -404,13 +409,17 @@ def _select_feasible(
                 break
             if pose is None or any(same_pose(pose, c.pose) for c in found):
                 continue
+            # What it touches before whether it stands: the cheaper test first.
+            touches = _touches_as_a_demo(state, pose)
+            if not (touches or len(state.unmatched) < options.top):
+                continue
             if options.require_stable and not is_stable(reference, obj, pose):
                 continue
         elif not is_free(reference, obj, pose):
             continue
-        if state.demo_contacts is not None and (
-            pose_contact(reference, obj, pose) not in state.demo_contacts
-        ):
+        else:
+            touches = _touches_as_a_demo(state, pose)
+        if not touches:
             if len(state.unmatched) < options.top:
                 state.unmatched.append(Candidate(pose, float(loss[i]), True))
             continue
@@ -419,6 +428,14 @@ def _select_feasible(
             break
     state.checked += checked
     return found
+
+
+def _touches_as_a_demo(state: SearchState, pose: Pose) -> bool:
+    """Whether the pose touches what some demo's object touched (always, unmatched)."""
+    if state.demo_contacts is None:
+        return True
+    found = pose_contact(state.reference_model, state.object_model, pose)
+    return found in state.demo_contacts
 
 
 def _rescore(state: SearchState, candidates: list[Candidate]) -> list[Candidate]:
