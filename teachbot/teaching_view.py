@@ -140,8 +140,9 @@ class SessionView:
         """Each demo's object tilt from upright (degrees; `Scene.object_tilt`)."""
         return [scene.object_tilt() for scene in self.store.scenes(self.demo_ids)]
 
-    def demo_contacts(self) -> list[str]:
-        """What each demo's object touches (`teachbot.imitation.contact.scene_contact`)."""
+    def demo_contacts(self) -> list:
+        """What each demo's object touches and how far from the reference
+        (`teachbot.imitation.contact.scene_contact`)."""
         from teachbot.imitation.contact import scene_contact
 
         return [scene_contact(scene) for scene in self.store.scenes(self.demo_ids)]

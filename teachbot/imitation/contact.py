@@ -1,15 +1,17 @@
-"""What a posed object touches: the reference, the table, both, or nothing.
+"""What a posed object touches (the reference, the table, both, nothing), and how far apart.
 
 The descriptor sees how far the object's points are from the reference's, not whether the
 object is held by the reference or by the table: a plate resting off-centre on a bowl's
-rim, its far edge on the table, can look much like a plate on the bowl.  The demos say
-what held their objects; with ``match_contact`` the search keeps the poses held the same
-way (`search_pose`'s ``demo_contacts``, each demo's `scene_contact`).
+rim, its far edge on the table, can look much like a plate on the bowl; a lid 15 cm from
+a board much like one 5 cm from it.  The demos say what held their objects and how far
+from the reference they were; with ``match_contact`` the search keeps the poses held the
+same way and as far (`search_pose`'s ``demo_contacts``, each demo's `scene_contact`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import trimesh
@@ -23,11 +25,61 @@ from teachbot.imitation.rest import height_map
 CONTACT_GAP = 0.006
 # A height-map cell at most this high (m) is the table (the reference is not under it).
 TABLE_HEIGHT = 1e-4
-
-# The contacts kept are those of at least this share of the demos (`check_contacts`).
+# The contacts kept are those of at least this share of the demos (`DemoContacts`).
 CONTACT_SHARE = 0.25
+# A pose's gap to the reference may lie this far (m) outside the demos' range of gaps.
+GAP_TOLERANCE = 0.02
 
 CONTACTS: tuple[str, ...] = ("reference", "table", "both", "none")
+
+
+@dataclass(frozen=True)
+class Contact:
+    """What a posed object touches (one of `CONTACTS`) and its gap to the reference (m)."""
+
+    touches: str
+    gap: float
+
+
+@dataclass(frozen=True)
+class DemoContacts:
+    """What the demos' objects touched (those of at least `CONTACT_SHARE` of the demos: a
+    demo or two set down a few millimetres from the reference do not open the search to
+    every pose that touches it) and the range of their gaps to the reference."""
+
+    touches: frozenset[str]
+    gaps: tuple[float, float]
+
+    @classmethod
+    def of(cls, demo_contacts: Sequence[Contact]) -> DemoContacts:
+        """The demos' contacts summed up; `InputError` for none or an unknown one."""
+        contacts = list(demo_contacts)
+        if not contacts:
+            raise InputError("demo contacts: at least one is needed")
+        for contact in contacts:
+            if not isinstance(contact, Contact) or contact.touches not in CONTACTS:
+                raise InputError(f"not a demo contact: {contact!r} (touches one of {CONTACTS})")
+        kinds = [c.touches for c in contacts]
+        least = CONTACT_SHARE * len(kinds)
+        gaps = [max(0.0, float(c.gap)) for c in contacts]
+        return cls(
+            touches=frozenset(k for k in set(kinds) if kinds.count(k) >= least),
+            gaps=(min(gaps), max(gaps)),
+        )
+
+    def matches(self, contact: Contact) -> bool:
+        """Whether a pose touching as ``contact`` is held and placed as the demos were."""
+        lo, hi = self.gaps
+        gap = max(0.0, contact.gap)
+        return contact.touches in self.touches and lo - GAP_TOLERANCE <= gap <= hi + GAP_TOLERANCE
+
+
+def _kind(on_table: bool, on_reference: bool) -> str:
+    if on_table and on_reference:
+        return "both"
+    if on_reference:
+        return "reference"
+    return "table" if on_table else "none"
 
 
 def contact_of(
@@ -36,8 +88,8 @@ def contact_of(
     object_model: ObjectModel,
     object_pose: Pose,
     gap: float = CONTACT_GAP,
-) -> str:
-    """What the posed object touches (world frame, the table is z = 0): one of `CONTACTS`.
+) -> Contact:
+    """What the posed object touches (world frame, the table is z = 0), and how far.
 
     It touches the reference when the meshes come within ``gap`` (m); the table when some
     of its mesh vertices within ``gap`` of z = 0 are not also within ``gap`` of the
@@ -51,44 +103,20 @@ def contact_of(
         local = reference_pose.inverse().apply(low)
         _, away, _ = trimesh.proximity.closest_point(reference_model.mesh, local)
         on_table = bool(np.any(away > gap))
-    on_reference = distance(reference_model, reference_pose, object_model, object_pose) <= gap
-    if on_table and on_reference:
-        return "both"
-    if on_reference:
-        return "reference"
-    return "table" if on_table else "none"
+    apart = distance(reference_model, reference_pose, object_model, object_pose)
+    return Contact(_kind(on_table, apart <= gap), float(apart))
 
 
-def scene_contact(scene) -> str:
+def scene_contact(scene) -> Contact:
     """What a scene's object touches (`contact_of` of its two posed models)."""
     return contact_of(
         scene.reference_model(), scene.reference.pose, scene.object_model(), scene.object.pose
     )
 
 
-def check_contacts(demo_contacts: Sequence[str]) -> frozenset[str]:
-    """The contacts the search keeps: those of at least `CONTACT_SHARE` of the demos (a
-    demo or two set down a few millimetres from the reference do not open the search to
-    every pose that touches it).
-
-    Raises
-    ------
-    InputError
-        An unknown contact, or none at all.
-    """
-    contacts = [str(c) for c in demo_contacts]
-    if not contacts:
-        raise InputError("demo contacts: at least one is needed")
-    unknown = sorted(set(contacts) - set(CONTACTS))
-    if unknown:
-        raise InputError(f"unknown demo contacts {unknown} (known: {', '.join(CONTACTS)})")
-    least = CONTACT_SHARE * len(contacts)
-    return frozenset(c for c in set(contacts) if contacts.count(c) >= least)
-
-
 def pose_contact(
     reference_model: ObjectModel, object_model: ObjectModel, pose: Pose, gap: float = CONTACT_GAP
-) -> str:
+) -> Contact:
     """What the object at ``pose`` touches, the reference upright at the origin (as
     `contact_of`, the table told from the reference by the reference's height map: quick
     enough for every pose of a search's walk)."""
@@ -97,14 +125,5 @@ def pose_contact(
     on_table = bool(len(low)) and bool(
         np.any(height_map(reference_model).at(low[:, :2]) <= TABLE_HEIGHT)
     )
-    on_reference = distance(reference_model, Pose(), object_model, pose) <= gap
-    if on_table and on_reference:
-        return "both"
-    if on_reference:
-        return "reference"
-    return "table" if on_table else "none"
-
-
-def contacts_match(found: str, demo_contacts: frozenset[str]) -> bool:
-    """Whether a pose held as ``found`` is held as some demo's object was."""
-    return found in demo_contacts
+    apart = distance(reference_model, Pose(), object_model, pose)
+    return Contact(_kind(on_table, apart <= gap), float(apart))

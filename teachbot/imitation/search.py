@@ -21,7 +21,7 @@ import numpy as np
 from teachbot.descriptor import describe_poses, get_preset
 from teachbot.errors import InputError
 from teachbot.geometry import ObjectModel, Pose, tilt_degrees
-from teachbot.imitation.contact import check_contacts, pose_contact
+from teachbot.imitation.contact import Contact, DemoContacts, pose_contact
 from teachbot.imitation.loss import Evaluation, check_inputs, evaluate, kernel_is_parallel, losses
 from teachbot.imitation.options import (
     REFINE_POSES,
@@ -61,7 +61,7 @@ def search_pose(
     options: SearchOptions | None = None,
     *,
     demo_tilts: Sequence[float] | None = None,
-    demo_contacts: Sequence[str] | None = None,
+    demo_contacts: Sequence[Contact] | None = None,
     progress: Progress | None = None,
     cancel: threading.Event | None = None,
     stage: Stage | None = None,
@@ -91,8 +91,8 @@ def search_pose(
         needed, and used, with ``options.match_tilt`` (the descriptor sees orientation only
         faintly; the demos say how the object was held).
     demo_contacts : sequence of str, optional
-        What each demo's object touched (`teachbot.imitation.contact.scene_contact`:
-        ``reference``, ``table``, ``both`` or ``none``); used with
+        What each demo's object touched (the reference, the table, both or nothing) and
+        its gap to the reference (`teachbot.imitation.contact.scene_contact`); used with
         ``options.match_contact``.
     progress : callable(done, total), optional
         Called after each chunk of poses (from worker threads); ``done`` reaches ``total``.
@@ -121,7 +121,7 @@ def search_pose(
     if options.match_contact and demo_contacts is not None:
         if len(demo_contacts) != len(state.demos):
             raise InputError(f"{len(demo_contacts)} demo contacts for {len(state.demos)} demos")
-        state.demo_contacts = check_contacts(demo_contacts)
+        state.demo_contacts = DemoContacts.of(demo_contacts)
     state.progress, state.cancel, state.stage = progress, cancel, stage
     pool = max(_SETTLED_POOL * options.top, 20) if options.require_support else options.top
     found = _grid_pass(state, pool)
@@ -434,8 +434,9 @@ def _touches_as_a_demo(state: SearchState, pose: Pose) -> bool:
     """Whether the pose touches what some demo's object touched (always, unmatched)."""
     if state.demo_contacts is None:
         return True
-    found = pose_contact(state.reference_model, state.object_model, pose)
-    return found in state.demo_contacts
+    return state.demo_contacts.matches(
+        pose_contact(state.reference_model, state.object_model, pose)
+    )
 
 
 def _rescore(state: SearchState, candidates: list[Candidate]) -> list[Candidate]:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -78,8 +79,9 @@ class SearchState:
         Poses described and poses checked for feasibility so far.
     timings : dict
         Seconds per stage.
-    demo_contacts : frozenset of str or None
-        What the demos' objects touched, when matched (``options.match_contact``).
+    demo_contacts : DemoContacts or None
+        What the demos' objects touched and how far from the reference, when matched
+        (``options.match_contact``).
     unmatched : list of Candidate
         Feasible poses that touch otherwise (returned when no pose matches).
     """
@@ -105,7 +107,7 @@ class SearchState:
     evaluated: int = 0
     checked: int = 0
     timings: dict[str, float] = field(default_factory=dict)
-    demo_contacts: frozenset[str] | None = None
+    demo_contacts: Any = None  # teachbot.imitation.contact.DemoContacts
     unmatched: list = field(default_factory=list)
 
     def cancelled(self) -> bool:

@@ -11,6 +11,20 @@ from teachbot.scene import Placement, Scene, save_scene
 from tests.imitation.helpers import EuclideanMetric
 
 
+def pytest_configure(config):
+    config.addinivalue_line("markers", "slow: a pose-search test of minutes; runs with -m slow")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Slow tests run only when asked for (``-m slow``)."""
+    if "slow" in (config.getoption("-m") or ""):
+        return
+    skip = pytest.mark.skip(reason="slow: run with -m slow")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)
+
+
 @pytest.fixture(scope="session")
 def euclidean():
     return EuclideanMetric()

@@ -1,23 +1,19 @@
-"""The six base relations imitated with new objects (issue 5, "must show" 1).
+"""The six base relations imitated with new objects (issue 5 "must show" 1, issue 13's 3 and 5).
 
 For each base relation: the relation's base scenes that use neither of two library objects
 are the demos, and those two objects are placed by the pose search with an LMNN prior
 learned on the base scenes.  Every returned pose must be collision-free (re-checked here
 with python-fcl directly); the dataset's own relation checks judge whether it realises the
-demonstrated relation.  The issue's target is at least 4 of 6.
+demonstrated relation.  The bar: all six.
 
-The search runs as `teachbot imitate --match-tilt --require-stable --upright 4` does: only
-poses that tilt the object as some demo tilted its object, settled onto their support and
-kept only when they would not tip over, with the upright pass (the demos' tilts at four
-yaws on a grid of half the step).  It is checked on two grids, 4 cm and 3 cm, because the
-count used to depend on which poses a grid happened to hold.  The paper's search alone
-ranks first poses that no demo shows (a plate tilted on a bowl's rim, a bottle lying far
-from the box, a lid standing on its edge beside the drawer): the metric sees the object's
-orientation only faintly.  On top (a plate on a bowl) stays out of reach: the prior ranks a
-plate resting off-centre on the rim (loss 0.64-0.74), which the checks do not call "on
-top", above the generator's poses of the plate centred on the bowl (0.97 at best of 15).
-Counts per grid and variant:
-`python benchmarks/pose_search.py --relations [--step S]` (README).
+The search is the default placement, `SearchOptions.placement()` (as `teachbot teach` and
+`teachbot imitate` place): poses tilted as the demos tilted their objects, also resting on
+what is under them (the reference's height map) and leaning on the reference, touching
+what the demos' objects touched, settled and stable.  It is checked on the 4 cm grid by
+default and on the 3 cm one with the slow tests (``-m slow``), because the count used to
+depend on which poses a grid happened to hold.  The paper's search alone ranks first
+poses no demo shows (a plate tilted on a bowl's rim, a bottle lying far from the box).
+Counts per grid and variant: `python benchmarks/pose_search.py --relations [--step S]`.
 """
 
 from __future__ import annotations
@@ -33,10 +29,7 @@ from teachbot.imitation import Grid, SearchOptions, search_pose  # noqa: E402
 from teachbot.scene import Placement, Scene  # noqa: E402
 from tests.imitation.helpers import EuclideanMetric, fcl_collide  # noqa: E402
 
-# Coarse grids keep the six searches within the test budget.
-GRID_STEPS = (0.04, 0.03)
-UPRIGHT_YAWS = 4
-REACHED = 4  # the issue asks for 4; see the module docstring
+REACHED = 6  # of the six base relations (issue 13)
 
 
 def relation_cases(dataset):
@@ -75,9 +68,13 @@ def test_demos_never_use_the_new_objects(dataset):
             assert used.isdisjoint(new)
 
 
+# The 4 cm grid keeps the six searches within the default run's budget (about a minute of
+# CPU); the 3 cm grid runs with the slow tests.
 @pytest.mark.timeout(400)
-@pytest.mark.parametrize("step", GRID_STEPS)
+@pytest.mark.parametrize("step", [0.04, pytest.param(0.03, marks=pytest.mark.slow)])
 def test_six_relations_with_new_objects(dataset, lmnn_prior, step):
+    from teachbot.imitation.contact import scene_contact
+
     X = dataset.descriptors()
     outcomes = []
     for relation, demos, ref_spec, obj_spec in relation_cases(dataset):
@@ -87,15 +84,9 @@ def test_six_relations_with_new_objects(dataset, lmnn_prior, step):
             lmnn_prior,
             reference,
             obj,
-            SearchOptions(
-                grid=Grid(step=step),
-                top=1,
-                upright_yaws=UPRIGHT_YAWS,
-                require_support=True,
-                require_stable=True,
-                match_tilt=True,
-            ),
+            SearchOptions.placement(grid=Grid(step=step), top=1),
             demo_tilts=[dataset.scenes[i].object_tilt() for i in demos],
+            demo_contacts=[scene_contact(dataset.scenes[i]) for i in demos],
         )
         assert result.poses, f"{relation}: no feasible pose"
         best = result.best
