@@ -28,7 +28,7 @@ TABLE_HEIGHT = 1e-4
 # The contacts kept are those of at least this share of the demos (`DemoContacts`).
 CONTACT_SHARE = 0.25
 # A pose's gap to the reference may lie this far (m) outside the demos' range of gaps.
-GAP_TOLERANCE = 0.02
+GAP_TOLERANCE = 0.01
 
 CONTACTS: tuple[str, ...] = ("reference", "table", "both", "none")
 

@@ -25,7 +25,7 @@ from teachbot.descriptor import DEFAULT_PRESET, PRESETS, Preset, get_preset
 from teachbot.errors import InputError
 from teachbot.geometry import DEFAULT_LEAF, ObjectModel
 from teachbot.imitation.grid import Grid, grid_for
-from teachbot.imitation.rest import LEAN_SEEDS, rest_rotation_counts
+from teachbot.imitation.rest import LEAN_SEEDS, rest_grid, rest_rotation_counts
 from teachbot.imitation.rotations import (
     TILT_TOLERANCE,
     UPRIGHT_TILTS,
@@ -110,8 +110,9 @@ class SearchEstimate:
 
 
 def rest_pose_count(grid: Grid, tilts: Sequence[float]) -> int:
-    """Poses the rest pass describes at most: its upright rotations × the x, y of the
-    half-step grid, its tilted ones × the grid's, and the leaning poses."""
+    """Poses the rest pass describes at most on its grid (`rest_grid`): its upright
+    rotations × the x, y of the half-step grid, its tilted ones × the grid's, and the
+    leaning poses."""
     upright, tilted = rest_rotation_counts(tilts)
     hx, hy, _ = grid.halved().shape
     x, y, _ = grid.shape
@@ -287,8 +288,9 @@ class SearchOptions:
         if self.refine:
             poses += REFINE_POSES
         if self.rest_poses:
-            poses += rest_pose_count(grid, upright_tilts)
-            translations += grid.halved().count
+            rest = rest_grid(grid, reference_model, object_model)
+            poses += rest_pose_count(rest, upright_tilts)
+            translations += rest.halved().count
         return SearchEstimate(
             poses=poses,
             bytes=poses * BYTES_PER_POSE + translations * BYTES_PER_TRANSLATION,

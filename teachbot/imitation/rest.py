@@ -22,6 +22,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from teachbot.geometry import ObjectModel, Pose, in_collision
+from teachbot.imitation.grid import Grid, grid_for
 
 # Height map cell (m): a can of 6.6 cm fits a cup opening of 7.2 cm.
 CELL = 0.0025
@@ -94,6 +95,19 @@ def height_map(reference_model: ObjectModel, cell: float = CELL) -> HeightMap:
     result = HeightMap(origin=origin, cell=cell, heights=heights.reshape(shape))
     _MAPS[reference_model] = result
     return result
+
+
+def rest_grid(grid: Grid, reference_model: ObjectModel, object_model: ObjectModel) -> Grid:
+    """The x, y the rest pass tries: ``grid`` at its step, its bounds grown (as `grid_for`
+    grows the default grid's) to reach the reference's sides by the object's size, so that
+    a wide lid finds room beside a wide board even on a grid given smaller."""
+    grown = grid_for(reference_model, object_model, base=grid)
+    return Grid(
+        x=(min(grid.x[0], grown.x[0]), max(grid.x[1], grown.x[1])),
+        y=(min(grid.y[0], grown.y[0]), max(grid.y[1], grown.y[1])),
+        z=grid.z,
+        step=grid.step,
+    )
 
 
 def rest_rotations(tilts: list[float]) -> np.ndarray:

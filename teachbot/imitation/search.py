@@ -43,6 +43,7 @@ from teachbot.imitation.rest import (
     UPRIGHT_BELOW,
     height_map,
     lean_pose,
+    rest_grid,
     rest_heights,
     rest_rotations,
 )
@@ -201,7 +202,11 @@ def _upright_total(state: SearchState) -> int:
 def _rest_total(state: SearchState) -> int:
     if not state.options.rest_poses:
         return 0
-    return rest_pose_count(state.grid, state.upright_tilts)
+    return rest_pose_count(_rest_grid(state), state.upright_tilts)
+
+
+def _rest_grid(state: SearchState):
+    return rest_grid(state.grid, state.reference_model, state.object_model)
 
 
 def _grid_total(state: SearchState) -> int:
@@ -264,7 +269,8 @@ def _rest_pass(state: SearchState, found: list[Candidate], pool: int) -> list[Ca
     parts = []
     # Standing ones on the half-step grid (centred on a top, in a cup), tilted ones on the
     # grid (leaning then slides them to their contact).
-    for chosen, grid in ((upright, state.grid.halved()), (~upright, state.grid)):
+    around = _rest_grid(state)
+    for chosen, grid in ((upright, around.halved()), (~upright, around)):
         if not chosen.any() or state.cancelled():
             continue
         rots = rotations[chosen]
