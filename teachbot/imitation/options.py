@@ -25,7 +25,13 @@ from teachbot.descriptor import DEFAULT_PRESET, PRESETS, Preset, get_preset
 from teachbot.errors import InputError
 from teachbot.geometry import DEFAULT_LEAF, ObjectModel
 from teachbot.imitation.grid import Grid, grid_for
-from teachbot.imitation.rest import LEAN_SEEDS, rest_grid, rest_rotation_counts
+from teachbot.imitation.rest import (
+    LEAN_SEEDS,
+    NEARBY_OFFSETS,
+    NEARBY_SEEDS,
+    rest_grid,
+    rest_rotation_counts,
+)
 from teachbot.imitation.rotations import (
     TILT_TOLERANCE,
     UPRIGHT_TILTS,
@@ -111,12 +117,12 @@ class SearchEstimate:
 
 def rest_pose_count(grid: Grid, tilts: Sequence[float]) -> int:
     """Poses the rest pass describes at most on its grid (`rest_grid`): its upright
-    rotations × the x, y of the half-step grid, its tilted ones × the grid's, and the
-    leaning poses."""
+    rotations × the x, y of the half-step grid, its tilted ones × the grid's, the leaning
+    poses and those tried nearby the best at rest."""
     upright, tilted = rest_rotation_counts(tilts)
     hx, hy, _ = grid.halved().shape
     x, y, _ = grid.shape
-    return upright * hx * hy + tilted * x * y + LEAN_SEEDS
+    return upright * hx * hy + tilted * x * y + LEAN_SEEDS + NEARBY_SEEDS * NEARBY_OFFSETS**2
 
 
 def _gib(count: int) -> str:

@@ -16,6 +16,7 @@ a bottle leaning on a box, a spoon in a mug leaning on its rim.
 from __future__ import annotations
 
 import weakref
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,6 +45,11 @@ LEAN_BISECTIONS = 7
 LEAN_GAP = 0.001  # backed off from the contact by this (m)
 LEAN_MIN_TILT = 10.0  # degrees; objects tilted less stand and are not slid
 LEAN_SEEDS = 40  # tilted rest poses (best by loss) slid to a lean
+# The best poses found at rest are tried again at rest nearby (their rotations): offsets
+# of a quarter of the grid step, ± two of them in x and y, where a grid step decides
+# between one corner of a box covered and two, or a shaker on the edge and over it.
+NEARBY_SEEDS = 3
+NEARBY_OFFSETS = 5
 
 
 @dataclass(frozen=True)
@@ -134,12 +140,17 @@ def rest_rotation_counts(tilts) -> tuple[int, int]:
 
 
 def rest_heights(
-    heights: HeightMap, object_model: ObjectModel, rotations: np.ndarray, xy: np.ndarray
-) -> np.ndarray:
+    heights: HeightMap,
+    object_model: ObjectModel,
+    rotations: np.ndarray,
+    xy: np.ndarray,
+    cancelled: Callable[[], bool] | None = None,
+) -> np.ndarray | None:
     """(R, T) translation heights at which each rotation rests at each ``xy`` (T, 2).
 
     The object lowered at (x, y) stops at the first of its samples to meet the height map
     (or its lowest point on the table): z = max over samples of map(x, y + sample) − sample z.
+    ``cancelled()`` is asked before each rotation; once it says so, None is returned.
     """
     samples = np.asarray(object_model.points, dtype=float)
     if len(samples) > REST_SAMPLES:
@@ -147,6 +158,8 @@ def rest_heights(
     vertices = np.asarray(object_model.mesh.vertices, dtype=float)
     out = np.empty((len(rotations), len(xy)))
     for r, rotation in enumerate(rotations):
+        if cancelled is not None and cancelled():
+            return None
         posed = samples @ rotation.T
         under = heights.at(xy[:, None, :] + posed[None, :, :2])  # (T, S)
         on_reference = np.max(under - posed[None, :, 2], axis=1)

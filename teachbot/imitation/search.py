@@ -40,6 +40,8 @@ from teachbot.imitation.refine import refine
 from teachbot.imitation.rest import (
     LEAN_MIN_TILT,
     LEAN_SEEDS,
+    NEARBY_OFFSETS,
+    NEARBY_SEEDS,
     UPRIGHT_BELOW,
     height_map,
     lean_pose,
@@ -276,7 +278,9 @@ def _rest_pass(state: SearchState, found: list[Candidate], pool: int) -> list[Ca
         rots = rotations[chosen]
         xy = np.stack(np.meshgrid(grid.axis(grid.x), grid.axis(grid.y), indexing="ij"), -1)
         xy = xy.reshape(-1, 2)
-        z = rest_heights(heights, state.object_model, rots, xy)
+        z = rest_heights(heights, state.object_model, rots, xy, state.cancelled)
+        if z is None:
+            break
         moved = np.concatenate([np.broadcast_to(xy, (len(rots), len(xy), 2)), z[..., None]], -1)
         parts.append((rots, evaluate(state, rots, moved, done_before)))
         done_before += len(rots) * len(xy)
@@ -287,11 +291,32 @@ def _rest_pass(state: SearchState, found: list[Candidate], pool: int) -> list[Ca
         rotations, ev = _with_leaning(state, rotations, ev, done_before)
     want = max(pool, REFINE_SEEDS) if state.options.refine else pool
     found = merge(found, _best_feasible(state, rotations, ev, want, at_rest=True))
+    if found and not state.cancelled():
+        found = merge(found, _rest_nearby(state, found[:NEARBY_SEEDS], heights, pool))
     state.timings["rest"] = time.perf_counter() - began
     return found
 
 
 _LEAN_PER_ROTATION = 3  # rest poses of one rotation slid at most
+
+
+def _rest_nearby(state: SearchState, seeds: list[Candidate], heights, pool: int) -> list[Candidate]:
+    """The feasible poses at rest around ``seeds`` (their rotations, finer x, y)."""
+    spacing = state.grid.step / 4
+    line = spacing * (np.arange(NEARBY_OFFSETS) - NEARBY_OFFSETS // 2)
+    offsets = np.stack(np.meshgrid(line, line, indexing="ij"), -1).reshape(-1, 2)
+    rotations = np.stack([c.pose.rotation_matrix for c in seeds])
+    xy = np.stack([c.pose.translation[:2] + offsets for c in seeds])  # (S, O, 2)
+    z = np.stack(
+        [
+            rest_heights(heights, state.object_model, rotations[k : k + 1], xy[k])[0]
+            for k in range(len(seeds))
+        ]
+    )
+    moved = np.concatenate([xy, z[..., None]], axis=-1)
+    # Counted last of the rest pass's poses (`rest_pose_count`).
+    ev = evaluate(state, rotations, moved, _grid_total(state) - NEARBY_SEEDS * NEARBY_OFFSETS**2)
+    return _best_feasible(state, rotations, ev, pool, at_rest=True)
 
 
 def _with_leaning(

@@ -91,9 +91,9 @@ def test_contacts_of_poses_and_scenes(box, cylinder, cup):
 
 def test_demo_contacts_keep_the_common_ones_and_the_gaps():
     demos = DemoContacts.of([Contact("table", 0.03)] * 7 + [Contact("both", 0.002)])
-    assert demos.touches == {"table"}
-    assert demos.matches(Contact("table", 0.05))
-    assert not demos.matches(Contact("table", 0.095 + GAP_TOLERANCE))  # farther than any demo
+    assert demos.touches == {"table"} and demos.gaps == (0.002, 0.03)
+    assert demos.matches(Contact("table", 0.03 + GAP_TOLERANCE / 2))
+    assert not demos.matches(Contact("table", 0.03 + 2 * GAP_TOLERANCE))  # farther than any
     assert not demos.matches(Contact("reference", 0.0))
     with pytest.raises(InputError):
         DemoContacts.of([])
