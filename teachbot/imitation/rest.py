@@ -27,6 +27,8 @@ from teachbot.imitation.grid import Grid, grid_for
 
 # Height map cell (m): a can of 6.6 cm fits a cup opening of 7.2 cm.
 CELL = 0.0025
+# The rest pass's x, y spacing at most (m; upright rotations at half of it).
+REST_STEP = 0.02
 # Object samples looked at per rotation (the map sees the object's underside among them).
 REST_SAMPLES = 600
 # Above the first contact by this (m): the settling of the feasibility walk closes it.
@@ -104,7 +106,9 @@ def height_map(reference_model: ObjectModel, cell: float = CELL) -> HeightMap:
 
 
 def rest_grid(grid: Grid, reference_model: ObjectModel, object_model: ObjectModel) -> Grid:
-    """The x, y the rest pass tries: ``grid`` at its step, its bounds grown (as `grid_for`
+    """The x, y the rest pass tries (tilted rotations; upright ones at half its step): at
+    ``grid``'s step but at most `REST_STEP` (a search over x, y alone stays cheap at the
+    default grid's spacing when the grid is coarser), its bounds grown (as `grid_for`
     grows the default grid's) to reach the reference's sides by the object's size, so that
     a wide lid finds room beside a wide board even on a grid given smaller."""
     grown = grid_for(reference_model, object_model, base=grid)
@@ -112,7 +116,7 @@ def rest_grid(grid: Grid, reference_model: ObjectModel, object_model: ObjectMode
         x=(min(grid.x[0], grown.x[0]), max(grid.x[1], grown.x[1])),
         y=(min(grid.y[0], grown.y[0]), max(grid.y[1], grown.y[1])),
         z=grid.z,
-        step=grid.step,
+        step=min(grid.step, REST_STEP),
     )
 
 

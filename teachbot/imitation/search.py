@@ -302,7 +302,7 @@ _LEAN_PER_ROTATION = 3  # rest poses of one rotation slid at most
 
 def _rest_nearby(state: SearchState, seeds: list[Candidate], heights, pool: int) -> list[Candidate]:
     """The feasible poses at rest around ``seeds`` (their rotations, finer x, y)."""
-    spacing = state.grid.step / 4
+    spacing = _rest_grid(state).step / 4
     line = spacing * (np.arange(NEARBY_OFFSETS) - NEARBY_OFFSETS // 2)
     offsets = np.stack(np.meshgrid(line, line, indexing="ij"), -1).reshape(-1, 2)
     rotations = np.stack([c.pose.rotation_matrix for c in seeds])
