@@ -10,12 +10,16 @@ and of the whole search including the collision stage.  Goals: the whole search 
 Run:  python benchmarks/pose_search.py [--leaf 0.03 --leaf 0.01] [--repeat 3]
 Writes benchmarks/results/pose_search.json.
 
-``--relations`` instead runs the six-relation check of the tests (five demos of each base
-relation, a new object pair, the default grid, an LMNN prior) with the plain search, with
-refinement, with the support check (alone, with the stability check, with refinement and
-with the upright pass), with the demos' tilts matched (with support and stability, with
-and without the upright pass), and writes
-benchmarks/results/pose_search_relations.json: which variant realises more relations.
+``--relations`` instead runs the six-relation check of the tests (the demos of each base
+relation, a new object pair, the default grid or ``--step S``, an LMNN prior) with the
+default placement (``placement``: `SearchOptions.placement()`, as `teachbot teach` and
+`teachbot imitate` place), the plain search (the paper's), with refinement, with the
+support check (alone, with the stability check, with refinement and with the upright
+pass), with the demos' tilts matched (with support and stability, with and without the
+upright pass); ``--variant NAME`` runs only those, ``--seed N`` on the dataset of seed N
+(the default 0 is the one reported; develop on others).  Writes
+benchmarks/results/pose_search_relations[_stepS][_seedN].json: which variant realises
+more relations.
 """
 
 from __future__ import annotations

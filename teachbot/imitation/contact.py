@@ -1,11 +1,13 @@
-"""What a posed object touches (the reference, the table, both, nothing), and how far apart.
+"""What a posed object touches (the reference, the table, both, nothing), how far apart,
+how high it rests.
 
 The descriptor sees how far the object's points are from the reference's, not whether the
 object is held by the reference or by the table: a plate resting off-centre on a bowl's
 rim, its far edge on the table, can look much like a plate on the bowl; a lid 15 cm from
-a board much like one 5 cm from it.  The demos say what held their objects and how far
-from the reference they were; with ``match_contact`` the search keeps the poses held the
-same way and as far (`search_pose`'s ``demo_contacts``, each demo's `scene_contact`).
+a board much like one 5 cm from it, a box lying on a lid's low brim much like one lying
+on its top.  The demos say what held their objects, how far from the reference and how
+high they rested; with ``match_contact`` the search keeps the poses held the same way, as
+far and as high (`search_pose`'s ``demo_contacts``, each demo's `scene_contact`).
 """
 
 from __future__ import annotations
@@ -29,26 +31,34 @@ TABLE_HEIGHT = 1e-4
 CONTACT_SHARE = 0.25
 # A pose's gap to the reference may lie this far (m) outside the demos' range of gaps.
 GAP_TOLERANCE = 0.01
+# A pose's resting height (its lowest point over the reference's top) may lie this far
+# outside the demos' range of them.
+HEIGHT_TOLERANCE = 0.2
 
 CONTACTS: tuple[str, ...] = ("reference", "table", "both", "none")
 
 
 @dataclass(frozen=True)
 class Contact:
-    """What a posed object touches (one of `CONTACTS`) and its gap to the reference (m)."""
+    """What a posed object touches (one of `CONTACTS`), its gap to the reference (m) and
+    the height of its lowest point as a fraction of the reference's top (0 on the table,
+    about 1 on top of the reference, a little above 0 on a container's bottom)."""
 
     touches: str
     gap: float
+    height: float = 0.0
 
 
 @dataclass(frozen=True)
 class DemoContacts:
     """What the demos' objects touched (those of at least `CONTACT_SHARE` of the demos: a
     demo or two set down a few millimetres from the reference do not open the search to
-    every pose that touches it) and the range of their gaps to the reference."""
+    every pose that touches it), the range of their gaps to the reference and of their
+    resting heights."""
 
     touches: frozenset[str]
     gaps: tuple[float, float]
+    heights: tuple[float, float] = (-np.inf, np.inf)
 
     @classmethod
     def of(cls, demo_contacts: Sequence[Contact]) -> DemoContacts:
@@ -62,16 +72,23 @@ class DemoContacts:
         kinds = [c.touches for c in contacts]
         least = CONTACT_SHARE * len(kinds)
         gaps = [max(0.0, float(c.gap)) for c in contacts]
+        heights = [float(c.height) for c in contacts]
         return cls(
             touches=frozenset(k for k in set(kinds) if kinds.count(k) >= least),
             gaps=(min(gaps), max(gaps)),
+            heights=(min(heights), max(heights)),
         )
 
     def matches(self, contact: Contact) -> bool:
         """Whether a pose touching as ``contact`` is held and placed as the demos were."""
         lo, hi = self.gaps
         gap = max(0.0, contact.gap)
-        return contact.touches in self.touches and lo - GAP_TOLERANCE <= gap <= hi + GAP_TOLERANCE
+        low, high = self.heights
+        return (
+            contact.touches in self.touches
+            and lo - GAP_TOLERANCE <= gap <= hi + GAP_TOLERANCE
+            and low - HEIGHT_TOLERANCE <= contact.height <= high + HEIGHT_TOLERANCE
+        )
 
 
 def _kind(on_table: bool, on_reference: bool) -> str:
@@ -104,7 +121,9 @@ def contact_of(
         _, away, _ = trimesh.proximity.closest_point(reference_model.mesh, local)
         on_table = bool(np.any(away > gap))
     apart = distance(reference_model, reference_pose, object_model, object_pose)
-    return Contact(_kind(on_table, apart <= gap), float(apart))
+    top = float(reference_pose.apply(reference_model.mesh.vertices)[:, 2].max())
+    height = float(vertices[:, 2].min()) / max(top, 1e-6)
+    return Contact(_kind(on_table, apart <= gap), float(apart), height)
 
 
 def scene_contact(scene) -> Contact:
@@ -126,4 +145,5 @@ def pose_contact(
         np.any(height_map(reference_model).at(low[:, :2]) <= TABLE_HEIGHT)
     )
     apart = distance(reference_model, Pose(), object_model, pose)
-    return Contact(_kind(on_table, apart <= gap), float(apart))
+    height = float(vertices[:, 2].min()) / max(float(reference_model.bounds[1, 2]), 1e-6)
+    return Contact(_kind(on_table, apart <= gap), float(apart), height)
