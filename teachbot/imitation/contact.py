@@ -16,7 +16,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import trimesh
 
 from teachbot.errors import InputError
 from teachbot.geometry import ObjectModel, Pose, distance
@@ -117,6 +116,8 @@ def contact_of(
     low = vertices[vertices[:, 2] <= gap]
     on_table = False
     if len(low):
+        import trimesh  # on first use, as `teachbot.geometry` does
+
         local = reference_pose.inverse().apply(low)
         _, away, _ = trimesh.proximity.closest_point(reference_model.mesh, local)
         on_table = bool(np.any(away > gap))
