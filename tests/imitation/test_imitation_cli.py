@@ -95,9 +95,8 @@ def test_imitate_places_as_teach_does_unless_paper_search(demo, capsys, fake_pri
     (placed, placed_kwargs), (paper, paper_kwargs) = seen
     grid = Grid(step=COARSE.step)
     assert placed == SearchOptions.placement(grid=grid, rotations=2)
-    assert placed_kwargs["demo_tilts"] is not None and placed_kwargs["demo_contacts"] == [
-        "reference"
-    ]
+    assert placed_kwargs["demo_tilts"] is not None
+    assert [c.touches for c in placed_kwargs["demo_contacts"]] == ["reference"]
     assert paper == SearchOptions.paper(grid=grid, rotations=2)
     assert paper_kwargs["demo_tilts"] is None and paper_kwargs["demo_contacts"] is None
 

@@ -122,6 +122,7 @@ def test_placement_puts_the_cylinder_on_the_box_centred(box, cylinder, euclidean
     assert best.pose.translation[2] == pytest.approx(0.10, abs=0.003)
     assert pose_contact(box, cylinder, best.pose).touches == "reference"
     # The estimate counts the rest pass's poses: the search never describes more.
-    assert result.evaluated <= SearchOptions.placement(grid=COARSE).estimate(
-        box, cylinder, [0.0]
-    ).poses
+    assert (
+        result.evaluated
+        <= SearchOptions.placement(grid=COARSE).estimate(box, cylinder, [0.0]).poses
+    )
