@@ -34,6 +34,7 @@ PHASE_WORDS = {
     "grid": "describing poses on the grid",
     "upright": "describing upright poses",
     "refine": "refining the best poses",
+    "rest": "resting poses on the reference and the table",
     "feasible": "checking poses",
 }
 PHASE_STATUS = {
