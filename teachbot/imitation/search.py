@@ -93,10 +93,9 @@ def search_pose(
         Each demo's object tilt from upright (degrees, `teachbot.scene.Scene.object_tilt`);
         needed, and used, with ``options.match_tilt`` (the descriptor sees orientation only
         faintly; the demos say how the object was held).
-    demo_contacts : sequence of str, optional
-        What each demo's object touched (the reference, the table, both or nothing) and
-        its gap to the reference (`teachbot.imitation.contact.scene_contact`); used with
-        ``options.match_contact``.
+    demo_contacts : sequence of Contact, optional
+        What each demo's object touched, its gap to the reference (`contact.scene_contact`);
+        used with ``options.match_contact``.
     progress : callable(done, total), optional
         Called after each chunk of poses (from worker threads); ``done`` reaches ``total``.
     cancel : threading.Event, optional
@@ -121,21 +120,9 @@ def search_pose(
     started = time.perf_counter()
     options = SearchOptions() if options is None else options
     state = _prepare(demo_descriptors, metric, reference_model, object_model, options, demo_tilts)
-    if options.match_contact and demo_contacts is not None:
-        if len(demo_contacts) != len(state.demos):
-            raise InputError(f"{len(demo_contacts)} demo contacts for {len(state.demos)} demos")
-        state.demo_contacts = DemoContacts.of(demo_contacts)
+    _set_demo_contacts(state, demo_contacts)
     state.progress, state.cancel, state.stage = progress, cancel, stage
-    pool = max(_SETTLED_POOL * options.top, 20) if options.require_support else options.top
-    found = _grid_pass(state, pool)
-    if options.upright_yaws and not state.cancelled():
-        found = _upright_pass(state, found, pool)
-    if options.rest_poses and not state.cancelled():
-        found = _rest_pass(state, found, pool)
-    if options.refine and found and not state.cancelled():
-        found = _refine_pass(state, found, pool)
-    if not found and state.unmatched:
-        found = merge([], state.unmatched)  # nothing touches as a demo did: the best others
+    found = _passes(state)
     cancelled = state.cancelled()
     if progress is not None and not cancelled:
         progress(state.total, state.total)
@@ -149,6 +136,30 @@ def search_pose(
         timings=state.timings,
         options=options,
     )
+
+
+def _set_demo_contacts(state: SearchState, demo_contacts: Sequence[Contact] | None) -> None:
+    """With ``match_contact``, what the demos' objects touched (one per demo)."""
+    if state.options.match_contact and demo_contacts is not None:
+        if len(demo_contacts) != len(state.demos):
+            raise InputError(f"{len(demo_contacts)} demo contacts for {len(state.demos)} demos")
+        state.demo_contacts = DemoContacts.of(demo_contacts)
+
+
+def _passes(state: SearchState) -> list[Candidate]:
+    """The grid pass, then the upright, rest and refine passes the options ask for."""
+    options = state.options
+    pool = max(_SETTLED_POOL * options.top, 20) if options.require_support else options.top
+    found = _grid_pass(state, pool)
+    if options.upright_yaws and not state.cancelled():
+        found = _upright_pass(state, found, pool)
+    if options.rest_poses and not state.cancelled():
+        found = _rest_pass(state, found, pool)
+    if options.refine and found and not state.cancelled():
+        found = _refine_pass(state, found, pool)
+    if not found and state.unmatched:
+        found = merge([], state.unmatched)  # nothing touches as a demo did: the best others
+    return found
 
 
 def _prepare(
