@@ -14,6 +14,7 @@ from teachbot.cli.common import (
     json_option,
     seed_option,
 )
+from teachbot.placements import weigh_placements
 from teachbot.store import Store
 from teachbot.store.retraining import RETRAIN_METHODS
 from teachbot.store.retraining import retrain as retrain_prior
@@ -44,7 +45,8 @@ def retrain(method: str, force: bool, db_path, seed: int, as_json: bool) -> None
     the prior only if it scores higher (or with --force), and is then fitted again on
     every labelled scene; older priors are kept.  The
     current prior may have been trained on the held-out scenes, so its figure can be
-    optimistic.
+    optimistic.  In the fit, the labels of a scored placement weigh 30 times a dataset
+    label or an answer (the robot's own decision, judged by the teacher).
 
     \b
     Example:
@@ -53,7 +55,9 @@ def retrain(method: str, force: bool, db_path, seed: int, as_json: bool) -> None
       teachbot retrain --force
     """
     with Store.open(db_path or default_db_path(), progress=info) as store:
-        report = retrain_prior(store, method, seed=seed, force=force, progress=info)
+        report = retrain_prior(
+            store, method, seed=seed, force=force, progress=info, weigh=weigh_placements
+        )
     if as_json:
         emit_json(report)
         return

@@ -69,10 +69,19 @@ def _similar(labels: Any, relations: list[str | None]) -> Callable[[np.ndarray, 
     return similar
 
 
-def labelled_set(store: Store, preset: str) -> tuple[list[int], np.ndarray, Any]:
-    """(ids, X, labels) of the labelled scenes of D; labels numbered like ``ids``."""
+#: ``weigh(store, ids, labels)``: the labels of scenes ``ids`` with weights on some pairs.
+Weigh = Callable[[Store, list[int], Any], Any]
+
+
+def labelled_set(
+    store: Store, preset: str, weigh: Weigh | None = None
+) -> tuple[list[int], np.ndarray, Any]:
+    """(ids, X, labels) of the labelled scenes of D; labels numbered like ``ids``,
+    weighted by ``weigh`` when given."""
     ids = store.scene_ids(in_database=True)
     labels = store.labels(ids)
+    if weigh is not None:
+        labels = weigh(store, ids, labels)
     keep = np.flatnonzero(labels.labelled())
     ids = [ids[t] for t in keep]
     return ids, store.descriptors(ids, preset), labels.subset(keep)
@@ -97,6 +106,7 @@ def retrain(
     seed: int = 0,
     force: bool = False,
     progress: Callable[[str], None] | None = None,
+    weigh: Weigh | None = None,
 ) -> dict[str, Any]:
     """Fit a new prior of kind ``method`` on the labelled scenes; keep it if it scores better.
 
@@ -104,6 +114,9 @@ def retrain(
     ----------
     force : bool
         Make the new metric the prior even when it scores worse.
+    weigh : callable, optional
+        Weights for some label pairs in the fit (``teachbot retrain``: a scored placement's
+        pairs, `teachbot.placements.weigh_placements`); the held-out figures ignore them.
 
     Returns
     -------
@@ -123,7 +136,7 @@ def retrain(
     previous_info = store.metric_info(previous_id)
     preset = previous_info.preset
     say("reading the labelled scenes")
-    ids, X, labels = labelled_set(store, preset)
+    ids, X, labels = labelled_set(store, preset, weigh)
     if len(ids) < 2 * K_NEIGHBOURS:
         raise InputError(f"the database holds {len(ids)} labelled scenes: too few to retrain")
     test, train = _split(len(ids), seed)

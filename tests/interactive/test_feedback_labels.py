@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 
 from teachbot.imitation import loss_of_descriptors
-from teachbot.placements import GOOD, HALF, WRONG, delete_session_placements, placement_answers
+from teachbot.placements import (
+    GOOD,
+    HALF,
+    WRONG,
+    delete_session_placements,
+    placement_answers,
+    weigh_placements,
+)
 from teachbot.store import Store
 from teachbot.store.merging import import_database
 from teachbot.store.retraining import retrain
@@ -55,13 +62,21 @@ def _placement_labels(store, session_id):
     )
 
 
-def test_wrong_placement_adds_y0_labels_and_retrain_ranks_that_pose_lower(setup, tmp_path):
+@pytest.mark.parametrize(
+    "method, weigh",
+    [("gb-lmnn", None), ("lmnn", weigh_placements)],
+    ids=["gb-lmnn", "lmnn-as-teachbot-retrain"],
+)
+def test_wrong_placement_adds_y0_labels_and_retrain_ranks_that_pose_lower(
+    setup, tmp_path, method, weigh
+):
     """Must show 1: wrong → y = 0 to every demo; a retrain then ranks that pose lower for the
     same demos than before, and lower than after the same session scored half (no label).
 
-    Retrained as GB-LMNN, whose trees can move one region of descriptor space: a linear LMNN
-    map fitted afresh on the whole database hardly moves for five labels (measured: the pose
-    stays first either way; see the README, "Scored placements").
+    Retrained as GB-LMNN, whose trees can move one region of descriptor space, and as
+    `teachbot retrain` does with the default prior's kind: LMNN with the placement's labels
+    weighted (`weigh_placements`); unweighted, a linear map fitted afresh on the whole
+    database hardly moves for five labels.
     """
     import shutil
 
@@ -88,7 +103,7 @@ def test_wrong_placement_adds_y0_labels_and_retrain_ranks_that_pose_lower(setup,
                 assert labels == []  # half: stored, no label
             session.finish()
             assert placed[0] in store.scene_ids(in_database=True)
-            retrain(store, "gb-lmnn", force=True)
+            retrain(store, method, force=True, weigh=weigh)
             _, after = store.prior_metric()
             ranks[score] = (before, _rank(after, setup, index))
     before, after_wrong = ranks[WRONG]
