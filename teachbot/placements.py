@@ -146,7 +146,8 @@ def placement_partners(
     if LABEL_RELATION_SCENES:
         in_database = set(store.scene_ids(in_database=True))
         same = store.query(
-            "SELECT id FROM scenes WHERE relation = ? AND session_id IS NOT ? ORDER BY id DESC",
+            "SELECT id FROM scenes WHERE relation = ?"
+            " AND (session_id IS NULL OR session_id <> ?) ORDER BY id DESC",
             (relation, session_id),
         )
         partners += [int(r[0]) for r in same if int(r[0]) in in_database][:RELATION_PARTNERS]

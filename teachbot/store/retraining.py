@@ -115,8 +115,7 @@ def retrain(
     force : bool
         Make the new metric the prior even when it scores worse.
     weigh : callable, optional
-        Weights for some label pairs in the fit (``teachbot retrain``: a scored placement's
-        pairs, `teachbot.placements.weigh_placements`); the held-out figures ignore them.
+        Weights on some label pairs in the fit (`teachbot.placements.weigh_placements`).
 
     Returns
     -------
@@ -128,10 +127,7 @@ def retrain(
     if method not in RETRAIN_METHODS:
         raise InputError(f"unknown method '{method}' (choose from {', '.join(RETRAIN_METHODS)})")
 
-    def say(message: str) -> None:
-        if progress is not None:
-            progress(message)
-
+    say = progress if progress is not None else (lambda message: None)
     previous_id, previous = store.prior_metric()
     previous_info = store.metric_info(previous_id)
     preset = previous_info.preset

@@ -69,8 +69,8 @@ async def test_whole_session_keeping_the_prior(make_app, db_path):
             "SELECT COUNT(*) FROM labels WHERE session_id = ? AND source = 'teacher'", (session_id,)
         )[0][0]
         # demo–neighbour answers, demo–demo pairs, and the placement scored good against
-        # each demo (issue 16)
-        assert teacher == 3 * queries + 3 + 3
+        # each demo and each neighbour answered yes (here: all of them)
+        assert teacher == 3 * queries + 3 + 3 + queries
 
     # The review screen (teachbot teach --review) lists it.
     app = make_app(review=True)
