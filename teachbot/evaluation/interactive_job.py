@@ -117,17 +117,20 @@ def run_job(job: Job) -> Outcome:
     from teachbot.evaluation.interactive_judge import verdict
     from teachbot.evaluation.shared_search import SharedSearch
     from teachbot.geometry import load_model
+    from teachbot.imitation.contact import scene_contact
 
     outcome = Outcome(job.relation, job.order)
     timings = outcome.timings
     began = time.perf_counter()
     reference, obj = load_model(job.reference), load_model(job.object)
     tilts = [scene.object_tilt() for scene in job.demos]
+    contacts = [scene_contact(scene) for scene in job.demos] if job.search.match_contact else None
     search = SharedSearch(
         reference,
         obj,
         job.search,
         tilts,
+        demo_contacts=contacts,
         upright_tilts=job.upright_tilts,
         upright_on_grid=job.upright_on_grid,
     )

@@ -13,6 +13,7 @@ from teachbot.evaluation.interactive import InteractiveOptions, judge, run_inter
 from teachbot.evaluation.shared_search import SharedSearch
 from teachbot.geometry import load_model
 from teachbot.imitation import is_stable, loss_of_descriptors
+from teachbot.imitation.result import same_pose
 from teachbot.store import Store
 from teachbot.teaching import TeachingSession
 from tests.interactive.conftest import RELATION
@@ -84,18 +85,60 @@ def test_shared_search_ranks_like_search_pose(setup):
     assert shared.count == options.search_grid(reference, obj).count * 10
 
 
+@pytest.mark.parametrize("upright_yaws", [0, 2])
+def test_shared_search_places_like_search_pose_with_rest_and_contact(setup, upright_yaws):
+    """With settling, the rest pass (leaning, nearby) and contact matching the shared
+    search's best pose is `search_pose`'s for the same options, for each of two metrics
+    ranking the same shared poses."""
+    from teachbot.imitation import Grid, SearchOptions, search_pose
+    from teachbot.imitation.contact import scene_contact
+    from teachbot.metrics import baseline
+
+    reference, obj = load_model(setup.reference), load_model(setup.object)
+    options = SearchOptions.placement(grid=Grid(step=0.05), upright_yaws=upright_yaws)
+    tilts = [scene.object_tilt() for scene in setup.demos]
+    contacts = [scene_contact(scene) for scene in setup.demos]
+    shared = SharedSearch(reference, obj, options, tilts, demo_contacts=contacts)
+    assert shared.rest is not None and len(shared.rest) > 0
+    for name in ("euclidean", "chi2"):
+        metric = baseline(name)
+        expected = search_pose(
+            setup.demo_X,
+            metric,
+            reference,
+            obj,
+            options,
+            demo_tilts=tilts,
+            demo_contacts=contacts,
+        ).best
+        placed = shared.best(metric, setup.demo_X)
+        assert np.allclose(placed.pose.translation, expected.pose.translation, atol=1e-9)
+        assert np.allclose(placed.pose.rotation_matrix, expected.pose.rotation_matrix)
+        assert placed.loss == pytest.approx(expected.loss, rel=1e-5)
+
+
 def test_shared_search_settles_each_pose_once(setup):
     from teachbot.imitation import Grid, SearchOptions
+    from teachbot.imitation.contact import scene_contact
     from teachbot.metrics import baseline
 
     reference, obj = load_model(setup.reference), load_model(setup.object)
     options = SearchOptions.placement(match_tilt=False, grid=Grid(step=0.05), upright_yaws=2)
-    shared = SharedSearch(reference, obj, options, upright_tilts=(0, 90, 180), upright_on_grid=True)
+    contacts = [scene_contact(scene) for scene in setup.demos]
+    shared = SharedSearch(
+        reference,
+        obj,
+        options,
+        demo_contacts=contacts,
+        upright_tilts=(0, 90, 180),
+        upright_on_grid=True,
+    )
     first = shared.best(baseline("euclidean"), setup.demo_X)
     checked = shared.checked
     again = shared.best(baseline("euclidean"), setup.demo_X)
-    assert shared.checked == checked and again == first  # answered from the cache
-    assert shared.feasible(first.index) is first.pose
+    assert shared.checked == checked and again == first  # answered from the caches
+    other = shared.best(baseline("chi2"), setup.demo_X)
+    assert (other.index == first.index) == same_pose(other.pose, first.pose)
     assert is_stable(reference, obj, first.pose)
 
 
