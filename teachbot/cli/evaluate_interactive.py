@@ -43,7 +43,8 @@ from teachbot.errors import InputError
     type=click.Choice(["placement", "resting", "paper"]),
     default="placement",
     show_default=True,
-    help="placement: teachbot teach's search (the demos' tilts, settled, stable); resting: "
+    help="placement: teachbot teach's search (the demos' tilts, at rest and leaning, touching "
+    "as the demos did, settled, stable); resting: "
     "every resting orientation, the metric chooses; paper: the paper's grid × 10 "
     "rotations, collision-free.",
 )

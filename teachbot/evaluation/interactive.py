@@ -13,7 +13,8 @@ objects are placed (``objects="reserved"``: the relation's reserved pair,
 database (the base scenes and a prior of that kind fitted on them), the oracle answering
 (yes when the neighbour shows the relation), so the session decides per metric.  The
 search's poses and descriptors are computed once per (relation, order) and every decided
-metric only ranks them (`teachbot.evaluation.shared_search`).  The judge
+metric searches them as `teachbot teach` does, the demos' contacts matched
+(`teachbot.evaluation.shared_search`).  The judge
 (`teachbot.evaluation.interactive_judge`): good = the dataset's relation check names the
 relation, the object is at rest and tilted like a demo's; half = the relation holds but
 not at rest or not at a demo's tilt; wrong otherwise.
@@ -65,8 +66,10 @@ OBJECTS = ("left-out", "reserved")
 #: README, "The interactive experiment"):
 #: ``resting``: the placement search without the tilt constraint — the grid × the paper's
 #: rotations, and every resting orientation (standing, lying, upside down) at a few yaws on
-#: the same grid, settled onto a support and stable; the metric chooses the orientation.
-#: ``placement``: `teachbot teach`'s (`SearchOptions.placement`): only the demos' tilts.
+#: the same grid and in the rest pass, settled onto a support and stable; the metric
+#: chooses the orientation.
+#: ``placement``: `teachbot teach`'s (`SearchOptions.placement`): only the demos' tilts, the
+#: rest pass (dropped onto the reference, leaning on it) and the demos' contacts.
 #: ``paper``: the paper's (`SearchOptions.paper`): the grid × 10 rotations, collision-free.
 SEARCHES = ("placement", "resting", "paper")
 RESTING_TILTS = (0.0, 90.0, 180.0)
