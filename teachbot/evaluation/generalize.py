@@ -33,8 +33,12 @@ import numpy as np
 from teachbot.descriptor import DEFAULT_PRESET
 from teachbot.errors import InputError
 from teachbot.evaluation.generalize_result import (
+    DEFAULT_LOSS,
+    LOSSES,
     GeneralizeResult,
     StepRecord,
+    average_precision,
+    candidate_losses,
     feedback_gain,
     plot_generalize,
 )
@@ -55,13 +59,16 @@ FAST_RETRAIN = {"max_iter": 30, "max_outer": 2, "lmnn_max_iter": 30, "n_estimato
 Progress = Callable[[int, int], None] | None
 
 __all__ = [
+    "DEFAULT_LOSS",
     "DEFAULT_METRICS",
+    "LOSSES",
     "GeneralizeOptions",
     "GeneralizeResult",
     "RelationTask",
     "StepRecord",
     "average_precision",
     "build_tasks",
+    "candidate_losses",
     "choose_new_objects",
     "feedback_gain",
     "plot_generalize",
@@ -71,20 +78,6 @@ __all__ = [
 
 
 # --------------------------------------------------------------------------- scoring
-
-
-def average_precision(losses: np.ndarray, correct: np.ndarray) -> float:
-    """Average precision of ranking candidates by ascending loss.
-
-    Tied losses form one rank (scikit-learn's convention), so ties cannot favour either
-    class by the candidates' order.
-    """
-    from sklearn.metrics import average_precision_score
-
-    correct = np.asarray(correct, dtype=bool)
-    if not correct.any():
-        raise ValueError("average precision needs at least one correct candidate")
-    return float(average_precision_score(correct, -np.asarray(losses, dtype=float)))
 
 
 # --------------------------------------------------------------------------- the setup
@@ -266,6 +259,7 @@ class GeneralizeOptions:
     neighbours : Q, neighbours per demo.
     workers : processes over (metric, order) jobs; None: all cores.
     fast_retrain : re-learn the prior warm-started with a small budget (see `retrain_prior`).
+    loss : how the candidates are ranked (`LOSSES`, `candidate_losses`).
     feedback : also run every metric with the oracle scoring each session's best candidate
         (`teachbot.evaluation.feedback`), on the same orders; those runs are reported as
         ``KIND+feedback``.
@@ -282,9 +276,12 @@ class GeneralizeOptions:
     workers: int | None = None
     fast_retrain: bool = True
     feedback: bool = False
+    loss: str = DEFAULT_LOSS
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "metrics", tuple(self.metrics))
+        if self.loss not in LOSSES:
+            raise InputError(f"--loss must be one of {', '.join(LOSSES)}, got {self.loss!r}")
         for name in ("orders", "steps", "per_step", "neighbours"):
             if getattr(self, name) < 1:
                 raise InputError(f"--{name} must be at least 1, got {getattr(self, name)}")
@@ -367,7 +364,6 @@ def _session_step(
     (`teachbot.evaluation.feedback.oracle_feedback`) before the session is saved.
     """
     from teachbot.evaluation.feedback import oracle_feedback
-    from teachbot.imitation import loss_of_descriptors
     from teachbot.teaching import TeachingSession
 
     began = time.perf_counter()
@@ -383,8 +379,8 @@ def _session_step(
     while (query := session.current) is not None:
         session.answer(query.scene.relation == task.relation)
     decision = session.decide()
-    losses = loss_of_descriptors(
-        task.descriptors[chosen], decision.metric, task.candidate_descriptors
+    losses = candidate_losses(
+        task.descriptors[chosen], decision.metric, task.candidate_descriptors, job.options.loss
     )
     if job.feedback:
         oracle_feedback(
@@ -410,11 +406,17 @@ def _session_step(
 
 
 def _relearn_prior(store, kind: str, options: GeneralizeOptions, step: int) -> None:
-    """The prior re-learned from the whole database after ``step``."""
+    """The prior re-learned from the whole database after ``step``.
+
+    The labels are read sparse, and scored placements weigh more than the other labels
+    (`teachbot.placements.weigh_placements`).
+    """
+    from teachbot.placements import weigh_placements
+
     _, previous = store.prior_metric()
     ids = store.scene_ids(in_database=True)
     X = store.descriptors(ids, options.preset, options.leaf)
-    Y = store.similarity(ids)
+    Y = weigh_placements(store, ids, store.labels(ids))
     prior = retrain_prior(kind, previous, X, Y, options.seed, options.fast_retrain)
     store.add_metric(
         prior, prior=True, preset=options.preset, note=f"re-learned after step {step + 1}"
@@ -482,6 +484,7 @@ def run_generalize(
         seed=options.seed,
         seconds=time.perf_counter() - started,
         timings=timings,
+        loss=options.loss,
     )
 
 

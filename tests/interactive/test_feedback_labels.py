@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 
 from teachbot.imitation import loss_of_descriptors
-from teachbot.placements import GOOD, HALF, WRONG, delete_session_placements, placement_answers
+from teachbot.placements import (
+    GOOD,
+    HALF,
+    WRONG,
+    delete_session_placements,
+    placement_answers,
+    weigh_placements,
+)
 from teachbot.store import Store
 from teachbot.store.merging import import_database
 from teachbot.store.retraining import retrain
@@ -55,13 +62,21 @@ def _placement_labels(store, session_id):
     )
 
 
-def test_wrong_placement_adds_y0_labels_and_retrain_ranks_that_pose_lower(setup, tmp_path):
+@pytest.mark.parametrize(
+    "method, weigh",
+    [("gb-lmnn", None), ("lmnn", weigh_placements)],
+    ids=["gb-lmnn", "lmnn-as-teachbot-retrain"],
+)
+def test_wrong_placement_adds_y0_labels_and_retrain_ranks_that_pose_lower(
+    setup, tmp_path, method, weigh
+):
     """Must show 1: wrong → y = 0 to every demo; a retrain then ranks that pose lower for the
     same demos than before, and lower than after the same session scored half (no label).
 
-    Retrained as GB-LMNN, whose trees can move one region of descriptor space: a linear LMNN
-    map fitted afresh on the whole database hardly moves for five labels (measured: the pose
-    stays first either way; see the README, "Scored placements").
+    Retrained as GB-LMNN, whose trees can move one region of descriptor space, and as
+    `teachbot retrain` does with the default prior's kind: LMNN with the placement's labels
+    weighted (`weigh_placements`); unweighted, a linear map fitted afresh on the whole
+    database hardly moves for five labels.
     """
     import shutil
 
@@ -88,7 +103,7 @@ def test_wrong_placement_adds_y0_labels_and_retrain_ranks_that_pose_lower(setup,
                 assert labels == []  # half: stored, no label
             session.finish()
             assert placed[0] in store.scene_ids(in_database=True)
-            retrain(store, "gb-lmnn", force=True)
+            retrain(store, method, force=True, weigh=weigh)
             _, after = store.prior_metric()
             ranks[score] = (before, _rank(after, setup, index))
     before, after_wrong = ranks[WRONG]
@@ -173,3 +188,64 @@ def test_import_carries_placements_and_they_delete_by_session(setup, database, t
         assert store.query("SELECT scene_id FROM results WHERE session_id = ?", (sid,)) == [(None,)]
         with pytest.raises(Exception, match="no scene"):
             store.scene(scene_id)
+
+
+def test_a_placement_is_labelled_against_the_yes_neighbours_too_and_weighs_more(setup, database):
+    """A second session of the relation is asked about some of the first one's demos (yes);
+    its wrong placement is labelled y = 0 to its demos, to those neighbours and to the first
+    session's other demos (scenes of D with the relation), and a fit reads these labels with
+    `PLACEMENT_WEIGHT` (every other pair weighs 1)."""
+    from teachbot.placements import PLACEMENT_WEIGHT, weigh_placements
+
+    with Store.open(database, create=False) as store:
+        first = TeachingSession.start(
+            store, RELATION, "oracle", setup.demos[:3], descriptors=setup.demo_X[:3]
+        )
+        while (query := first.current) is not None:
+            first.answer(query.scene.relation == RELATION)
+        first.decide()
+        first.finish()
+        second = TeachingSession.start(
+            store, RELATION, "oracle", setup.demos[3:], descriptors=setup.demo_X[3:]
+        )
+        yes = []
+        while (query := second.current) is not None:
+            second.answer(query.scene.relation == RELATION)
+            if query.scene.relation == RELATION:
+                yes.append(query.scene_id)
+        second.decide()
+        assert yes and set(yes) <= set(first.demo_ids)
+        _place(second, setup, _hard_negative(second.decision.metric, setup), WRONG)
+        (placed,) = placement_answers(store, second.id)[0][:1]
+        labels = _placement_labels(store, second.id)
+        partners = {a if b == placed else b for a, b, _ in labels}
+        assert partners == set(second.demo_ids) | set(first.demo_ids)
+        assert {y for _, _, y in labels} == {0}
+        second.finish()
+        ids = store.scene_ids(in_database=True)
+        weighted = weigh_placements(store, ids, store.labels(ids))
+        at = ids.index(placed)
+        others = [ids.index(d) for d in second.demo_ids + first.demo_ids]
+        np.testing.assert_array_equal(
+            weighted.pair_weights([at] * len(others), others), PLACEMENT_WEIGHT
+        )
+        demos = [ids.index(d) for d in second.demo_ids]
+        np.testing.assert_array_equal(weighted.pair_weights(demos[:1], demos[1:]), 1.0)
+
+
+def test_candidate_losses_min_is_paper_eq2_and_mean_the_mean_distance(setup, database):
+    from teachbot.errors import InputError
+    from teachbot.evaluation.generalize import GeneralizeOptions, candidate_losses
+
+    with Store.open(database, create=False) as store:
+        _, prior = store.prior_metric()
+    D = prior.pairwise(setup.candidate_X, setup.demo_X)
+    np.testing.assert_allclose(
+        candidate_losses(setup.demo_X, prior, setup.candidate_X, "min"),
+        loss_of_descriptors(setup.demo_X, prior, setup.candidate_X),
+    )
+    np.testing.assert_allclose(
+        candidate_losses(setup.demo_X, prior, setup.candidate_X, "mean"), D.mean(axis=1)
+    )
+    with pytest.raises(InputError):
+        GeneralizeOptions(loss="median")
