@@ -54,13 +54,7 @@ from teachbot.imitation.rest import (
     rest_rotations,
 )
 from teachbot.imitation.result import merge, same_pose
-
-# As `teachbot.imitation.search`: poses settled and rescored per wanted pose, the share of
-# ``max_checks`` the first walks may check when the rest pass follows, and rest poses of
-# one rotation slid at most.
-_SETTLED_POOL = 4
-_FIRST_CHECKS_SHARE = 0.2
-_LEAN_PER_ROTATION = 3
+from teachbot.imitation.search import FIRST_CHECKS_SHARE, LEAN_PER_ROTATION, SETTLED_POOL
 
 
 @dataclass(frozen=True)
@@ -292,10 +286,8 @@ class SharedSearch:
         is feasible."""
         walk = _Walk(metric, np.atleast_2d(np.asarray(demos, dtype=float)))
         options = self.options
-        pool = max(_SETTLED_POOL * options.top, 20) if options.require_support else options.top
-        first = (
-            max(1, int(options.max_checks * _FIRST_CHECKS_SHARE)) if options.rest_poses else None
-        )
+        pool = max(SETTLED_POOL * options.top, 20) if options.require_support else options.top
+        first = max(1, int(options.max_checks * FIRST_CHECKS_SHARE)) if options.rest_poses else None
         found: list[Candidate] = []
         for poses in self.passes:
             loss = losses(metric, poses.descriptors.astype(float), walk.demos)
@@ -323,7 +315,7 @@ class SharedSearch:
         self, walk: _Walk, rest: _Poses, loss: np.ndarray
     ) -> tuple[_Poses, np.ndarray]:
         """The rest poses and the leaning poses of the best tilted ones under the metric
-        (at most `LEAN_SEEDS`, `_LEAN_PER_ROTATION` per rotation), with their losses."""
+        (at most `LEAN_SEEDS`, `LEAN_PER_ROTATION` per rotation), with their losses."""
         tilted = tilt_degrees(rest.rotations) >= LEAN_MIN_TILT
         per_rotation = np.zeros(len(rest.rotations), dtype=int)
         chosen: list[int] = []
@@ -331,7 +323,7 @@ class SharedSearch:
             r = rest.rotation_index[i]
             if len(chosen) >= LEAN_SEEDS or not np.isfinite(loss[i]):
                 break
-            if not tilted[r] or per_rotation[r] >= _LEAN_PER_ROTATION:
+            if not tilted[r] or per_rotation[r] >= LEAN_PER_ROTATION:
                 continue
             per_rotation[r] += 1
             if int(i) not in self._leaning:

@@ -53,7 +53,7 @@ from teachbot.imitation.result import Candidate, SearchResult, merge, same_pose
 from teachbot.imitation.rotations import check_tilts, tilt_matches, upright_rotations
 from teachbot.imitation.state import Progress, SearchState, Stage
 
-_SETTLED_POOL = 4  # × top: poses settled and rescored before the best are kept
+SETTLED_POOL = 4  # × top: poses settled and rescored before the best are kept
 
 
 def search_pose(
@@ -149,7 +149,7 @@ def _set_demo_contacts(state: SearchState, demo_contacts: Sequence[Contact] | No
 def _passes(state: SearchState) -> list[Candidate]:
     """The grid pass, then the upright, rest and refine passes the options ask for."""
     options = state.options
-    pool = max(_SETTLED_POOL * options.top, 20) if options.require_support else options.top
+    pool = max(SETTLED_POOL * options.top, 20) if options.require_support else options.top
     found = _grid_pass(state, pool)
     if options.upright_yaws and not state.cancelled():
         found = _upright_pass(state, found, pool)
@@ -247,13 +247,13 @@ def _grid_pass(state: SearchState, pool: int) -> list[Candidate]:
 
 # With rest poses the grid's and the upright pass's walks check at most this share of
 # ``max_checks``: the rest pass tries the poses those settle into, already at rest.
-_FIRST_CHECKS_SHARE = 0.2
+FIRST_CHECKS_SHARE = 0.2
 
 
 def _first_checks(state: SearchState) -> int | None:
     if not state.options.rest_poses:
         return None
-    return max(1, int(state.options.max_checks * _FIRST_CHECKS_SHARE))
+    return max(1, int(state.options.max_checks * FIRST_CHECKS_SHARE))
 
 
 def _upright_pass(state: SearchState, found: list[Candidate], pool: int) -> list[Candidate]:
@@ -308,7 +308,7 @@ def _rest_pass(state: SearchState, found: list[Candidate], pool: int) -> list[Ca
     return found
 
 
-_LEAN_PER_ROTATION = 3  # rest poses of one rotation slid at most
+LEAN_PER_ROTATION = 3  # rest poses of one rotation slid at most
 
 
 def _rest_nearby(state: SearchState, seeds: list[Candidate], heights, pool: int) -> list[Candidate]:
@@ -341,7 +341,7 @@ def _with_leaning(
         r = ev.rotation_index[i]
         if len(leaning) >= LEAN_SEEDS or not np.isfinite(ev.loss[i]) or state.cancelled():
             break
-        if not tilted[r] or per_rotation[r] >= _LEAN_PER_ROTATION:
+        if not tilted[r] or per_rotation[r] >= LEAN_PER_ROTATION:
             continue
         per_rotation[r] += 1
         moved = lean_pose(
