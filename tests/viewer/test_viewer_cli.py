@@ -73,6 +73,9 @@ def test_live_view_prints_the_url_and_runs_until_stopped(tmp_path, ending):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        # As from a terminal: a pytest-xdist worker may run with SIGINT ignored, and a child
+        # inherits that (then Ctrl-C could never stop it)
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     try:
         url = child.stdout.readline().strip()
