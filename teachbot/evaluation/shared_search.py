@@ -42,19 +42,18 @@ from teachbot.imitation.contact import Contact, DemoContacts, pose_contact
 from teachbot.imitation.loss import losses
 from teachbot.imitation.physics import is_free, lowest_offsets
 from teachbot.imitation.rest import (
-    LEAN_MIN_TILT,
-    LEAN_SEEDS,
-    NEARBY_OFFSETS,
     NEARBY_SEEDS,
     UPRIGHT_BELOW,
     height_map,
     lean_pose,
+    leaning_seeds,
+    nearby_rest_poses,
     rest_grid,
     rest_heights,
     rest_rotations,
 )
 from teachbot.imitation.result import merge, same_pose
-from teachbot.imitation.search import FIRST_CHECKS_SHARE, LEAN_PER_ROTATION, SETTLED_POOL
+from teachbot.imitation.search import FIRST_CHECKS_SHARE, SETTLED_POOL
 
 
 @dataclass(frozen=True)
@@ -315,46 +314,33 @@ class SharedSearch:
         self, walk: _Walk, rest: _Poses, loss: np.ndarray
     ) -> tuple[_Poses, np.ndarray]:
         """The rest poses and the leaning poses of the best tilted ones under the metric
-        (at most `LEAN_SEEDS`, `LEAN_PER_ROTATION` per rotation), with their losses."""
-        tilted = tilt_degrees(rest.rotations) >= LEAN_MIN_TILT
-        per_rotation = np.zeros(len(rest.rotations), dtype=int)
-        chosen: list[int] = []
-        for i in np.argsort(loss, kind="stable"):
-            r = rest.rotation_index[i]
-            if len(chosen) >= LEAN_SEEDS or not np.isfinite(loss[i]):
-                break
-            if not tilted[r] or per_rotation[r] >= LEAN_PER_ROTATION:
-                continue
-            per_rotation[r] += 1
-            if int(i) not in self._leaning:
-                self._leaning[int(i)] = lean_pose(
+        (`leaning_seeds`), with their losses."""
+
+        def lean(i: int, r: int) -> np.ndarray | None:
+            if i not in self._leaning:  # a property of the pose: computed once for all metrics
+                self._leaning[i] = lean_pose(
                     self.reference_model, self.object_model, rest.rotations[r], rest.translations[i]
                 )
-            if self._leaning[int(i)] is not None:
-                chosen.append(int(i))
-        if not chosen:
+            return self._leaning[i]
+
+        seeds = leaning_seeds(loss, rest.rotation_index, rest.rotations, lean)
+        if not seeds:
             return rest, loss
+        chosen = [i for i, _ in seeds]
         rotations = rest.rotations[rest.rotation_index[chosen]]
-        translations = np.stack([self._leaning[i] for i in chosen])
+        translations = np.stack([moved for _, moved in seeds])
         leaning = self._posed(rotations, translations)
         lean_loss = losses(walk.metric, leaning.descriptors.astype(float), walk.demos)
         return _joined([rest, leaning]), np.concatenate([loss, lean_loss])
 
     def _nearby(self, walk: _Walk, seeds: list[Candidate], pool: int) -> list[Candidate]:
         """The feasible poses at rest around ``seeds`` (their rotations, finer x, y)."""
-        spacing = self._rest_step / 4
-        line = spacing * (np.arange(NEARBY_OFFSETS) - NEARBY_OFFSETS // 2)
-        offsets = np.stack(np.meshgrid(line, line, indexing="ij"), -1).reshape(-1, 2)
-        rotations = np.stack([c.pose.rotation_matrix for c in seeds])
-        xy = np.stack([c.pose.translation[:2] + offsets for c in seeds])  # (S, O, 2)
-        z = np.stack(
-            [
-                rest_heights(self._heights, self.object_model, rotations[k : k + 1], xy[k])[0]
-                for k in range(len(seeds))
-            ]
+        rotations, moved = nearby_rest_poses(
+            self._heights, self.object_model, [c.pose for c in seeds], self._rest_step
         )
-        moved = np.concatenate([xy, z[..., None]], axis=-1).reshape(-1, 3)
-        index = np.repeat(np.arange(len(seeds)), len(offsets))
+        offsets = moved.shape[1]
+        moved = moved.reshape(-1, 3)
+        index = np.repeat(np.arange(len(seeds)), offsets)
         nearby = self._posed(rotations[index], moved, rotations, index)
         loss = losses(walk.metric, nearby.descriptors.astype(float), walk.demos)
         return self._feasible(walk, nearby, loss, pool, at_rest=True)

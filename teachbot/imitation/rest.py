@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from teachbot.geometry import ObjectModel, Pose, in_collision
+from teachbot.geometry import ObjectModel, Pose, in_collision, tilt_degrees
 from teachbot.imitation.grid import Grid, grid_for
 
 # Height map cell (m): a can of 6.6 cm fits a cup opening of 7.2 cm.
@@ -47,6 +47,7 @@ LEAN_BISECTIONS = 7
 LEAN_GAP = 0.001  # backed off from the contact by this (m)
 LEAN_MIN_TILT = 10.0  # degrees; objects tilted less stand and are not slid
 LEAN_SEEDS = 40  # tilted rest poses (best by loss) slid to a lean
+LEAN_PER_ROTATION = 3  # rest poses of one rotation slid at most
 # The best poses found at rest are tried again at rest nearby (their rotations): offsets
 # of a quarter of the grid step, ± two of them in x and y, where a grid step decides
 # between one corner of a box covered and two, or a shaker on the edge and over it.
@@ -211,3 +212,55 @@ def lean_pose(
             return backed if not collides(backed) else free
         here, travelled = nxt, travelled + LEAN_STEP
     return None
+
+
+def nearby_rest_poses(
+    heights: HeightMap, object_model: ObjectModel, seeds: list[Pose], step: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Rest poses around ``seeds`` (their rotations, x, y a quarter of ``step`` apart).
+
+    Returns
+    -------
+    rotations : (S, 3, 3) the seeds' rotations
+    translations : (S, NEARBY_OFFSETS², 3) each seed's poses, resting on ``heights``
+    """
+    line = step / 4 * (np.arange(NEARBY_OFFSETS) - NEARBY_OFFSETS // 2)
+    offsets = np.stack(np.meshgrid(line, line, indexing="ij"), -1).reshape(-1, 2)
+    rotations = np.stack([pose.rotation_matrix for pose in seeds])
+    xy = np.stack([pose.translation[:2] + offsets for pose in seeds])  # (S, O, 2)
+    z = np.stack(
+        [
+            rest_heights(heights, object_model, rotations[k : k + 1], xy[k])[0]
+            for k in range(len(seeds))
+        ]
+    )
+    return rotations, np.concatenate([xy, z[..., None]], axis=-1)
+
+
+def leaning_seeds(
+    loss: np.ndarray,
+    rotation_index: np.ndarray,
+    rotations: np.ndarray,
+    lean: Callable[[int, int], np.ndarray | None],
+    cancelled: Callable[[], bool] = lambda: False,
+) -> list[tuple[int, np.ndarray]]:
+    """The best tilted rest poses by ``loss`` slid to a lean: (pose index, leaning
+    translation) for at most `LEAN_SEEDS` of them, `LEAN_PER_ROTATION` per rotation.
+
+    ``lean(i, r)``: pose ``i`` (of rotation ``r``) slid until it leans, ``None`` if it
+    cannot; ``rotation_index[i]`` is the rotation of pose ``i``.
+    """
+    tilted = tilt_degrees(rotations) >= LEAN_MIN_TILT
+    per_rotation = np.zeros(len(rotations), dtype=int)
+    chosen: list[tuple[int, np.ndarray]] = []
+    for i in np.argsort(loss, kind="stable"):
+        r = int(rotation_index[i])
+        if len(chosen) >= LEAN_SEEDS or not np.isfinite(loss[i]) or cancelled():
+            break
+        if not tilted[r] or per_rotation[r] >= LEAN_PER_ROTATION:
+            continue
+        per_rotation[r] += 1
+        moved = lean(int(i), r)
+        if moved is not None:
+            chosen.append((int(i), moved))
+    return chosen

@@ -38,13 +38,13 @@ from teachbot.imitation.physics import (
 )
 from teachbot.imitation.refine import refine
 from teachbot.imitation.rest import (
-    LEAN_MIN_TILT,
-    LEAN_SEEDS,
     NEARBY_OFFSETS,
     NEARBY_SEEDS,
     UPRIGHT_BELOW,
     height_map,
     lean_pose,
+    leaning_seeds,
+    nearby_rest_poses,
     rest_grid,
     rest_heights,
     rest_rotations,
@@ -308,23 +308,10 @@ def _rest_pass(state: SearchState, found: list[Candidate], pool: int) -> list[Ca
     return found
 
 
-LEAN_PER_ROTATION = 3  # rest poses of one rotation slid at most
-
-
 def _rest_nearby(state: SearchState, seeds: list[Candidate], heights, pool: int) -> list[Candidate]:
     """The feasible poses at rest around ``seeds`` (their rotations, finer x, y)."""
-    spacing = _rest_grid(state).step / 4
-    line = spacing * (np.arange(NEARBY_OFFSETS) - NEARBY_OFFSETS // 2)
-    offsets = np.stack(np.meshgrid(line, line, indexing="ij"), -1).reshape(-1, 2)
-    rotations = np.stack([c.pose.rotation_matrix for c in seeds])
-    xy = np.stack([c.pose.translation[:2] + offsets for c in seeds])  # (S, O, 2)
-    z = np.stack(
-        [
-            rest_heights(heights, state.object_model, rotations[k : k + 1], xy[k])[0]
-            for k in range(len(seeds))
-        ]
-    )
-    moved = np.concatenate([xy, z[..., None]], axis=-1)
+    step = _rest_grid(state).step
+    rotations, moved = nearby_rest_poses(heights, state.object_model, [c.pose for c in seeds], step)
     # Counted last of the rest pass's poses (`rest_pose_count`).
     ev = evaluate(state, rotations, moved, _grid_total(state) - NEARBY_SEEDS * NEARBY_OFFSETS**2)
     return _best_feasible(state, rotations, ev, pool, at_rest=True)
@@ -334,26 +321,18 @@ def _with_leaning(
     state: SearchState, rotations: np.ndarray, ev: Evaluation, done_before: int
 ) -> tuple[np.ndarray, Evaluation]:
     """``ev`` and the leaning poses of its best tilted rest poses (`lean_pose`)."""
-    tilted = tilt_degrees(rotations) >= LEAN_MIN_TILT
-    per_rotation = np.zeros(len(rotations), dtype=int)
-    leaning_rotations, leaning = [], []
-    for i in np.argsort(ev.loss, kind="stable"):
-        r = ev.rotation_index[i]
-        if len(leaning) >= LEAN_SEEDS or not np.isfinite(ev.loss[i]) or state.cancelled():
-            break
-        if not tilted[r] or per_rotation[r] >= LEAN_PER_ROTATION:
-            continue
-        per_rotation[r] += 1
-        moved = lean_pose(
+
+    def lean(i: int, r: int) -> np.ndarray | None:
+        return lean_pose(
             state.reference_model, state.object_model, rotations[r], ev.translations[i]
         )
-        if moved is not None:
-            leaning_rotations.append(rotations[r])
-            leaning.append(moved)
-    if not leaning:
+
+    chosen = leaning_seeds(ev.loss, ev.rotation_index, rotations, lean, state.cancelled)
+    if not chosen:
         return rotations, ev
-    lean_rotations = np.stack(leaning_rotations)
-    lean_ev = evaluate(state, lean_rotations, np.stack(leaning)[:, None, :], done_before)
+    lean_rotations = rotations[ev.rotation_index[[i for i, _ in chosen]]]
+    leaning = np.stack([moved for _, moved in chosen])[:, None, :]
+    lean_ev = evaluate(state, lean_rotations, leaning, done_before)
     return _joined_evaluations([(rotations, ev), (lean_rotations, lean_ev)])
 
 
