@@ -177,8 +177,11 @@ class Baseline(Metric):
                 f"unknown baseline '{self.kind}' (known: {', '.join(BASELINE_NAMES)})"
             ) from None
 
-    def fit(self, X: Any, Y: Any = None) -> Self:
-        """Record the descriptor blocks of ``X``; ``Y`` is ignored.  Returns ``self``."""
+    def fit(self, X: Any, Y: Any = None, objects: Any = None) -> Self:
+        """Record the descriptor blocks of ``X``; ``Y`` and ``objects`` are ignored.
+
+        Returns ``self``.
+        """
         self._distance()
         X = as_descriptors(X)
         self.block_sizes_ = infer_block_sizes(X.shape[1], self.blocks)

@@ -35,6 +35,7 @@ from teachbot.metrics.triplets import (
     TripletSet,
     find_targets,
     impostor_triplets,
+    object_codes,
     triplet_weights,
 )
 
@@ -148,10 +149,11 @@ class Chi2LMNN(Metric):
         self.init = init
         self.prior_strength = prior_strength
 
-    def fit(self, X: Any, Y: Any) -> Self:
+    def fit(self, X: Any, Y: Any, objects: Any = None) -> Self:
         """Learn the block maps from descriptors ``X`` and labels ``Y``.  Returns self.
 
         ``Y``: `teachbot.metrics.labels.Labels`, or a dense N×N matrix of 1 / 0 / NaN.
+        ``objects``: the objects of each example; targets among other objects (`LMNN.fit`).
         """
         check_lmnn_params(
             self.k, self.margin, self.push_weight, self.max_iter, self.max_outer, self.impostors
@@ -166,7 +168,8 @@ class Chi2LMNN(Metric):
         with blas_single_thread():
             mapped = X if self.init is None else X @ _assemble(initial, self.block_sizes_).T
             space = chi2_space(np.ascontiguousarray(mapped))
-            targets = find_targets(space, labels, self.k)
+            codes = None if objects is None else object_codes(objects, len(X))
+            targets = find_targets(space, labels, self.k, codes)
             if self.margin is None:
                 typical = np.median(space.distance(targets.i, targets.j)) if targets.count else 1.0
                 self.margin_ = float(typical) if typical > 0 else 1.0

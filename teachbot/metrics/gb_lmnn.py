@@ -26,6 +26,7 @@ from teachbot.metrics.triplets import (
     TripletSet,
     find_targets,
     impostor_triplets,
+    object_codes,
     target_distances,
     triplet_weights,
 )
@@ -129,10 +130,12 @@ class GBLMNN(Metric):
         check_same_features(self.init, self.features)
         check_same_features(self.linear, self.features)
 
-    def fit(self, X: Any, Y: Any) -> Self:
+    def fit(self, X: Any, Y: Any, objects: Any = None) -> Self:
         """Fit LMNN, then boost trees on its loss.  Returns ``self``.
 
         ``Y``: `teachbot.metrics.labels.Labels`, or a dense N×N matrix of 1 / 0 / NaN.
+        ``objects``: the objects of each example; targets among other objects, for the
+        linear start and the trees alike (`LMNN.fit`).
         """
         self._check_params()
         raw = as_descriptors(X)
@@ -157,7 +160,7 @@ class GBLMNN(Metric):
                     self.prior_strength if init is not None else self.lmnn_prior_strength
                 ),
                 features=self.features,
-            ).fit(raw, Y)
+            ).fit(raw, Y, objects)
         elif getattr(linear, "L_", None) is None or linear.L_.shape[1] != X.shape[1]:
             raise InputError("linear must be an LMNN fitted on descriptors of this size")
         self.block_sizes_ = linear.block_sizes_
@@ -167,7 +170,8 @@ class GBLMNN(Metric):
         self.loss_ = np.nan
         with blas_single_thread():
             phi = X @ self.L_.T + trees.predict(X)
-            targets = find_targets(phi, Y, self.k)
+            codes = None if objects is None else object_codes(objects, len(X))
+            targets = find_targets(phi, Y, self.k, codes)
             for t in range(self.n_estimators if targets.count else 0):
                 if t % self.refresh == 0:
                     # candidates within twice the margin

@@ -34,6 +34,7 @@ from teachbot.metrics.triplets import (
     TripletSet,
     find_targets,
     impostor_triplets,
+    object_codes,
     target_distances,
     triplet_weights,
     typical_target_distance,
@@ -163,11 +164,14 @@ class LMNN(Metric):
         self.prior_strength = prior_strength
         self.features = features
 
-    def fit(self, X: Any, Y: Any) -> Self:
+    def fit(self, X: Any, Y: Any, objects: Any = None) -> Self:
         """Learn L from descriptors ``X`` (N×K) and labels ``Y``.
 
         ``Y``: `teachbot.metrics.labels.Labels` (groups and pairs, never N×N), or for small
-        problems a dense N×N matrix of 1 / 0 / NaN.
+        problems a dense N×N matrix of 1 / 0 / NaN.  ``objects``: the objects of each
+        example (`teachbot.metrics.triplets.object_codes`, e.g. a scene's two model
+        families); given, the target neighbours are chosen among similar examples of
+        other objects (`find_targets`), so the pull teaches the relation across objects.
 
         Returns
         -------
@@ -181,14 +185,15 @@ class LMNN(Metric):
         check_same_features(self.init, self.features)
         X = prepare_features(as_descriptors(X), self.features)
         labels = as_labels(Y, len(X))
+        codes = None if objects is None else object_codes(objects, len(X))
         self.block_sizes_ = infer_block_sizes(X.shape[1], self.blocks)
         with blas_single_thread():
             if self.init is None:
-                targets = find_targets(X, labels, self.k)
+                targets = find_targets(X, labels, self.k, codes)
                 L0 = np.eye(X.shape[1]) / np.sqrt(typical_target_distance(X, targets))
             else:
                 L0 = initial_map(self.init, X.shape[1])
-                targets = find_targets(X @ L0.T, labels, self.k)
+                targets = find_targets(X @ L0.T, labels, self.k, codes)
             schedule = Schedule(
                 self.margin,
                 self.push_weight,

@@ -23,8 +23,9 @@ cost of a round grows with the number of examples times the few pairs each one k
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from typing import Any
 
 import numba
 import numpy as np
@@ -96,10 +97,13 @@ def _pair_d2(Z: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
 
 
 def _keep_nearest(
-    i: np.ndarray, j: np.ndarray, d: np.ndarray, k: int
+    i: np.ndarray, j: np.ndarray, d: np.ndarray, k: int, later: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The ``k`` nearest distinct j of each i (sorted by i, then distance, then j)."""
-    order = np.lexsort((j, d, i))
+    """The ``k`` nearest distinct j of each i (sorted by i, then distance, then j).
+
+    ``later`` (bool per pair): those pairs rank after every other pair of their i.
+    """
+    order = np.lexsort((j, d, i) if later is None else (j, d, later, i))
     i, j, d = i[order], j[order], d[order]
     if len(i):
         fresh = np.r_[True, (i[1:] != i[:-1]) | (j[1:] != j[:-1])]
@@ -109,11 +113,80 @@ def _keep_nearest(
     return i[keep], j[keep], d[keep]
 
 
-def find_targets(Z: np.ndarray | SearchSpace, labels: Labels, k: int) -> Targets:
+def object_codes(objects: Iterable[Any], n: int) -> np.ndarray:
+    """The objects of ``n`` examples as an (n, m) int array of codes (−1: unknown).
+
+    ``objects``: one entry per example, each a name (any hashable) or a sequence of m names
+    (e.g. the model families of a scene's reference and object); ``None`` is unknown.
+    Equal names get equal codes.
+
+    Raises
+    ------
+    InputError
+        Not one entry per example, or entries of different lengths.
+    """
+    from teachbot.errors import InputError
+
+    rows = [
+        (entry,) if entry is None or isinstance(entry, str | int | np.integer) else tuple(entry)
+        for entry in objects
+    ]
+    if len(rows) != n or len({len(row) for row in rows}) > 1:
+        raise InputError(f"objects must name the objects of each of the {n} examples alike")
+    code: dict[object, int] = {}
+    codes = [[-1 if o is None else code.setdefault(o, len(code)) for o in row] for row in rows]
+    return np.array(codes, dtype=np.int64).reshape(n, len(rows[0]) if n else 1)
+
+
+def _shares_objects(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """(len A, len B) bool: rows of codes that name a common (known) object."""
+    out = np.zeros((len(A), len(B)), dtype=bool)
+    for a in range(A.shape[1]):
+        for b in range(B.shape[1]):
+            out |= (A[:, a, None] == B[None, :, b]) & (A[:, a, None] >= 0)
+    return out
+
+
+def _group_targets(
+    Z: np.ndarray, members: np.ndarray, count: int, objects: np.ndarray | None, k: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest-neighbour candidates (q, r) within one group, in ``members``' numbering.
+
+    With ``objects``: the nearest members sharing no object with the query, and for a
+    query with fewer than ``k`` of those, its nearest members of any objects as well.
+    """
+    points, own = Z[members], np.arange(len(members))
+    if objects is None:
+        q, r, _ = nearest_pairs(points, points, count, exclude=own)
+        return q, r
+    codes = objects[members]
+    q, r, _ = nearest_pairs(
+        points,
+        points,
+        count,
+        exclude=own,
+        forbid=lambda start, stop: _shares_objects(codes[start:stop], codes),
+    )
+    short = np.flatnonzero(np.bincount(q, minlength=len(members)) < k)
+    if len(short):
+        fq, fr, _ = nearest_pairs(points[short], points, count, exclude=short)
+        q, r = np.concatenate([q, short[fq]]), np.concatenate([r, fr])
+    return q, r
+
+
+def find_targets(
+    Z: np.ndarray | SearchSpace, labels: Labels, k: int, objects: np.ndarray | None = None
+) -> Targets:
     """The k nearest similar examples of each example in the space of ``Z``.
 
     ``Z``: mapped points (squared Euclidean distance) or a `SearchSpace`.  Examples with
     fewer than k similar ones get all they have; those with none get none.
+
+    ``objects`` (`object_codes`, (n, m)): the targets are the nearest similar examples
+    that share no object with the example, so that the pull asks for the same relation
+    between other objects rather than for the same objects; an example with fewer than k
+    of those is given its nearest similar examples of any objects after them.  ``None``:
+    the nearest similar examples, whatever their objects.
     """
     space = _space(Z)
     Z = space.points
@@ -122,7 +195,7 @@ def find_targets(Z: np.ndarray | SearchSpace, labels: Labels, k: int) -> Targets
     grouped = labels.groups >= 0
     for g in np.unique(labels.groups[grouped]):
         members = np.flatnonzero(labels.groups == g)
-        q, r, _ = nearest_pairs(Z[members], Z[members], k + extra, exclude=np.arange(len(members)))
+        q, r = _group_targets(Z, members, k + extra, objects, k)
         parts_i.append(members[q])
         parts_j.append(members[r])
     pi, pj = labels.partners(1)
@@ -131,8 +204,17 @@ def find_targets(Z: np.ndarray | SearchSpace, labels: Labels, k: int) -> Targets
     i, j = np.concatenate(parts_i), np.concatenate(parts_j)
     similar = labels.lookup(i, j) == 1
     i, j = i[similar], j[similar]
-    i, j, _ = _keep_nearest(i, j, space.distance(i, j), k)
+    later = None
+    if objects is not None:
+        later = np.any(_pair_shares(objects, i, j), axis=1) if len(i) else np.zeros(0, bool)
+    i, j, _ = _keep_nearest(i, j, space.distance(i, j), k, later)
     return Targets(i=i, j=j, w=labels.pair_weights(i, j) if labels.weighted else None)
+
+
+def _pair_shares(objects: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """(len i, m) bool: whether object a of example i[t] is among example j[t]'s objects."""
+    A, B = objects[i], objects[j]
+    return (A[:, :, None] == B[:, None, :]).any(axis=2) & (A >= 0)
 
 
 def impostor_triplets(
