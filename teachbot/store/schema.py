@@ -10,6 +10,7 @@ until both have passed.
 
 from __future__ import annotations
 
+import re
 import sqlite3
 from collections.abc import Callable
 from datetime import UTC, datetime
@@ -18,7 +19,7 @@ from pathlib import Path
 from teachbot.errors import InputError
 
 APPLICATION_ID = 0x54424F54  # "TBOT"
-SCHEMA_VERSION = 6
+SCHEMA_VERSION = 7
 SQLITE_MAGIC = b"SQLite format 3\x00"
 
 ANSWERS = ("yes", "no", "skipped")
@@ -247,6 +248,40 @@ def _migrate_to_v6(connection: sqlite3.Connection) -> None:
     _run_script(connection, _V6)
 
 
+_PLAIN_ID = re.compile(r"\bid\s+INTEGER\s+PRIMARY\s+KEY\b(?!\s+AUTOINCREMENT)")
+
+
+def _migrate_to_v7(connection) -> None:
+    # SQLite gives a new row the id of a deleted last row unless the key is AUTOINCREMENT,
+    # and a scene id must never stand for two scenes: what a long-lived store keeps per id
+    # (descriptors, D prepared by a metric) would answer for the wrong scene.  SQLite cannot
+    # alter a key, so the table is rebuilt (its documented procedure; `migrate` turns the
+    # foreign keys off around it).  A server's identity column never reuses a value.
+    if not isinstance(connection, sqlite3.Connection):
+        return
+    (table_sql,) = connection.execute(
+        "SELECT sql FROM sqlite_master WHERE type = 'table' AND name = 'scenes'"
+    ).fetchone()
+    indexes = [
+        row[0]
+        for row in connection.execute(
+            "SELECT sql FROM sqlite_master WHERE type = 'index' AND tbl_name = 'scenes'"
+            " AND sql IS NOT NULL"
+        )
+    ]
+    rebuilt = _PLAIN_ID.sub("id INTEGER PRIMARY KEY AUTOINCREMENT", table_sql, count=1)
+    rebuilt = re.sub(r"^CREATE TABLE\s+\"?scenes\"?", "CREATE TABLE scenes_v7", rebuilt)
+    connection.execute(rebuilt)
+    connection.execute("INSERT INTO scenes_v7 SELECT * FROM scenes")
+    connection.execute("DROP TABLE scenes")
+    connection.execute("ALTER TABLE scenes_v7 RENAME TO scenes")
+    for sql in indexes:
+        connection.execute(sql)
+    broken = connection.execute("PRAGMA foreign_key_check").fetchall()
+    if broken:
+        raise sqlite3.IntegrityError(f"foreign keys broken by the rebuild of scenes: {broken[:3]}")
+
+
 # version -> (description, function bringing the schema from version - 1 to version)
 MIGRATIONS: dict[int, tuple[str, Callable[[sqlite3.Connection], None]]] = {
     1: (
@@ -258,6 +293,7 @@ MIGRATIONS: dict[int, tuple[str, Callable[[sqlite3.Connection], None]]] = {
     4: ("scenes.label_group: dataset relation classes without N² label rows", _migrate_to_v4),
     5: ("results.search_options: how each placement was searched", _migrate_to_v5),
     6: ("demo_sets: the start screen's built-in demo sets", _migrate_to_v6),
+    7: ("scenes.id AUTOINCREMENT: a deleted scene's id is never given again", _migrate_to_v7),
 }
 
 
@@ -270,21 +306,29 @@ def migrate(connection: sqlite3.Connection) -> int:
         The schema version the database had before.
     """
     before = connection.execute("PRAGMA user_version").fetchone()[0]
-    for version in range(before + 1, SCHEMA_VERSION + 1):
-        description, step = MIGRATIONS[version]
-        connection.execute("BEGIN IMMEDIATE")
-        try:
-            step(connection)
-            connection.execute(
-                "INSERT INTO migrations(version, description, applied_at) VALUES (?, ?, ?)",
-                (version, description, now()),
-            )
-            connection.execute(f"PRAGMA application_id = {APPLICATION_ID}")
-            connection.execute(f"PRAGMA user_version = {version}")
-            connection.execute("COMMIT")
-        except BaseException:
-            connection.execute("ROLLBACK")
-            raise
+    # A table rebuild (v7) drops a table others refer to: foreign keys off around the
+    # steps (outside a transaction, the only place SQLite lets them change); each rebuild
+    # checks them before its commit.
+    enforced = connection.execute("PRAGMA foreign_keys").fetchone()[0]
+    connection.execute("PRAGMA foreign_keys = OFF")
+    try:
+        for version in range(before + 1, SCHEMA_VERSION + 1):
+            description, step = MIGRATIONS[version]
+            connection.execute("BEGIN IMMEDIATE")
+            try:
+                step(connection)
+                connection.execute(
+                    "INSERT INTO migrations(version, description, applied_at) VALUES (?, ?, ?)",
+                    (version, description, now()),
+                )
+                connection.execute(f"PRAGMA application_id = {APPLICATION_ID}")
+                connection.execute(f"PRAGMA user_version = {version}")
+                connection.execute("COMMIT")
+            except BaseException:
+                connection.execute("ROLLBACK")
+                raise
+    finally:
+        connection.execute(f"PRAGMA foreign_keys = {'ON' if enforced else 'OFF'}")
     if before < SCHEMA_VERSION:
         # Write the new header into the main file now, so that `check_file_header` (which
         # reads the file's bytes, not the write-ahead log) sees this version.

@@ -143,9 +143,9 @@ def test_a_version_5_file_is_migrated_and_its_side_file_ignored(tmp_path, monkey
     generator = Generator()
     monkeypatch.setattr(demo_sets, "generate", generator)
     with Store.open(path, create=False) as store:
-        assert store.schema_version == SCHEMA_VERSION == 6
+        assert store.schema_version == SCHEMA_VERSION == 7
         versions = [r[0] for r in store.query("SELECT version FROM migrations ORDER BY version")]
-        assert versions == [1, 2, 3, 4, 5, 6]
+        assert versions == [1, 2, 3, 4, 5, 6, 7]
         assert store.scene_names(store.scene_ids()) == ["s"]
         assert as_json(demo_sets.builtin_demo_sets(store)) == as_json(DEMOS)
     monkeypatch.setattr(demo_sets, "generate", Generator(fail=True))

@@ -113,9 +113,9 @@ def test_old_schema_is_migrated(tmp_path):
     path = tmp_path / "v1.sqlite"
     make_v1(path)
     with Store.open(path, create=False) as store:
-        assert store.schema_version == SCHEMA_VERSION == 6
+        assert store.schema_version == SCHEMA_VERSION == 7
         versions = [r[0] for r in store.query("SELECT version FROM migrations ORDER BY version")]
-        assert versions == [1, 2, 3, 4, 5, 6]
+        assert versions == [1, 2, 3, 4, 5, 6, 7]
         columns = [r[1] for r in store.query("PRAGMA table_info(metrics)")]
         assert "training" in columns
         assert "scene_id" in [r[1] for r in store.query("PRAGMA table_info(results)")]
@@ -134,3 +134,81 @@ def test_importing_an_old_schema_leaves_it_unchanged(two_databases, tmp_path):
         report = import_database(store, old)
     assert report["sessions"]["imported"] == 0
     assert old.read_bytes() == before
+
+
+def test_scene_ids_are_kept_and_never_given_again_after_the_v7_migration(tmp_path):
+    """A version-6 file with scenes, labels, a session and descriptors: the rebuild keeps
+    every id and reference, the foreign keys stay on, and a deleted last id is not reused."""
+    path = tmp_path / "old.sqlite"
+    store = make_store(path, np.arange(12.0), ["a"] * 6 + ["b"] * 6)[0]
+    finished_session(store, "stacked", [2.2, 3.1], [True, False, True, False, True])
+    store.close()
+    with Store.open(path, create=False) as store:
+        (sql,) = store.query("SELECT sql FROM sqlite_master WHERE name = 'scenes'")[0]
+        assert "AUTOINCREMENT" in sql
+    old = tmp_path / "v6.sqlite"
+    _as_version_6(path, old)
+    before = _rows(old)
+    with Store.open(old, create=False) as store:
+        assert store.schema_version == 7
+        assert _rows(old, store.connection) == before
+        assert store.query("PRAGMA foreign_keys") == [(1,)]
+        assert store.query("PRAGMA foreign_key_check") == []
+        last = max(store.scene_ids())
+        store.execute("DELETE FROM descriptors WHERE scene_id = ?", (last,))
+        store.execute("DELETE FROM labels WHERE scene_a = ? OR scene_b = ?", (last, last))
+        store.execute("UPDATE sessions SET demos = '[]'")
+        store.execute("DELETE FROM queries WHERE scene_id = ?", (last,))
+        store.execute("DELETE FROM scenes WHERE id = ?", (last,))
+        assert store.add_scene(block_scene("new", 7.0)) == last + 1
+
+
+def _as_version_6(path, out):
+    """A copy of ``path`` whose scenes table has the plain key of schema version 6."""
+    import shutil
+
+    shutil.copyfile(path, out)
+    connection = sqlite3.connect(out, isolation_level=None)
+    try:
+        connection.execute("PRAGMA foreign_keys = OFF")
+        connection.execute("BEGIN")
+        (sql,) = connection.execute("SELECT sql FROM sqlite_master WHERE name = 'scenes'").fetchone()
+        indexes = [
+            r[0]
+            for r in connection.execute(
+                "SELECT sql FROM sqlite_master WHERE type = 'index' AND tbl_name = 'scenes'"
+                " AND sql IS NOT NULL"
+            )
+        ]
+        connection.execute(sql.replace("AUTOINCREMENT", "").replace("scenes", "scenes_old", 1))
+        connection.execute("INSERT INTO scenes_old SELECT * FROM scenes")
+        connection.execute("DROP TABLE scenes")
+        connection.execute("ALTER TABLE scenes_old RENAME TO scenes")
+        for index in indexes:
+            connection.execute(index)
+        connection.execute("DELETE FROM migrations WHERE version = 7")
+        connection.execute("PRAGMA user_version = 6")
+        connection.execute("COMMIT")
+        assert "AUTOINCREMENT" not in connection.execute(
+            "SELECT sql FROM sqlite_master WHERE name = 'scenes'"
+        ).fetchone()[0]
+    finally:
+        connection.close()
+
+
+def _rows(path, connection=None):
+    """Every table's rows but the migration log's, in a fixed order."""
+    own = connection is None
+    connection = connection or sqlite3.connect(path)
+    try:
+        tables = [
+            r[0]
+            for r in connection.execute(
+                "SELECT name FROM sqlite_master WHERE type = 'table'"
+                " AND name NOT LIKE 'sqlite_%' AND name <> 'migrations' ORDER BY name"
+            )
+        ]
+        return {t: sorted(map(repr, connection.execute(f"SELECT * FROM {t}"))) for t in tables}
+    finally:
+        if own:
+            connection.close()

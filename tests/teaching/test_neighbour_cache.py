@@ -78,3 +78,33 @@ def test_what_is_kept_follows_writes_of_this_and_other_connections(tmp_path):
         assert shrunk == ids + new[1:]
         _, got = store.nearest_scenes(prior_id, query, shrunk, 8, "iros2017")
         assert new[0] not in got
+
+
+
+def test_a_deleted_scene_id_is_never_given_again(tmp_path):
+    """What the store keeps per scene id (descriptors, D prepared by a metric) stays right
+    when the last scene is deleted, by this connection or another, and a new one added:
+    SQLite would give the new row the deleted row's id unless the key is AUTOINCREMENT."""
+    path = tmp_path / "db.sqlite"
+    store, _, X, prior = _database(path)
+    with store:
+        prior_id = store.prior_metric_id()
+        query = X[[5]] + 0.01
+        for writer in ("this", "other"):
+            last = store.scene_ids()[-1]
+            store.descriptors(store.scene_ids(), "iros2017")
+            store.nearest_scenes(prior_id, query, store.scene_ids(), 8, "iros2017")
+            other = store if writer == "this" else Store.open(path, create=False)
+            try:
+                other.execute("DELETE FROM descriptors WHERE scene_id = ?", (last,))
+                other.execute("DELETE FROM labels WHERE scene_a = ? OR scene_b = ?", (last, last))
+                other.execute("DELETE FROM scenes WHERE id = ?", (last,))
+                new = other.add_scene(block_scene(f"new-{writer}", 9.0, "r2"), relation="r2")
+                other.put_descriptors([new], query + 1e-5, "iros2017")
+            finally:
+                if other is not store:
+                    other.close()
+            assert new > last
+            np.testing.assert_allclose(store.descriptors([new], "iros2017"), query + 1e-5)
+            _, got = store.nearest_scenes(prior_id, query, store.scene_ids(), 8, "iros2017")
+            assert got[0, 0] == new

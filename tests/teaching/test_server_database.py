@@ -291,9 +291,9 @@ def test_an_old_server_schema_is_migrated(server_location):
     finally:
         connection.close()
     with Store.open(server_location, create=False) as store:
-        assert store.schema_version == SCHEMA_VERSION == 6
+        assert store.schema_version == SCHEMA_VERSION == 7
         versions = store.query("SELECT version FROM migrations ORDER BY version")
-        assert versions == [(1,), (2,), (3,), (4,), (5,), (6,)]
+        assert versions == [(1,), (2,), (3,), (4,), (5,), (6,), (7,)]
         assert store.query("SELECT COUNT(*) FROM demo_sets") == [(0,)]
         columns = store.query(
             "SELECT column_name FROM information_schema.columns"
