@@ -172,7 +172,9 @@ def _as_version_6(path, out):
     try:
         connection.execute("PRAGMA foreign_keys = OFF")
         connection.execute("BEGIN")
-        (sql,) = connection.execute("SELECT sql FROM sqlite_master WHERE name = 'scenes'").fetchone()
+        (sql,) = connection.execute(
+            "SELECT sql FROM sqlite_master WHERE name = 'scenes'"
+        ).fetchone()
         indexes = [
             r[0]
             for r in connection.execute(
@@ -189,9 +191,12 @@ def _as_version_6(path, out):
         connection.execute("DELETE FROM migrations WHERE version = 7")
         connection.execute("PRAGMA user_version = 6")
         connection.execute("COMMIT")
-        assert "AUTOINCREMENT" not in connection.execute(
-            "SELECT sql FROM sqlite_master WHERE name = 'scenes'"
-        ).fetchone()[0]
+        assert (
+            "AUTOINCREMENT"
+            not in connection.execute(
+                "SELECT sql FROM sqlite_master WHERE name = 'scenes'"
+            ).fetchone()[0]
+        )
     finally:
         connection.close()
 

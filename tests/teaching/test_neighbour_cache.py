@@ -80,13 +80,12 @@ def test_what_is_kept_follows_writes_of_this_and_other_connections(tmp_path):
         assert new[0] not in got
 
 
-
 def test_a_deleted_scene_id_is_never_given_again(tmp_path):
     """What the store keeps per scene id (descriptors, D prepared by a metric) stays right
     when the last scene is deleted, by this connection or another, and a new one added:
     SQLite would give the new row the deleted row's id unless the key is AUTOINCREMENT."""
     path = tmp_path / "db.sqlite"
-    store, _, X, prior = _database(path)
+    store, _, X, _ = _database(path)
     with store:
         prior_id = store.prior_metric_id()
         query = X[[5]] + 0.01
