@@ -10,6 +10,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from rich.cells import cell_len, get_character_cell_size
+
 from teachbot.datasets.objects import model_family
 from teachbot.descriptor import DEFAULT_PRESET, get_preset
 from teachbot.errors import InputError
@@ -141,20 +143,33 @@ def summarize_scene(
 
 
 def ellipsis_split(width: int) -> tuple[int, int]:
-    """How many characters `middle_ellipsis` keeps before and after the ``…`` (width ≥ 1)."""
+    """How many cells `middle_ellipsis` keeps before and after the ``…`` (width ≥ 1)."""
     keep = width - 1
     head = (keep + 1) // 2
     return head, keep - head
 
 
+def cells_prefix(text: str, cells: int) -> int:
+    """How many characters of ``text`` fit in ``cells`` terminal cells (a wide character,
+    e.g. 東, takes two)."""
+    used = 0
+    for count, character in enumerate(text):
+        used += get_character_cell_size(character)
+        if used > cells:
+            return count
+    return len(text)
+
+
 def middle_ellipsis(text: str, width: int) -> str:
-    """``text`` shortened to ``width`` characters by an ellipsis in the middle (``ab…yz``)."""
+    """``text`` shortened to at most ``width`` terminal cells by an ellipsis in the middle
+    (``ab…yz``)."""
     if width <= 0:
         return ""
-    if len(text) <= width:
+    if cell_len(text) <= width:
         return text
     head, tail = ellipsis_split(width)
-    return text[:head] + "…" + (text[-tail:] if tail else "")
+    ending = cells_prefix(text[::-1], tail)
+    return text[: cells_prefix(text, head)] + "…" + (text[len(text) - ending :] if ending else "")
 
 
 class PartsLine(str):
@@ -167,7 +182,7 @@ class PartsLine(str):
     head: str
     parts: tuple[str, ...]
     separator: str
-    SHORTEST = 5  # a part is never shortened below this many characters
+    SHORTEST = 5  # a part is never shortened below this many cells
 
     def __new__(cls, head: str, parts: Sequence[str], separator: str = ", ") -> PartsLine:
         line = super().__new__(cls, head + separator.join(parts))
@@ -175,20 +190,20 @@ class PartsLine(str):
         return line
 
     def fit(self, width: int) -> str:
-        """The line in at most ``width`` characters: the parts longer than a common length
-        are shortened to it (the longest first), then, if need be, the whole line."""
-        if len(self) <= width:
+        """The line in at most ``width`` cells: the parts longer than a common length are
+        shortened to it (the longest first), then, if need be, the whole line."""
+        if cell_len(self) <= width:
             return str(self)
-        lengths = [len(part) for part in self.parts]
-        room = width - (len(self) - sum(lengths))  # what the head and separators leave
+        lengths = [cell_len(part) for part in self.parts]
+        room = width - (cell_len(self) - sum(lengths))  # what the head and separators leave
         cap = max(lengths, default=0)
         while cap > self.SHORTEST and sum(min(n, cap) for n in lengths) > room:
             cap -= 1
         spare = room - sum(min(n, cap) for n in lengths)
         parts = []
-        for part in self.parts:
-            keep = min(len(part), cap)
-            if len(part) > cap and spare > 0:  # what rounding left goes to the first ones
+        for part, length in zip(self.parts, lengths, strict=True):
+            keep = min(length, cap)
+            if length > cap and spare > 0:  # what rounding left goes to the first ones
                 keep, spare = keep + 1, spare - 1
             parts.append(middle_ellipsis(part, keep))
         return middle_ellipsis(self.head + self.separator.join(parts), width)

@@ -15,7 +15,13 @@ from textual.widgets import DataTable, Label, ProgressBar, Static
 
 from teachbot.text import clean_text
 from teachbot.tui.pictures import ScenePicture
-from teachbot.tui.records import PartsLine, SceneSummary, ellipsis_split, middle_ellipsis
+from teachbot.tui.records import (
+    PartsLine,
+    SceneSummary,
+    cells_prefix,
+    ellipsis_split,
+    middle_ellipsis,
+)
 
 _CARD_LINES = ("objects", "reference", "words")
 ANSWER_TEXT = {True: "yes", False: "no", None: "·", "skipped": "skipped"}
@@ -96,7 +102,11 @@ def _fit(text: Text, width: int) -> Text:
     if width <= 0 or text.cell_len <= width:
         return text
     head, tail = ellipsis_split(width)
-    return Text.assemble(text[:head], "…", text[len(text) - tail :] if tail else "")
+    plain = text.plain
+    ending = cells_prefix(plain[::-1], tail)
+    return Text.assemble(
+        text[: cells_prefix(plain, head)], "…", text[len(plain) - ending :] if ending else ""
+    )
 
 
 class SceneCard(Vertical):

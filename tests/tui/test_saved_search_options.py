@@ -97,3 +97,24 @@ def test_a_parts_line_shortens_its_longest_parts_first():
     assert len(fitted) == 78 and head == "searched with " and top == "top=2"
     assert (g, h) == ("g" * 14 + "…" + "g" * 13, "h" * 13 + "…" + "h" * 13)
     assert len(line.fit(30)) == 30 and "…" in line.fit(30)  # parts at their shortest: the line
+
+
+def test_shortening_counts_terminal_cells_not_characters():
+    """A wide character (東) takes two cells: a shortened line never overflows its width."""
+    from rich.cells import cell_len
+    from rich.text import Text
+
+    from teachbot.tui.records import middle_ellipsis
+    from teachbot.tui.widgets import _fit
+
+    name = "東京の台所 kitchen 東京の台所"  # 29 cells in 19 characters
+    assert cell_len(name) == 29 and len(name) == 19
+    for width in range(1, 40):
+        short = middle_ellipsis(name, width)
+        assert cell_len(short) <= width
+        assert short == name if width >= 29 else "…" in short
+        styled = _fit(Text.from_markup(f"[b]{name}[/b]"), width)
+        assert styled.cell_len <= width and styled.plain == short
+    assert middle_ellipsis(name, 11) == "東京…台所"  # 9 cells: the next 東 or の would not fit
+    line = PartsLine("searched with ", ["東" * 30, "h" * 30, "top=2"])
+    assert cell_len(line.fit(40)) <= 40 and line.fit(40).endswith(", top=2")
