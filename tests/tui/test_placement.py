@@ -52,16 +52,21 @@ async def test_every_phase_shows_progress_and_esc_cancels(make_app):
         calls: list = []
         app.backend.place = slow_search(calls)
         await pilot.press("p")
-        lines = []
-        for _ in range(12):  # 2.4 s: the grid phase, then the feasibility walk
-            await asyncio.sleep(0.2)
+        # Read the line every 50 ms through the grid phase and into the feasibility walk
+        # (at most 15 s: a loaded machine runs the stand-in's sleeps late, not differently).
+        lines: list[str] = []
+        deadline = time.monotonic() + 15
+        while time.monotonic() < deadline:
+            await asyncio.sleep(0.05)
             lines.append(app.screen.query_one("#search-line", FitLabel).text)
+            walking = [line for line in lines if line.startswith("checking poses")]
+            if len(set(walking)) >= 6:
+                break
         assert any(line.startswith("describing poses") and "left" in line for line in lines)
-        walking = [line for line in lines if line.startswith("checking poses")]
         assert walking, lines
         assert "found" in walking[-1] and "≤" in walking[-1]  # time left, an upper bound
-        # The line keeps changing while the search runs (counts and the elapsed time).
-        assert len(set(lines)) >= 6
+        # The line keeps changing while the walk runs (counts and the elapsed time).
+        assert len(set(walking)) >= 6, walking
         assert "settled onto its support" in str(app.screen.query_one("#placement-status").render())
         await pilot.press("escape")
         await settle(pilot)
