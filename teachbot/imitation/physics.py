@@ -27,6 +27,8 @@ CONTACT_TOLERANCE = 0.003
 LEAN_TOLERANCE = 0.006
 # A centre of mass this close (m) outside its support's hull still counts as over it.
 HULL_TOLERANCE = 1e-9
+# Object surface samples (a random subset) the foot and the stability tests look at.
+_STABILITY_SAMPLES = 4000
 
 
 def lowest_offsets(model: ObjectModel, rotations: np.ndarray) -> np.ndarray:
@@ -146,10 +148,12 @@ def foot_rests(
 ) -> bool:
     """Whether the object's lowest part touches the table or the reference.
 
-    The lowest part: the mesh vertices within ``tolerance`` (m) of the lowest one.  An
-    object held up only by a contact higher up (a box caught by its side on a drawer's
-    edge, its foot in the air) does not rest: it would slide until its foot meets
-    something, and the pose it would end in is not this one.
+    The lowest part: the mesh vertices within ``tolerance`` (m) of the lowest one, and the
+    object's surface samples as low (a face wider than what it rests on touches it between
+    its vertices: a box lying on a lid's knob, a lid wider than a bowl's rim).  An object
+    held up only by a contact higher up (a box caught by its side on a drawer's edge, its
+    foot in the air) does not rest: it would slide until its foot meets something, and
+    the pose it would end in is not this one.
     """
     vertices = pose.apply(object_model.mesh.vertices)
     lowest = float(vertices[:, 2].min())
@@ -159,7 +163,17 @@ def foot_rests(
 
     foot = vertices[vertices[:, 2] <= lowest + tolerance]
     _, gap, _ = trimesh.proximity.closest_point(reference_model.mesh, foot)
-    return bool(np.min(gap) <= tolerance + SETTLE_CLEARANCE)
+    reach = tolerance + SETTLE_CLEARANCE
+    if np.min(gap) <= reach:
+        return True
+    samples = pose.apply(object_model.points[:_STABILITY_SAMPLES])
+    foot = samples[samples[:, 2] <= lowest + tolerance]
+    if not len(foot):
+        return False
+    # The reference's samples lie about a millimetre apart: within half a spacing of
+    # its surface, a sample that touches it is no farther than ``reach`` from one.
+    gap, _ = reference_model.surface_tree.query(foot, k=1, distance_upper_bound=reach)
+    return bool(np.any(np.isfinite(gap)))
 
 
 _CENTRES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -175,7 +189,6 @@ def _centre_of_mass(model: ObjectModel) -> np.ndarray:
     return centre
 
 
-_STABILITY_SAMPLES = 4000  # object surface samples the stability test looks at
 
 
 def support_points(
