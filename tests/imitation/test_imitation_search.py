@@ -266,6 +266,27 @@ def test_settle_rejects_an_object_caught_by_its_side_with_its_foot_in_the_air(bo
     assert not foot_rests(box, cylinder, Pose(np.array([0.0, 0.0, 0.15])))  # floating
 
 
+def test_a_face_wider_than_its_support_rests_on_it():
+    """A box lying on a pot lid's 3 cm knob: no vertex of its 21 × 15 cm face is near the
+    knob, its surface is; it rests there (and stands: its centre is over the knob)."""
+    from scipy.spatial.transform import Rotation
+
+    from teachbot.imitation import foot_rests, is_stable, settle_pose
+
+    lid, box = load_model("builtin:pot_lid"), load_model("builtin:cracker_box")
+    lying = Rotation.from_euler("x", 90, degrees=True).as_quat()[[3, 0, 1, 2]]
+    centre = Pose(np.zeros(3), lying).apply(box.mesh.center_mass[None])[0]
+    above = Pose(np.array([-centre[0], -centre[1], 0.12]), lying)
+    settled = settle_pose(lid, box, above, max_drop=0.05)
+    assert settled is not None
+    low = settled.apply(box.mesh.vertices)[:, 2].min()
+    assert low == pytest.approx(lid.bounds[1, 2], abs=0.003)  # on the knob, not the brim
+    assert foot_rests(lid, box, settled) and is_stable(lid, box, settled)
+    # A centimetre above the knob it does not rest.
+    lifted = Pose(settled.translation + np.array([0.0, 0.0, 0.01]), lying)
+    assert not foot_rests(lid, box, lifted)
+
+
 def test_support_search_returns_resting_poses(box, cylinder, euclidean, on_top_descriptor):
     result = search_pose(
         on_top_descriptor,
