@@ -13,6 +13,9 @@ from teachbot.geometry import ObjectModel
 
 # `grid_for` may grow the default grid's translation count by at most this factor.
 MAX_GRID_GROWTH = 3
+# `Grid.with_top_level`: the object this far (m) above the reference's top (touching
+# counts as a collision).
+TOP_CLEARANCE = 0.002
 
 
 @dataclass(frozen=True)
@@ -20,16 +23,19 @@ class Grid:
     """An axis-aligned grid of object translations (m), bounds inclusive, through the origin.
 
     The released code's default: x, y ∈ [−0.20, 0.20], z ∈ [0, 0.20], step 0.02
-    (21 × 21 × 11 = 4,851 translations).
+    (21 × 21 × 11 = 4,851 translations).  ``levels``: heights (m) the z axis holds besides
+    the step's multiples (`with_top_level`: just above the reference's top), those within
+    the z range and not already on the axis.
     """
 
     x: tuple[float, float] = (-0.20, 0.20)
     y: tuple[float, float] = (-0.20, 0.20)
     z: tuple[float, float] = (0.0, 0.20)
     step: float = 0.02
+    levels: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
-        values = [*self.x, *self.y, *self.z, self.step]
+        values = [*self.x, *self.y, *self.z, self.step, *self.levels]
         if not all(math.isfinite(v) for v in values):
             raise InputError(f"grid bounds and step must be finite, got {self}")
         if not self.step > 0:
@@ -53,6 +59,23 @@ class Grid:
         anchor, first, last = self._indices(bounds)
         return anchor + self.step * np.arange(first, last + 1)
 
+    def _extra_levels(self) -> list[float]:
+        """``levels`` within the z range and not on the step's multiples (nor repeated)."""
+        anchor, first, last = self._indices(self.z)
+        extra: list[float] = []
+        for level in sorted(self.levels):
+            if not self.z[0] - 1e-9 <= level <= self.z[1] + 1e-9:
+                continue
+            k = round((level - anchor) / self.step)
+            on_axis = first <= k <= last and abs(anchor + k * self.step - level) < 1e-6
+            if not on_axis and all(abs(level - e) >= 1e-6 for e in extra):
+                extra.append(float(level))
+        return extra
+
+    def z_axis(self) -> np.ndarray:
+        """The z values: the step's (`axis`) and the extra ``levels``, ascending."""
+        return np.sort(np.concatenate([self.axis(self.z), self._extra_levels()]))
+
     @property
     def shape(self) -> tuple[int, int, int]:
         """Values per axis, counted without building the axes (a tiny step stays cheap)."""
@@ -60,6 +83,7 @@ class Grid:
         for bounds in (self.x, self.y, self.z):
             _, first, last = self._indices(bounds)
             counts.append(max(0, last - first + 1))
+        counts[2] += len(self._extra_levels())
         return tuple(counts)  # type: ignore[return-value]
 
     @property
@@ -69,7 +93,7 @@ class Grid:
 
     def translations(self) -> np.ndarray:
         """(T, 3) translations, x slowest and z fastest."""
-        xs, ys, zs = (self.axis(b) for b in (self.x, self.y, self.z))
+        xs, ys, zs = self.axis(self.x), self.axis(self.y), self.z_axis()
         grid = np.stack(np.meshgrid(xs, ys, zs, indexing="ij"), axis=-1)
         return grid.reshape(-1, 3)
 
@@ -81,20 +105,36 @@ class Grid:
             y=(cy + self.y[0] * factor, cy + self.y[1] * factor),
             z=(self.z[0] * factor, self.z[1] * factor),
             step=self.step * factor,
+            levels=tuple(level * factor for level in self.levels),
         )
 
     def halved(self) -> Grid:
-        """The same bounds at half the step (the upright pass's grid)."""
-        return Grid(self.x, self.y, self.z, self.step / 2)
+        """The same bounds and levels at half the step (the upright pass's grid)."""
+        return Grid(self.x, self.y, self.z, self.step / 2, self.levels)
+
+    def with_top_level(self, reference_model: ObjectModel, object_model: ObjectModel) -> Grid:
+        """The grid with one more level: the object, unrotated, just above the reference's
+        top (`TOP_CLEARANCE` above it).  On a grid coarser than the reference's height
+        the step's levels may all miss the thin band in which an object stands on it (a
+        4 cm grid over a 6.5 cm box: 4 cm inside it, 8 cm 1.5 cm above it)."""
+        top = float(reference_model.bounds[1, 2] - object_model.bounds[0, 2]) + TOP_CLEARANCE
+        return Grid(self.x, self.y, self.z, self.step, (*self.levels, top))
 
     def to_json(self) -> dict:
-        return {"x": list(self.x), "y": list(self.y), "z": list(self.z), "step": self.step}
+        data = {"x": list(self.x), "y": list(self.y), "z": list(self.z), "step": self.step}
+        if self.levels:
+            data["levels"] = list(self.levels)
+        return data
 
     @classmethod
     def from_json(cls, data: dict) -> Grid:
         try:
             return cls(
-                x=_pair(data["x"]), y=_pair(data["y"]), z=_pair(data["z"]), step=float(data["step"])
+                x=_pair(data["x"]),
+                y=_pair(data["y"]),
+                z=_pair(data["z"]),
+                step=float(data["step"]),
+                levels=tuple(float(v) for v in data.get("levels", ())),
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(f"not a search grid: {exc}") from None

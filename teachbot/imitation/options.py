@@ -254,8 +254,10 @@ class SearchOptions:
     # ------------------------------------------------------------------ cost
 
     def search_grid(self, reference_model: ObjectModel, object_model: ObjectModel) -> Grid:
-        """The grid the search runs over for these two objects."""
-        return self.grid if self.grid is not None else grid_for(reference_model, object_model)
+        """The grid the search runs over for these two objects: ``grid`` (or `grid_for`'s)
+        with a level just above the reference's top (`Grid.with_top_level`)."""
+        grid = self.grid if self.grid is not None else grid_for(reference_model, object_model)
+        return grid.with_top_level(reference_model, object_model)
 
     def rotation_sets(
         self, demo_tilts: Sequence[float] | None = None

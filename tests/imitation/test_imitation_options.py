@@ -88,7 +88,7 @@ def test_estimate_counts_the_poses_the_search_describes(
     assert estimate.poses == result.evaluated
     assert estimate.bytes > estimate.poses  # several arrays per pose
     default = SearchOptions().estimate(box, cylinder)
-    assert default.poses == 10 * grid_for(box, cylinder).count
+    assert default.poses == 10 * grid_for(box, cylinder).with_top_level(box, cylinder).count
     # With the demos' tilts it counts the rotation sets the search will use, exactly.
     tilted = options.replace(match_tilt=True)
     for tilts in ([0.0], [3.0, 45.0, 88.0, 120.0] * 20):
@@ -96,6 +96,26 @@ def test_estimate_counts_the_poses_the_search_describes(
         estimate = tilted.estimate(box, cylinder, tilts)
         result = search_pose(demos, euclidean, box, cylinder, tilted, demo_tilts=tilts)
         assert estimate.poses == result.evaluated
+
+
+def test_the_grid_holds_the_height_just_above_the_reference_top(
+    box, cylinder, euclidean, on_top_descriptor
+):
+    """A 4 cm grid's levels (0, 4, 8, 12 cm, …) miss the box's top (10 cm) by 2 cm; the
+    search's grid also holds the cylinder standing 2 mm above it, and finds it there."""
+    from teachbot.imitation.grid import TOP_CLEARANCE
+
+    coarse = Grid(step=0.04)
+    top = 0.10 + TOP_CLEARANCE
+    assert not np.isclose(coarse.z_axis(), top).any()
+    grid = SearchOptions(grid=coarse).search_grid(box, cylinder)
+    assert np.isclose(grid.z_axis(), top).sum() == 1
+    assert grid.shape == (11, 11, 7) and len(grid.translations()) == grid.count
+    assert np.isclose(grid.halved().z_axis(), top).sum() == 1
+    assert Grid.from_json(grid.to_json()) == grid
+    options = SearchOptions(grid=coarse, rotations=2, top=1)
+    best = search_pose(on_top_descriptor, euclidean, box, cylinder, options).best
+    assert best.pose.translation == pytest.approx([0.0, 0.0, top], abs=1e-9)
 
 
 @pytest.mark.parametrize(
