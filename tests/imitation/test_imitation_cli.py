@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from teachbot.cli import main
-from teachbot.geometry import Pose, tilt_degrees
+from teachbot.geometry import Pose, load_model, tilt_degrees
 from teachbot.scene import Placement, Scene, load_scene, save_scene
 from tests.imitation.helpers import COARSE, EuclideanMetric
 
@@ -66,7 +66,8 @@ def test_imitate_json_and_scene_file(demo, tmp_path, capsys, fake_prior):
     out, _ = capsys.readouterr()
     payload = json.loads(out)
     assert len(payload["poses"]) == 2
-    assert payload["evaluated"] == 2 * len(COARSE.translations())
+    searched = COARSE.with_top_level(load_model("builtin:box"), load_model("builtin:cylinder"))
+    assert payload["evaluated"] == 2 * searched.count
     best = payload["poses"][0]
     assert (
         set(best) == {"translation", "rotation", "loss", "collision_free"}

@@ -43,7 +43,7 @@ def test_returns_top_feasible_poses_best_first(box, cylinder, euclidean, on_top_
     assert len(result.poses) == 5
     losses = [c.loss for c in result.poses]
     assert losses == sorted(losses)
-    assert result.evaluated == 4 * len(COARSE.translations())
+    assert result.evaluated == 4 * len(COARSE.with_top_level(box, cylinder).translations())
     for candidate in result.poses:
         assert candidate.collision_free
         assert not fcl_collide(box.mesh, Pose(), cylinder.mesh, candidate.pose)
@@ -87,7 +87,7 @@ def test_progress_reaches_total_and_never_goes_back(box, cylinder, euclidean, on
         SearchOptions(grid=COARSE, rotations=3, chunk=100, workers=2),
         progress=progress,
     )
-    total = 3 * len(COARSE.translations())
+    total = 3 * len(COARSE.with_top_level(box, cylinder).translations())
     assert calls[-1] == (total, total)
     assert len(calls) > 3
     assert {t for _, t in calls} == {total}
@@ -111,7 +111,7 @@ def test_cancel_stops_early(box, cylinder, euclidean, on_top_descriptor):
         progress=progress,
         cancel=cancel,
     )
-    total = 4 * len(COARSE.translations())
+    total = 4 * len(COARSE.with_top_level(box, cylinder).translations())
     assert result.cancelled
     assert result.evaluated == 50 < total
     assert all(np.isfinite(c.loss) for c in result.poses)
@@ -353,8 +353,8 @@ def test_upright_pass_adds_finer_poses_and_never_loses(box, cylinder, euclidean,
         SearchOptions(grid=COARSE, rotations=2, upright_yaws=2),
         progress=progress,
     )
-    fine = Grid(COARSE.x, COARSE.y, COARSE.z, COARSE.step / 2).translations()
-    total = 2 * len(COARSE.translations()) + 4 * len(fine)
+    fine = COARSE.with_top_level(box, cylinder).halved().translations()
+    total = 2 * len(COARSE.with_top_level(box, cylinder).translations()) + 4 * len(fine)
     assert upright.evaluated == total
     assert calls[-1] == (total, total)
     assert upright.best.loss <= plain.best.loss
@@ -396,7 +396,7 @@ def test_demo_tilts_keep_only_poses_tilted_like_a_demo(box, cylinder, euclidean,
         SearchOptions(grid=COARSE, rotations=4, match_tilt=True),
         demo_tilts=[180.0],
     )
-    assert result.evaluated == len(COARSE.translations())
+    assert result.evaluated == len(COARSE.with_top_level(box, cylinder).translations())
     assert len(result.poses) == 5
     for candidate in result.poses:
         assert tilt_degrees(candidate.pose.rotation_matrix) >= 180.0 - TILT_TOLERANCE
@@ -409,7 +409,8 @@ def test_demo_tilts_keep_only_poses_tilted_like_a_demo(box, cylinder, euclidean,
         SearchOptions(grid=COARSE, rotations=4, match_tilt=True),
         demo_tilts=[2.0],
     )
-    assert standing.evaluated == len(COARSE.translations())  # the identity alone
+    # the identity alone
+    assert standing.evaluated == len(COARSE.with_top_level(box, cylinder).translations())
     assert all(tilt_degrees(c.pose.rotation_matrix) <= 12.0 for c in standing.poses)
 
 
