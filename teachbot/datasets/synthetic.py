@@ -123,32 +123,16 @@ def _library_infos() -> dict[str, ModelInfo]:
 
 
 @cache
-def suited_pairs(relation: str) -> tuple[tuple[str, str], ...] | None:
-    """Every (reference, object) library pair on which the relation's generator can make
-    the relation (its size and kind rules), the reserved new-object pairs too, in library
-    order; None for a relation the generator does not make."""
-    generator = GENERATORS.get(relation)
-    if generator is None:
-        return None
+def relation_pairs(relation: str) -> tuple[tuple[str, str], ...]:
+    """The (reference, object) library pairs a relation's demonstrations are drawn from."""
     infos = _library_infos()
+    generator = GENERATORS[relation]
+    excluded = set(GENERALIZATION_PAIRS.get(relation, ()))
     return tuple(
         (ref, obj)
         for ref in HOUSEHOLD_OBJECTS
         for obj in HOUSEHOLD_OBJECTS
-        if generator.accepts(infos[ref], infos[obj])
-    )
-
-
-@cache
-def relation_pairs(relation: str) -> tuple[tuple[str, str], ...]:
-    """The (reference, object) library pairs a relation's demonstrations are drawn from."""
-    if relation not in GENERATORS:
-        raise KeyError(relation)
-    excluded = set(GENERALIZATION_PAIRS.get(relation, ()))
-    return tuple(
-        (ref, obj)
-        for ref, obj in suited_pairs(relation)
-        if ref not in excluded and obj not in excluded
+        if ref not in excluded and obj not in excluded and generator.accepts(infos[ref], infos[obj])
     )
 
 

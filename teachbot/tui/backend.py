@@ -287,9 +287,7 @@ class TeachBackend:
 
         A demo of a can in a cup suggests another can and another cup; objects that any of
         the session's scenes (demos and neighbours) show are passed over while others of
-        their kind are left.  For a relation the synthetic generator makes, a new pair on
-        which it can be shown comes first (`suited_pairs`: no upside-down cup offered on
-        a bowl, whose opening has no top face to stand on), those of the demo's kinds first.
+        their kind are left.
         """
         from teachbot.datasets.objects import model_family, object_kind
 
@@ -301,9 +299,6 @@ class TeachBackend:
         used = {model_family(s.reference.model) for s in scenes} | {
             model_family(s.object.model) for s in scenes
         }
-        suited = self._suited_new_pair(getattr(session, "relation", None), specs, used, demos)
-        if suited is not None:
-            return suited
 
         def pick(model: str, taken: set[str]) -> str:
             kind = object_kind(model)
@@ -320,39 +315,6 @@ class TeachBackend:
         reference = pick(demos[0].reference.model if demos else "", set())
         obj = pick(demos[0].object.model if demos else "", {model_family(reference)})
         return reference, obj
-
-    @staticmethod
-    def _suited_new_pair(
-        relation: str | None, specs: list[str], used: set[str], demos: list
-    ) -> tuple[str, str] | None:
-        """The first new library pair on which ``relation`` can be shown, preferring the
-        first demo's kinds (reference, then object); None when there is none or the
-        relation is not one the synthetic generator makes."""
-        from teachbot.datasets.objects import model_family, object_kind
-        from teachbot.datasets.synthetic import suited_pairs
-
-        pairs = suited_pairs(relation) if relation else None
-        if not pairs:
-            return None
-        known = set(specs)
-        fresh = [
-            (f"builtin:{ref}", f"builtin:{obj}")
-            for ref, obj in pairs
-            if f"builtin:{ref}" in known
-            and f"builtin:{obj}" in known
-            and not {model_family(f"builtin:{ref}"), model_family(f"builtin:{obj}")} & used
-        ]
-        if not fresh:
-            return None
-        kinds = (
-            (object_kind(demos[0].reference.model), object_kind(demos[0].object.model))
-            if demos
-            else ("", "")
-        )
-        return min(
-            fresh,
-            key=lambda pair: (object_kind(pair[0]) != kinds[0], object_kind(pair[1]) != kinds[1]),
-        )
 
     def unscored_result_line(self, session: TeachingSession) -> str | None:
         """The session's latest placement if it is still to be scored (after a resume)."""

@@ -194,30 +194,3 @@ def test_new_objects_are_of_families_no_scene_of_the_session_shows(db_path, monk
         monkeypatch.setattr(backend, "object_names", lambda: names)
         reference, obj = backend.default_new_objects(session)
     assert (reference, obj) == ("builtin:shoe_box", "builtin:glass")  # same kinds, new families
-
-
-def test_new_objects_can_show_the_relation(db_path):
-    """A relation the generator makes gets a new pair on which it can be shown: a demo of a
-    cup upside down on a shoe box does not suggest an object upside down on a bowl, whose
-    opening has no top face (the old rule: a fresh object of the demo's kinds, any)."""
-    from types import SimpleNamespace
-
-    from teachbot.datasets.synthetic import suited_pairs
-    from teachbot.store import Store
-    from teachbot.tui.backend import TeachBackend
-
-    demo = SimpleNamespace(
-        reference=SimpleNamespace(model="builtin:shoe_box"),
-        object=SimpleNamespace(model="builtin:cup"),
-    )
-    session = SimpleNamespace(relation="upside_down_on_top", demos=[demo], queries=[])
-    with Store.open(db_path, create=False) as store:
-        backend = TeachBackend(store, demo_sets=lambda: [])
-        names = ["shoe_box", "cup", "bowl_large", "book", "tea_box", "glass"]
-        backend.object_names = lambda: names  # type: ignore[method-assign]
-        reference, obj = backend.default_new_objects(session)
-        without = backend.default_new_objects(SimpleNamespace(demos=[demo], queries=[]))
-    pairs = suited_pairs("upside_down_on_top")
-    assert (reference.removeprefix("builtin:"), obj.removeprefix("builtin:")) in pairs
-    assert {reference, obj}.isdisjoint({"builtin:shoe_box", "builtin:cup"})
-    assert (without[0].removeprefix("builtin:"), without[1].removeprefix("builtin:")) not in pairs
