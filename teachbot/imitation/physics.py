@@ -189,8 +189,6 @@ def _centre_of_mass(model: ObjectModel) -> np.ndarray:
     return centre
 
 
-
-
 def support_points(
     reference_model: ObjectModel,
     object_model: ObjectModel,
