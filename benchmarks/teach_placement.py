@@ -32,7 +32,7 @@ def run(db: Path, out: Path, seed: int = 0) -> None:
     from teachbot.cli.teach import open_store_with_progress
     from teachbot.datasets import classify_relation
     from teachbot.imitation import SearchOptions
-    from teachbot.tui.backend import TeachBackend
+    from teachbot.tui.backend import TeachBackend, stored_demo_sets
 
     searches = {"teach": SearchOptions.placement(), "paper-search": SearchOptions.paper()}
     rows = []
@@ -47,7 +47,9 @@ def run(db: Path, out: Path, seed: int = 0) -> None:
             shutil.copy(db, copy)
         store = open_store_with_progress(copy)
         try:
-            backend = TeachBackend(store)
+            # The demo sets of the database's own dataset seed (asked for with another
+            # seed, the store would replace them by that seed's).
+            backend = TeachBackend(store, demo_sets=lambda: stored_demo_sets(store, seed))
             for demo_set in backend.demo_sets():
                 for name, options in searches.items():
                     session = backend.start_session(

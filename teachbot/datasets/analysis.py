@@ -109,6 +109,17 @@ def model_info(model: ObjectModel) -> ModelInfo:
     return info
 
 
+def posed_info(model: ObjectModel, rotation: np.ndarray) -> ModelInfo:
+    """The info of a model after a rotation (a reference that lies or leans in its scene).
+
+    Not cached: the rotated model is analysed afresh (rays), a few tens of milliseconds.
+    """
+    import trimesh
+
+    mesh = trimesh.Trimesh(model.mesh.vertices @ rotation.T, model.mesh.faces, process=False)
+    return _analyse(ObjectModel(name=model.name, mesh=mesh, points=model.points @ rotation.T))
+
+
 def _scaled(info: ModelInfo, model: ObjectModel, scale: tuple[float, float, float]) -> ModelInfo:
     """The info of ``model``, the model of ``info`` scaled by ``scale`` about its origin."""
     s = np.asarray(scale, dtype=float)

@@ -13,7 +13,7 @@ from functools import cached_property
 import numpy as np
 
 from teachbot.datasets import polygons
-from teachbot.datasets.analysis import ModelInfo, model_info
+from teachbot.datasets.analysis import ModelInfo, model_info, posed_info
 from teachbot.datasets.placement import ContactSearch, tilt_of
 from teachbot.geometry import ObjectModel, yaw_rotation
 
@@ -199,15 +199,13 @@ def covers_opening(facts: PlacementFacts, margin: float = 0.003) -> bool:
     )
 
 
-def _upright_view(model: ObjectModel, rotation: np.ndarray) -> ModelInfo:
-    """A model's info after a tilt (for scenes whose reference is not gravity-aligned)."""
-    import trimesh
-
-    from teachbot.datasets.analysis import _analyse
-
-    mesh = trimesh.Trimesh(model.mesh.vertices @ rotation.T, model.mesh.faces, process=False)
-    tilted = ObjectModel(name=model.name, mesh=mesh, points=model.points @ rotation.T)
-    return _analyse(tilted)
+def scene_reference_tilt(scene) -> tuple[np.ndarray, float]:
+    """The reference's own rotation in its gravity-aligned frame (a pure tilt, usually none)
+    and its angle in degrees."""
+    frame = yaw_rotation(scene.reference.pose.yaw())
+    reference_tilt = frame.T @ scene.reference.pose.rotation_matrix
+    tilt = np.degrees(np.arccos(np.clip((np.trace(reference_tilt) - 1) / 2, -1.0, 1.0)))
+    return reference_tilt, float(tilt)
 
 
 def classify_relation(scene) -> str | None:
@@ -224,10 +222,7 @@ def classify_relation(scene) -> str | None:
     """
     reference_model = scene.reference_model()
     object_model = scene.object_model()
-    # The reference's own rotation in its gravity-aligned frame: a pure tilt, usually none.
-    frame = yaw_rotation(scene.reference.pose.yaw())
-    reference_tilt = frame.T @ scene.reference.pose.rotation_matrix
-    tilt = np.degrees(np.arccos(np.clip((np.trace(reference_tilt) - 1) / 2, -1.0, 1.0)))
+    reference_tilt, tilt = scene_reference_tilt(scene)
     if tilt <= SMALL_REFERENCE_TILT:
         # A few degrees (perception noise in recorded data): judge in the reference's own
         # frame, where its top and cavity are where the model has them.
@@ -236,7 +231,7 @@ def classify_relation(scene) -> str | None:
         search = ContactSearch(reference_model, object_model)
     else:
         relative = scene.relative_pose()
-        ref_info = _upright_view(reference_model, reference_tilt)
+        ref_info = posed_info(reference_model, reference_tilt)
         search = ContactSearch(ref_info.model, object_model)
     facts = placement_facts(
         ref_info, model_info(object_model), relative.rotation_matrix, relative.translation, search

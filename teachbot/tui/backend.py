@@ -34,11 +34,12 @@ from teachbot.tui.records import (
 EPS_THRESHOLD = EPS_STAR_PERCENT / 100  # shown to the teacher; the rule is teaching.keeps_prior
 
 
-def stored_demo_sets(store: Any) -> list[DemoSet]:
+def stored_demo_sets(store: Any, seed: int = 0) -> list[DemoSet]:
     """The built-in demo sets of the held-out relations, kept in the database.
 
     Read from the database (`teachbot.store.demo_sets`); made from the synthetic dataset
     and stored there the first time a database has none (slow: call it from a worker).
+    ``seed``: the dataset seed the database was built from (another seed's sets replace them).
     """
     from teachbot.store.demo_sets import builtin_demo_sets
 
@@ -48,7 +49,7 @@ def stored_demo_sets(store: Any) -> list[DemoSet]:
             item.relation,
             list(item.scenes),
         )
-        for item in builtin_demo_sets(store)
+        for item in builtin_demo_sets(store, seed=seed)
     ]
 
 
@@ -283,38 +284,20 @@ class TeachBackend:
         return list(HOUSEHOLD_OBJECTS)
 
     def default_new_objects(self, session: TeachingSession) -> tuple[str, str]:
-        """Two library objects to offer first: new ones, of the kinds the first demo used.
+        """Two library objects to offer first: new ones, shaped like a demo's two.
 
-        A demo of a can in a cup suggests another can and another cup; objects that any of
-        the session's scenes (demos and neighbours) show are passed over while others of
-        their kind are left.
+        A bottle lying on a book suggests another long object on another flat one
+        (`teachbot.datasets.resemblance`); the demos' families are never offered, and
+        families the session's neighbours showed only when they resemble the demos' objects
+        clearly better.
         """
-        from teachbot.datasets.objects import model_family, object_kind
+        from teachbot.datasets.objects import model_family
+        from teachbot.datasets.resemblance import suggest_new_pair
 
-        specs = [f"builtin:{name}" for name in self.object_names()]
-        demos = session.demos
-        # New to the session: of no family in any of its scenes, demos or neighbours asked
-        # about (a scene's objects are instances of families: builtin:cup@0.9x0.9x1.1).
-        scenes = [*demos, *(q.scene for q in session.queries)]
-        used = {model_family(s.reference.model) for s in scenes} | {
-            model_family(s.object.model) for s in scenes
+        shown = {model_family(q.scene.reference.model) for q in session.queries} | {
+            model_family(q.scene.object.model) for q in session.queries
         }
-
-        def pick(model: str, taken: set[str]) -> str:
-            kind = object_kind(model)
-            fresh = [s for s in specs if model_family(s) not in used | taken]
-            for candidates in (
-                [s for s in fresh if object_kind(s) == kind],
-                fresh,
-                [s for s in specs if model_family(s) not in taken],
-            ):
-                if candidates:
-                    return candidates[0]
-            return specs[0]
-
-        reference = pick(demos[0].reference.model if demos else "", set())
-        obj = pick(demos[0].object.model if demos else "", {model_family(reference)})
-        return reference, obj
+        return suggest_new_pair(session.demos, self.object_names(), shown)
 
     def unscored_result_line(self, session: TeachingSession) -> str | None:
         """The session's latest placement if it is still to be scored (after a resume)."""

@@ -129,9 +129,10 @@ def test_demos_of_different_relations_are_warned_about(make_app, db_path):
         assert backend.demo_warning(on_top[:2]) is None
 
 
-def test_new_objects_are_in_none_of_the_sessions_scenes(make_app, db_path, monkeypatch):
+def test_new_objects_are_of_no_demos_family(make_app, db_path, monkeypatch):
     from tui_scenes import OBJECTS, REFERENCES, demo_sets
 
+    from teachbot.datasets.objects import model_family
     from teachbot.store import Store
     from teachbot.teaching import TeachingSession
     from teachbot.tui.backend import TeachBackend
@@ -140,12 +141,12 @@ def test_new_objects_are_in_none_of_the_sessions_scenes(make_app, db_path, monke
         backend = TeachBackend(store, demo_sets=demo_sets)
         monkeypatch.setattr(backend, "object_names", lambda: [*REFERENCES, *OBJECTS])
         session = TeachingSession.start(store, "high above", "ada", demo_sets()[0].scenes, 3)
-        scenes = [*session.demos, *(q.scene for q in session.queries)]
-        used = {s.reference.model for s in scenes} | {s.object.model for s in scenes}
+        demos = {model_family(s.reference.model) for s in session.demos} | {
+            model_family(s.object.model) for s in session.demos
+        }
         reference, obj = backend.default_new_objects(session)
-        free = {f"builtin:{n}" for n in (*REFERENCES, *OBJECTS)} - used
-        assert reference != obj
-        assert {reference, obj} & used == {reference, obj} - free  # new ones whenever any is
+    assert reference != obj
+    assert not {model_family(reference), model_family(obj)} & demos
 
 
 @run_async
@@ -173,24 +174,77 @@ async def test_nothing_is_cut_at_80x24(make_app):
         assert_nothing_cut(app.screen)
 
 
-def test_new_objects_are_of_families_no_scene_of_the_session_shows(db_path, monkeypatch):
-    """A demo of an instance (``builtin:mug@…``) rules out the whole family, not one spec."""
+def _bare_scene(reference: str, obj: str, reference_rotation=(1.0, 0.0, 0.0, 0.0)):
+    import numpy as np
+
+    from teachbot.geometry import Pose
+    from teachbot.scene import Placement, Scene
+
+    return Scene(
+        name="demo",
+        reference=Placement(reference, Pose(np.zeros(3), np.array(reference_rotation))),
+        object=Placement(obj, Pose(np.array([0.0, 0.0, 0.1]), np.array([1.0, 0, 0, 0]))),
+    )
+
+
+def _suggest(backend, monkeypatch, names, demos, neighbours=()):
     from types import SimpleNamespace
+
+    monkeypatch.setattr(backend, "object_names", lambda: names)
+    queries = [SimpleNamespace(scene=scene) for scene in neighbours]
+    return backend.default_new_objects(SimpleNamespace(demos=demos, queries=queries))
+
+
+def test_new_objects_resemble_the_demos_objects_not_only_their_kinds(db_path, monkeypatch):
+    """A bottle on a book: a lid with a flat top and another bottle, not the pot lid whose
+    only top face is its knob, nor the marker; a demo's instance rules out its family."""
+    from teachbot.store import Store
+    from teachbot.tui.backend import TeachBackend
+
+    names = ["book", "pot_lid", "plate", "small_box_lid", "marker", "cleaner_bottle", "oil_bottle"]
+    demo = _bare_scene("builtin:book@1.116x1.252x1.162", "builtin:cleaner_bottle@1.1x1.1x0.9")
+    with Store.open(db_path, create=False) as store:
+        backend = TeachBackend(store, demo_sets=lambda: [])
+        assert _suggest(backend, monkeypatch, names, [demo]) == (
+            "builtin:small_box_lid",
+            "builtin:oil_bottle",
+        )
+
+
+def test_new_objects_follow_a_lying_reference_as_it_lies(db_path, monkeypatch):
+    """A milk carton lying on its side offers a long box lying flat, not a tall one."""
+    import numpy as np
 
     from teachbot.store import Store
     from teachbot.tui.backend import TeachBackend
 
-    def scene(reference: str, obj: str) -> SimpleNamespace:
-        return SimpleNamespace(
-            reference=SimpleNamespace(model=reference), object=SimpleNamespace(model=obj)
-        )
-
-    demo = scene("builtin:cereal_box@1.100x0.900x1.050", "builtin:mug@0.938x0.902x0.829")
-    neighbour = scene("builtin:tea_box@1.057x0.797x0.661", "builtin:cup@1.000x1.000x0.900")
-    session = SimpleNamespace(demos=[demo], queries=[SimpleNamespace(scene=neighbour)])
+    names = ["milk_carton", "juice_carton", "cereal_box", "cracker_box", "cup", "mug"]
+    s = np.sqrt(0.5)
     with Store.open(db_path, create=False) as store:
         backend = TeachBackend(store, demo_sets=lambda: [])
-        names = ["cereal_box", "plate", "mug", "tea_box", "cup", "shoe_box", "glass"]
-        monkeypatch.setattr(backend, "object_names", lambda: names)
-        reference, obj = backend.default_new_objects(session)
-    assert (reference, obj) == ("builtin:shoe_box", "builtin:glass")  # same kinds, new families
+        standing = _bare_scene("builtin:milk_carton", "builtin:cup")
+        lying = _bare_scene("builtin:milk_carton", "builtin:cup", (s, s, 0.0, 0.0))
+        assert _suggest(backend, monkeypatch, names, [standing])[0] == "builtin:juice_carton"
+        assert _suggest(backend, monkeypatch, names, [lying])[0] == "builtin:cracker_box"
+
+
+def test_neighbours_objects_are_offered_only_when_they_resemble_clearly_better(
+    db_path, monkeypatch
+):
+    from teachbot.store import Store
+    from teachbot.tui.backend import TeachBackend
+
+    demo = _bare_scene("builtin:cereal_box@1.100x0.900x1.050", "builtin:mug@0.938x0.902x0.829")
+    neighbour = _bare_scene("builtin:juice_carton", "builtin:cup")
+    names = ["cereal_box", "mug", "juice_carton", "cup", "glass", "plate"]
+    with Store.open(db_path, create=False) as store:
+        backend = TeachBackend(store, demo_sets=lambda: [])
+        assert _suggest(backend, monkeypatch, names, [demo]) == (
+            "builtin:juice_carton",
+            "builtin:cup",
+        )
+        # cup and glass resemble the mug about as well: the one the teacher has not seen wins
+        assert _suggest(backend, monkeypatch, names, [demo], [neighbour]) == (
+            "builtin:juice_carton",
+            "builtin:glass",
+        )

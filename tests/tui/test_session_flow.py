@@ -244,8 +244,10 @@ async def test_loading_demo_files_typed_on_the_start_screen(make_app, tmp_path, 
 async def test_cancelling_a_placement(make_app):
     from teachbot.imitation import Grid
 
-    # A larger grid in small slabs, so that esc arrives while the search runs.
-    search = SearchOptions(grid=Grid(step=0.01), rotations=2, workers=1, chunk=64)
+    # A fine grid of many rotations in small slabs (about 600,000 poses, seconds on a fast
+    # machine), so that esc arrives while the search runs.
+    rotations = 16
+    search = SearchOptions(grid=Grid(step=0.01), rotations=rotations, workers=1, chunk=64)
     app = make_app(search_options=search)
     async with app.run_test(size=(80, 24)) as pilot:
         await start_first_demo_set(pilot)
@@ -256,7 +258,7 @@ async def test_cancelling_a_placement(make_app):
         await settle(pilot)
         result = app.screen.result
         assert result.search.cancelled
-        assert result.search.evaluated < 2 * 41 * 41 * 21
+        assert result.search.evaluated < rotations * result.search.grid.count
         status = text_of(app.screen, "#placement-status")
         assert "cancelled" in status.lower()
 
