@@ -153,8 +153,15 @@ class Pose:
         return Pose.from_rotation_matrix(rot_t, -rot_t @ self.translation)
 
     def yaw(self) -> float:
-        """Heading about gravity (rad): the first angle of the intrinsic z-y-x decomposition."""
-        return float(self.scipy_rotation.as_euler("ZYX")[0])
+        """Heading about gravity (rad): the first angle of the intrinsic z-y-x decomposition.
+
+        For a pose tilted by exactly 90° (a box lying on its side) the decomposition is
+        degenerate; scipy then sets the third angle to zero, which fixes the heading, and
+        warns. That heading is as good as any, so the warning is not passed on.
+        """
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="Gimbal lock", category=UserWarning)
+            return float(self.scipy_rotation.as_euler("ZYX")[0])
 
     def to_json(self) -> dict[str, list[float]]:
         return {"translation": self.translation.tolist(), "rotation": self.rotation.tolist()}

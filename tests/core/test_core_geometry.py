@@ -175,6 +175,19 @@ def test_yaw_reads_the_heading_about_gravity():
     np.testing.assert_allclose(pose.rotation_matrix @ [0, 0, 1], [0, 0, 1], atol=1e-12)
 
 
+def test_yaw_of_a_pose_lying_at_exactly_90_degrees_is_scipys_without_a_warning():
+    import warnings
+
+    lying = Rotation.from_euler("ZYX", [0.7, np.pi / 2, 0.0])
+    pose = Pose.from_rotation_matrix(lying.as_matrix(), [0, 0, 0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        yaw = pose.yaw()
+    with pytest.warns(UserWarning, match="Gimbal lock"):
+        expected = pose.scipy_rotation.as_euler("ZYX")[0]
+    assert yaw == expected
+
+
 # --------------------------------------------------------------------------- collisions
 
 
