@@ -229,3 +229,24 @@ def test_scenes_are_kept_exactly():
     text = json.dumps([tilted.to_json()])
     parsed = demo_sets.parse_row("upside down on top", text, "demo set 1")
     assert [s.to_json() for s in parsed.scenes] == [tilted.to_json()]
+
+
+def test_the_app_reads_the_sets_of_its_databases_own_dataset_seed(db_location, monkeypatch):
+    """A database built from another dataset seed keeps that seed's sets (the placement
+    benchmark's ``--seed``), not seed 0's."""
+    from teachbot.tui.backend import stored_demo_sets
+
+    make_store(db_location, [0.0, 1.0], ["a", "b"])[0].close()
+    seeds = []
+
+    def generate(per_relation: int = 3, seed: int = 0):
+        seeds.append(seed)
+        return DEMOS
+
+    monkeypatch.setattr(demo_sets, "generate", generate)
+    with Store.open(db_location, create=False) as store:
+        assert [s.relation for s in stored_demo_sets(store, seed=3)] == ["lying on top", "next to"]
+        stored_demo_sets(store, seed=3)  # read, not made again
+        keys = {r[0] for r in store.query("SELECT fingerprint FROM demo_sets")}
+    assert seeds == [3]
+    assert keys == {demo_sets.fingerprint(seed=3)}
