@@ -308,6 +308,24 @@ class ObjectModel:
         points = np.asarray(points, dtype=float)
         return cls(name=name, mesh=hull_mesh(points, name), points=points)
 
+    def resting_turned(self, rotation: np.ndarray) -> ObjectModel:
+        """This model turned by ``rotation`` about its origin and moved along z until its
+        lowest point is on the table (z = 0): a reference as it lies or leans in a scene,
+        seen in its gravity-aligned frame, for searches and checks that stand the
+        reference at the origin.
+
+        Parameters
+        ----------
+        rotation : (3, 3) ndarray
+            A rotation matrix (the reference's tilt; its heading about gravity is the
+            frame's).
+        """
+        rotation = np.asarray(rotation, dtype=float)
+        vertices = self.mesh.vertices @ rotation.T
+        lift = np.array([0.0, 0.0, -float(vertices[:, 2].min())])
+        mesh = trimesh.Trimesh(vertices + lift, self.mesh.faces, process=False)
+        return ObjectModel(name=self.name, mesh=mesh, points=self.points @ rotation.T + lift)
+
     def downsampled(self, leaf: float = DEFAULT_LEAF) -> np.ndarray:
         """Voxel-downsampled surface points for the descriptor (cached per leaf size).
 

@@ -36,7 +36,8 @@ from teachbot.errors import InputError
     type=click.Choice(["left-out", "reserved"]),
     default="left-out",
     show_default=True,
-    help="Place the objects of a left-out scene of the relation, or its reserved pair.",
+    help="Place the objects of a left-out scene of the relation (its reference lying or"
+    " leaning as there), or its reserved pair (upright).",
 )
 @click.option(
     "--search",
@@ -70,11 +71,11 @@ def interactive(
 
     For each held-out relation and order: three demos, and a teaching session per metric
     (the oracle answers the neighbour queries; the session keeps the prior or learns a local
-    metric); each metric places the objects of a left-out scene of the relation (one search,
-    ranked by every metric), scored good 1 / half 0.5 / wrong 0 by the dataset's relation
-    check (half: the relation holds but the object is not at rest or not tilted like the
-    demos).  Prints the mean, standard error and count per metric beside the paper's Table
-    II (people's scores).
+    metric); each metric places the objects of a left-out scene of the relation, its
+    reference lying or leaning as in that scene (one search, ranked by every metric),
+    scored good 1 / half 0.5 / wrong 0 by the dataset's relation check (half: the relation
+    holds but the object is not at rest or not tilted like the demos).  Prints the mean,
+    standard error and count per metric beside the paper's Table II (people's scores).
 
     \b
     Example:

@@ -8,7 +8,8 @@ teacher scores each metric's result 1 / 0.5 / 0, blind and in random order.
 
 Here, for each held-out relation and each random order: ``demos`` of the relation's
 held-out scenes are the demos, the next scene of the order is the left-out scene whose two
-objects are placed (``objects="reserved"``: the relation's reserved pair,
+objects are placed, its reference lying or leaning as it does there
+(``objects="reserved"``: the relation's reserved pair, upright,
 `generalize.choose_new_objects`, instead).  Every metric has its own session on its own
 database (the base scenes and a prior of that kind fitted on them), the oracle answering
 (yes when the neighbour shows the relation), so the session decides per metric.  The
@@ -179,6 +180,7 @@ class InteractiveResult:
     relations: list[str]
     placements: list[Placement] = field(default_factory=list)
     objects: dict[str, list[tuple[str, str]]] = field(default_factory=dict)
+    reference_tilts: dict[str, list[float]] = field(default_factory=dict)  # ° from upright
     seconds: float = 0.0
     timings: dict[str, float] = field(default_factory=dict)
 
@@ -233,6 +235,7 @@ class InteractiveResult:
                 for relation in self.relations
             },
             "new_objects": self.objects,
+            "reference_tilts": self.reference_tilts,
             "placements": [
                 {
                     "relation": p.relation,
@@ -294,6 +297,15 @@ def _templates(
     return templates
 
 
+def _reference_tilt(scene) -> np.ndarray | None:
+    """The reference's tilt in ``scene`` (3 × 3), or None when it stands (within
+    `teachbot.datasets.relations.SMALL_REFERENCE_TILT`, as the relation checks judge)."""
+    from teachbot.datasets.relations import SMALL_REFERENCE_TILT, scene_reference_tilt
+
+    rotation, degrees = scene_reference_tilt(scene)
+    return None if degrees <= SMALL_REFERENCE_TILT else rotation
+
+
 def _jobs(
     dataset, X: np.ndarray, options: InteractiveOptions, relations: list[str], workdir, templates
 ) -> list[Job]:
@@ -319,6 +331,9 @@ def _jobs(
             chosen = rng.permutation(len(index))
             demos, left_out = chosen[: options.demos], scenes[chosen[options.demos]]
             reference, obj = reserved or (left_out.reference.model, left_out.object.model)
+            # The left-out scene's reference lies or leans as it does there (one scene in
+            # four): upright, a lying milk carton's gabled top could hold nothing.
+            tilt = None if reserved else _reference_tilt(left_out)
             jobs.append(
                 Job(
                     relation=relation,
@@ -327,6 +342,7 @@ def _jobs(
                     demo_X=X[index[demos]],
                     reference=reference,
                     object=obj,
+                    reference_tilt=tilt,
                     methods=tuple(options.methods),
                     templates=templates,
                     workdir=workdir,
@@ -353,6 +369,7 @@ def run_interactive(
     stages.
     """
     from teachbot.datasets import HELD_OUT_RELATIONS
+    from teachbot.geometry import tilt_degrees
 
     started = time.perf_counter()
     say = timed_messages(message, started)
@@ -366,6 +383,11 @@ def run_interactive(
         jobs = _jobs(dataset, X, options, relations, workdir, templates)
         for job in jobs:
             result.objects.setdefault(job.relation, []).append((job.reference, job.object))
+            result.reference_tilts.setdefault(job.relation, []).append(
+                0.0
+                if job.reference_tilt is None
+                else round(float(tilt_degrees(job.reference_tilt)), 1)
+            )
         say(f"{len(jobs)} (relation, order) jobs on {options.workers} processes")
         outcomes = _run_jobs(jobs, options.workers, progress)
     for outcome in sorted(outcomes, key=lambda o: (relations.index(o.relation), o.order)):

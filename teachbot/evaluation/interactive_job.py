@@ -35,6 +35,7 @@ class Job:
     demo_X: np.ndarray
     reference: str  # model specs of the new objects
     object: str
+    reference_tilt: np.ndarray | None  # (3, 3): the reference lies or leans as in its scene
     methods: tuple[str, ...]
     templates: dict[str, Path]
     workdir: Path
@@ -123,6 +124,8 @@ def run_job(job: Job) -> Outcome:
     timings = outcome.timings
     began = time.perf_counter()
     reference, obj = load_model(job.reference), load_model(job.object)
+    if job.reference_tilt is not None:
+        reference = reference.resting_turned(job.reference_tilt)
     tilts = [scene.object_tilt() for scene in job.demos]
     contacts = [scene_contact(scene) for scene in job.demos] if job.search.match_contact else None
     search = SharedSearch(

@@ -167,6 +167,8 @@ class TeachApp(App[None]):
         """Make ``session`` the current one and show the screen for its state."""
         self.session = session
         self.show_stage()
+        # While the teacher answers: the shapes the placement screen's suggestion compares.
+        self.run_blocking(self.backend.prepare_new_objects, name="library-shapes", group="warm")
 
     def show_stage(self) -> None:
         """Switch to the screen that matches the current session's state."""

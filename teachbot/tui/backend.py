@@ -299,6 +299,13 @@ class TeachBackend:
         }
         return suggest_new_pair(session.demos, self.object_names(), shown)
 
+    def prepare_new_objects(self) -> None:
+        """Analyse the library's shapes now (about a second, once per process), so that
+        `default_new_objects` answers at once when the placement screen opens."""
+        from teachbot.datasets.resemblance import library_candidates
+
+        library_candidates(self.object_names())
+
     def unscored_result_line(self, session: TeachingSession) -> str | None:
         """The session's latest placement if it is still to be scored (after a resume)."""
         stored = self.unscored_result(session)

@@ -56,15 +56,46 @@ def test_run_interactive_reports_table_ii(setup):
     # No base scene shows a held-out relation: the oracle says no to every neighbour, so
     # each session learns a local metric (ε_NN = 0 < 77 %).
     assert all(p.eps_nn == 0.0 and not p.prior_kept for p in result.placements)
-    # Each order places the objects of a scene left out of its demos.
+    # Each order places the objects of a scene left out of its demos, its reference as there.
     objects = payload["new_objects"]["lying_on_top"]
     assert len(objects) == 2 and all(r.startswith("builtin:") for pair in objects for r in pair)
+    tilts = payload["reference_tilts"]["lying_on_top"]
+    assert len(tilts) == 2 and all(0.0 <= t <= 180.0 for t in tilts)
     # The score is the judge's verdict on the pose the metric chose.
     for p in result.placements:
         assert (p.score > 0) == (p.shown == "lying_on_top")
     assert [(p["method"], p["score"]) for p in payload["placements"]] == [
         (p.method, p.score) for p in result.placements
     ]
+
+
+def test_a_left_out_reference_is_placed_on_as_it_lies_in_its_scene():
+    """Upright, a lying milk carton's gabled top can hold nothing lying on top; turned as in
+    its scene and resting on the table, the scene's own pose of the object shows the relation."""
+    from teachbot.datasets import classify_pose, default_dataset
+    from teachbot.evaluation.interactive import _reference_tilt
+    from teachbot.geometry import Pose
+
+    dataset = default_dataset(0)
+    lying = [
+        s
+        for s, held in zip(dataset.scenes, dataset.held_out, strict=True)
+        if held and s.relation == "lying_on_top" and _reference_tilt(s) is not None
+    ]
+    assert lying
+    for scene in lying[:3]:
+        upright, obj = scene.reference_model(), scene.object_model()
+        turned = upright.resting_turned(_reference_tilt(scene))
+        assert turned.mesh.vertices[:, 2].min() == pytest.approx(0.0, abs=1e-12)
+        # The reference rests on the table in its scene: its origin is as high as the lift.
+        lift = turned.points[:, 2].min() - (upright.points @ _reference_tilt(scene).T)[:, 2].min()
+        assert lift == pytest.approx(scene.reference.pose.translation[2], abs=0.005)
+        relative = scene.relative_pose()
+        placed = Pose(relative.translation + np.array([0.0, 0.0, lift]), relative.rotation)
+        assert classify_pose(turned, obj, placed) == "lying_on_top"
+        assert classify_pose(upright, obj, relative) != "lying_on_top"
+    standing = next(s for s in dataset.scenes if _reference_tilt(s) is None)
+    assert standing.reference.pose.translation[2] == pytest.approx(0.0, abs=0.005)
 
 
 def test_shared_search_ranks_like_search_pose(setup):
