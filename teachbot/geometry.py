@@ -155,9 +155,8 @@ class Pose:
     def yaw(self) -> float:
         """Heading about gravity (rad): the first angle of the intrinsic z-y-x decomposition.
 
-        For a pose tilted by exactly 90° (a box lying on its side) the decomposition is
-        degenerate; scipy then sets the third angle to zero, which fixes the heading, and
-        warns. That heading is as good as any, so the warning is not passed on.
+        Tilted by exactly 90° (a box on its side) the decomposition is degenerate: scipy
+        sets the third angle to zero, which fixes the heading, and warns; not passed on.
         """
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="Gimbal lock", category=UserWarning)
@@ -309,16 +308,9 @@ class ObjectModel:
         return cls(name=name, mesh=hull_mesh(points, name), points=points)
 
     def resting_turned(self, rotation: np.ndarray) -> ObjectModel:
-        """This model turned by ``rotation`` about its origin and moved along z until its
-        lowest point is on the table (z = 0): a reference as it lies or leans in a scene,
-        seen in its gravity-aligned frame, for searches and checks that stand the
-        reference at the origin.
-
-        Parameters
-        ----------
-        rotation : (3, 3) ndarray
-            A rotation matrix (the reference's tilt; its heading about gravity is the
-            frame's).
+        """This model turned by the (3, 3) ``rotation`` about its origin, then moved along z
+        until its lowest point is on the table (z = 0): a reference as it lies or leans in a
+        scene (``rotation``: its tilt), for searches and checks that stand it at the origin.
         """
         rotation = np.asarray(rotation, dtype=float)
         vertices = self.mesh.vertices @ rotation.T
