@@ -310,12 +310,16 @@ def _jobs(
     dataset, X: np.ndarray, options: InteractiveOptions, relations: list[str], workdir, templates
 ) -> list[Job]:
     """One job per (relation, order): the order's demos and the objects to place."""
+    from teachbot.datasets import HELD_OUT_RELATIONS
     from teachbot.evaluation.generalize import choose_new_objects
 
     search = options.search_options()
     resting = options.search == "resting"
     jobs = []
-    for r, relation in enumerate(relations):
+    for relation in relations:
+        # Seeded by the relation's place among all held-out ones: a run of some relations
+        # gives them the orders the full run gives them.
+        r = HELD_OUT_RELATIONS.index(relation)
         index = np.asarray(_held_out_scenes(dataset, relation))
         if len(index) <= options.demos:
             raise InputError(

@@ -236,3 +236,22 @@ def test_feedback_variants_and_gain():
     assert base_kind("lmnn+feedback") == "lmnn"
     payload = {"metrics": {"lmnn": {"map": [0.5, 0.6]}, "lmnn+feedback": {"map": [0.5, 0.7]}}}
     assert feedback_gain(payload) == {"lmnn": [0.0, 0.1]}
+
+
+def test_a_run_of_some_relations_gives_them_the_full_runs_orders(tmp_path):
+    from teachbot.datasets import HELD_OUT_RELATIONS, default_dataset
+    from teachbot.evaluation.interactive import _jobs
+
+    dataset = default_dataset(0)
+    X = np.zeros((len(dataset.scenes), 1))
+
+    def orders(relations):
+        options = InteractiveOptions(orders=3, relations=tuple(relations))
+        return {
+            (job.relation, job.order): ([s.name for s in job.demos], job.reference, job.object)
+            for job in _jobs(dataset, X, options, list(relations), tmp_path, {})
+        }
+
+    full = orders(HELD_OUT_RELATIONS)
+    some = orders(HELD_OUT_RELATIONS[3:1:-1])  # two of them, in another order
+    assert some and all(full[key] == value for key, value in some.items())
