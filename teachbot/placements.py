@@ -12,8 +12,9 @@ the session's demos with the teacher's source:
 * half (0.5) → the scene is stored without labels and without a relation.
 
 `weigh_placements` gives these labels `PLACEMENT_WEIGHT` times the weight of a dataset
-label in a fit (the generalization experiment's retrain uses it; `teachbot retrain` does
-not yet): a handful of them must move a map fitted on hundreds of scenes.
+label in a fit (`teachbot retrain` and the generalization experiment's retrain use it; a
+session's local metric, fitted on D*'s few dozen scenes, weighs them 1): a handful of them
+must move a map fitted on hundreds of scenes.
 
 Scoring again replaces the previous labels.  Like the demos, the scene joins the database D
 when its session is finished (`Store.scene_ids`), so `teachbot retrain` learns from its
