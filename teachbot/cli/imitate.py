@@ -317,7 +317,7 @@ def imitate(
     demos = [load_scene(path) for path in demo_paths]
     tilts = [scene.object_tilt() for scene in demos] if options.match_tilt else None
     contacts = [scene_contact(scene) for scene in demos] if options.match_contact else None
-    options.estimate(reference_model, object_model, tilts).check()
+    options.estimate(reference_model, object_model, tilts, contacts).check()
     preset_obj = get_preset(options.preset)
     descriptors = np.stack([scene.descriptor(preset_obj, leaf) for scene in demos])
     metric, origin = resolve_metric(metric_name, db_path, preset_obj, leaf, seed)

@@ -135,7 +135,7 @@ class SharedSearch:
         self.reference_model, self.object_model = reference_model, object_model
         self.options = options
         self.preset = get_preset(options.preset)
-        self.grid = options.search_grid(reference_model, object_model)
+        self.grid = options.search_grid(reference_model, object_model, demo_contacts)
         rotations, tilts_of_pass, tilts = options.rotation_sets(demo_tilts)
         self.demo_tilts = tilts
         self.demo_contacts = (

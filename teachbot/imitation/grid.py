@@ -16,6 +16,8 @@ MAX_GRID_GROWTH = 3
 # `Grid.with_top_level`: the object this far (m) above the reference's top (touching
 # counts as a collision).
 TOP_CLEARANCE = 0.002
+# `grid_for`'s ``gap`` is at most this (m): a demo's object 2 m away asks for no 4 m grid.
+MAX_GAP = 0.5
 
 
 @dataclass(frozen=True)
@@ -149,20 +151,26 @@ DEFAULT_GRID = Grid()
 
 
 def grid_for(
-    reference_model: ObjectModel, object_model: ObjectModel, base: Grid = DEFAULT_GRID
+    reference_model: ObjectModel,
+    object_model: ObjectModel,
+    base: Grid = DEFAULT_GRID,
+    gap: float = 0.0,
 ) -> Grid:
     """The search grid for two objects: ``base``, grown when the objects need more room.
 
     The object may sit anywhere within its own largest extent of the reference's bounding
-    box (beside it, on top of it): each bound of ``base`` is pushed out to cover that.  The
-    step stays ``base.step`` unless the grown grid holds more than `MAX_GRID_GROWTH` times
+    box (beside it, on top of it), and, beside it, ``gap`` (m, the demos' farthest, at most
+    `MAX_GAP`) away from it: each bound of ``base`` is pushed out to cover that.  The step
+    stays ``base.step`` unless the grown grid holds more than `MAX_GRID_GROWTH` times
     ``base``'s translations; then it grows just enough to stay within that.
     """
     bounds = reference_model.bounds
-    reach = float(np.max(object_model.extents))
+    extent = float(np.max(object_model.extents))
+    # The object's centre is half its extent beyond the gap; horizontally only.
+    reach = max(extent, min(max(float(gap), 0.0), MAX_GAP) + extent / 2)
     x = (min(base.x[0], bounds[0, 0] - reach), max(base.x[1], bounds[1, 0] + reach))
     y = (min(base.y[0], bounds[0, 1] - reach), max(base.y[1], bounds[1, 1] + reach))
-    z = (base.z[0], max(base.z[1], bounds[1, 2] + reach))
+    z = (base.z[0], max(base.z[1], bounds[1, 2] + extent))
     grown = Grid(x=x, y=y, z=z, step=base.step)
     limit = MAX_GRID_GROWTH * base.count
     count = grown.count

@@ -18,6 +18,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from numbers import Integral, Real
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -39,6 +40,9 @@ from teachbot.imitation.rotations import (
     search_rotations,
     tilted_rotation_sets,
 )
+
+if TYPE_CHECKING:
+    from teachbot.imitation.contact import Contact
 
 # Translations per descriptor call: small enough for prompt progress and cancel, large
 # enough that the kernel's per-rotation work is shared by many poses.
@@ -179,7 +183,9 @@ class SearchOptions:
         Keep only poses that touch what the demos' objects touched (the reference, the
         table, both; `teachbot.imitation.contact`), when the search is given each demo's
         contact (``demo_contacts``); without them nothing is matched.  When no pose
-        touches as a demo did, the best of the others are returned.
+        touches as a demo did, the best of the others are returned.  The default grid
+        then also reaches as far from the reference as the demos' objects stood
+        (`search_grid`).
     workers : int or None
         Threads over chunks of translations; None: 1 when the descriptor kernel
         parallelises itself (numba), else the number of cores.
@@ -253,11 +259,29 @@ class SearchOptions:
 
     # ------------------------------------------------------------------ cost
 
-    def search_grid(self, reference_model: ObjectModel, object_model: ObjectModel) -> Grid:
-        """The grid the search runs over for these two objects: ``grid`` (or `grid_for`'s)
-        with a level just above the reference's top (`Grid.with_top_level`)."""
-        grid = self.grid if self.grid is not None else grid_for(reference_model, object_model)
+    def search_grid(
+        self,
+        reference_model: ObjectModel,
+        object_model: ObjectModel,
+        demo_contacts: Sequence[Contact] | None = None,
+    ) -> Grid:
+        """The grid the search runs over for these two objects: ``grid`` (or `grid_for`'s,
+        reaching as far from the reference as the demos' objects stood with
+        ``match_contact``) with a level just above the reference's top
+        (`Grid.with_top_level`)."""
+        if self.grid is not None:
+            grid = self.grid
+        else:
+            grid = grid_for(reference_model, object_model, gap=self.demo_gap(demo_contacts))
         return grid.with_top_level(reference_model, object_model)
+
+    def demo_gap(self, demo_contacts: Sequence[Contact] | None) -> float:
+        """How far (m) from their reference the demos' objects stood, the farthest: with
+        ``match_contact`` and the demos' contacts, else 0 (the paper's grid)."""
+        if not self.match_contact or not demo_contacts:
+            return 0.0
+        gaps = [c.gap for c in demo_contacts if math.isfinite(c.gap)]
+        return max(gaps, default=0.0)
 
     def rotation_sets(
         self, demo_tilts: Sequence[float] | None = None
@@ -281,11 +305,12 @@ class SearchOptions:
         reference_model: ObjectModel,
         object_model: ObjectModel,
         demo_tilts: Sequence[float] | None = None,
+        demo_contacts: Sequence[Contact] | None = None,
     ) -> SearchEstimate:
         """What a search of ``object_model`` next to ``reference_model`` would cost: the
         poses `search_pose` describes with these options (and ``demo_tilts`` with
-        ``match_tilt``), the refinement's at most."""
-        grid = self.search_grid(reference_model, object_model)
+        ``match_tilt``, ``demo_contacts`` with ``match_contact``), the refinement's at most."""
+        grid = self.search_grid(reference_model, object_model, demo_contacts)
         rotations, upright_tilts, _ = self.rotation_sets(demo_tilts)
         translations = grid.count
         poses = len(rotations) * translations

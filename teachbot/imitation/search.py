@@ -119,7 +119,9 @@ def search_pose(
     """
     started = time.perf_counter()
     options = SearchOptions() if options is None else options
-    state = _prepare(demo_descriptors, metric, reference_model, object_model, options, demo_tilts)
+    state = _prepare(
+        demo_descriptors, metric, reference_model, object_model, options, demo_tilts, demo_contacts
+    )
     _set_demo_contacts(state, demo_contacts)
     state.progress, state.cancel, state.stage = progress, cancel, stage
     found = _passes(state)
@@ -169,6 +171,7 @@ def _prepare(
     object_model: ObjectModel,
     options: SearchOptions,
     demo_tilts: Sequence[float] | None,
+    demo_contacts: Sequence[Contact] | None = None,
 ) -> SearchState:
     """Check the inputs and the search's cost; the state the passes share."""
     preset = get_preset(options.preset)
@@ -177,8 +180,8 @@ def _prepare(
         demo_tilts = check_tilts(demo_tilts)
         if len(demo_tilts) != len(demos):
             raise InputError(f"{len(demo_tilts)} demo tilts for {len(demos)} demos")
-    options.estimate(reference_model, object_model, demo_tilts).check()
-    grid = options.search_grid(reference_model, object_model)
+    options.estimate(reference_model, object_model, demo_tilts, demo_contacts).check()
+    grid = options.search_grid(reference_model, object_model, demo_contacts)
     rotations, upright_tilts, tilts = options.rotation_sets(demo_tilts)
     tolerance = (
         grid.step * 1.01 if options.support_tolerance is None else float(options.support_tolerance)

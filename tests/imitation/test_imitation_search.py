@@ -193,6 +193,32 @@ def test_default_grid_has_the_released_code_size_and_grows_with_large_objects(bo
     assert len(grid.translations()) <= 3 * 4851
 
 
+def test_the_grid_reaches_as_far_as_the_demos_objects_stood(box, cylinder):
+    """A demo 30 cm from its reference: the placement's grid lets the object stand 30 cm
+    from the new one; the paper's grid, and demos closer than half the object, change
+    nothing; a gap is bounded."""
+    from teachbot.imitation.contact import Contact
+    from teachbot.imitation.grid import MAX_GAP
+
+    plain = grid_for(box, cylinder)
+    assert grid_for(box, cylinder, gap=0.05) == plain  # within the object's own reach
+    far = grid_for(box, cylinder, gap=0.30)
+    assert far.x[1] >= 0.10 + 0.30 + 0.06 - 1e-9 and far.y[0] <= -(0.075 + 0.30 + 0.06) + 1e-9
+    assert far.z == plain.z  # beside the reference, not above it
+    assert len(far.translations()) <= 3 * 4851  # the step grew instead
+    assert grid_for(box, cylinder, gap=9.0) == grid_for(box, cylinder, gap=MAX_GAP)
+
+    contacts = [Contact("table", 0.30), Contact("table", 0.14)]
+    placement = SearchOptions.placement()
+    assert placement.search_grid(box, cylinder, contacts).x == far.x
+    assert SearchOptions.paper().search_grid(box, cylinder, contacts).x == plain.x
+    assert placement.search_grid(box, cylinder).x == plain.x  # no demos' contacts given
+    assert (
+        placement.estimate(box, cylinder, [0.0, 0.0], contacts).poses
+        > placement.estimate(box, cylinder, [0.0, 0.0]).poses
+    )
+
+
 class _BlockMetric:
     name = "lmnn"
     block_sizes = (9, 9, 21)
