@@ -71,13 +71,11 @@ def search_pose(
 ) -> SearchResult:
     """Find poses of the object that imitate the demonstrations (paper §6.2).
 
-    The reference object is fixed at the origin with identity rotation; the object's pose
-    is searched over ``options.grid`` × ``options.rotations``.  Each pose's loss is the
-    smallest metric distance between its descriptor and any demo descriptor (paper eq. 2).
-    Poses are then taken in order of loss and kept when feasible (`is_feasible`: above the
-    table, not colliding with the reference, neither inside the other; with the support
-    and stability options settled and at rest), until ``options.top`` are found.  With
-    ``match_tilt`` only poses tilted as some demo's object are kept.
+    The reference is fixed at the origin; the object's pose is searched over the grid
+    (`SearchOptions.search_grid`) × ``options.rotations``.  A pose's loss is the smallest
+    metric distance between its descriptor and a demo's (paper eq. 2).  Poses are taken in
+    order of loss and kept when feasible (`is_feasible`; with the support and stability
+    options settled and at rest), until ``options.top`` are found.
 
     Parameters
     ----------
