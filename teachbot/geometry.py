@@ -307,16 +307,18 @@ class ObjectModel:
         points = np.asarray(points, dtype=float)
         return cls(name=name, mesh=hull_mesh(points, name), points=points)
 
+    def turned(self, rotation: np.ndarray, lift: float = 0.0) -> ObjectModel:
+        """This model turned by the (3, 3) ``rotation`` about its origin, then ``lift`` up."""
+        shift = np.array([0.0, 0.0, lift])
+        vertices = self.mesh.vertices @ np.asarray(rotation, dtype=float).T + shift
+        mesh = trimesh.Trimesh(vertices, self.mesh.faces, process=False)
+        return ObjectModel(name=self.name, mesh=mesh, points=self.points @ rotation.T + shift)
+
     def resting_turned(self, rotation: np.ndarray) -> ObjectModel:
-        """This model turned by the (3, 3) ``rotation`` about its origin, then moved along z
-        until its lowest point is on the table (z = 0): a reference as it lies or leans in a
-        scene (``rotation``: its tilt), for searches and checks that stand it at the origin.
-        """
-        rotation = np.asarray(rotation, dtype=float)
-        vertices = self.mesh.vertices @ rotation.T
-        lift = np.array([0.0, 0.0, -float(vertices[:, 2].min())])
-        mesh = trimesh.Trimesh(vertices + lift, self.mesh.faces, process=False)
-        return ObjectModel(name=self.name, mesh=mesh, points=self.points @ rotation.T + lift)
+        """`turned`, then on the table (its lowest point at z = 0): a reference as it lies or
+        leans in a scene (``rotation``: its tilt), for searches that stand it at the origin."""
+        lowest = float((self.mesh.vertices @ np.asarray(rotation, dtype=float)[2]).min())
+        return self.turned(rotation, -lowest)
 
     def downsampled(self, leaf: float = DEFAULT_LEAF) -> np.ndarray:
         """Voxel-downsampled surface points for the descriptor (cached per leaf size).

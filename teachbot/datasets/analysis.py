@@ -114,10 +114,7 @@ def posed_info(model: ObjectModel, rotation: np.ndarray) -> ModelInfo:
 
     Not cached: the rotated model is analysed afresh (rays), a few tens of milliseconds.
     """
-    import trimesh
-
-    mesh = trimesh.Trimesh(model.mesh.vertices @ rotation.T, model.mesh.faces, process=False)
-    return _analyse(ObjectModel(name=model.name, mesh=mesh, points=model.points @ rotation.T))
+    return _analyse(model.turned(rotation))
 
 
 def _scaled(info: ModelInfo, model: ObjectModel, scale: tuple[float, float, float]) -> ModelInfo:

@@ -199,13 +199,13 @@ def covers_opening(facts: PlacementFacts, margin: float = 0.003) -> bool:
     )
 
 
-def scene_reference_tilt(scene) -> tuple[np.ndarray, float]:
-    """The reference's own rotation in its gravity-aligned frame (a pure tilt, usually none)
-    and its angle in degrees."""
+def reference_tilt(scene) -> np.ndarray | None:
+    """The reference's own rotation in its gravity-aligned frame (3 × 3, a pure tilt) when it
+    lies or leans in ``scene``; None when it stands, within `SMALL_REFERENCE_TILT`."""
     frame = yaw_rotation(scene.reference.pose.yaw())
-    reference_tilt = frame.T @ scene.reference.pose.rotation_matrix
-    tilt = np.degrees(np.arccos(np.clip((np.trace(reference_tilt) - 1) / 2, -1.0, 1.0)))
-    return reference_tilt, float(tilt)
+    tilt = frame.T @ scene.reference.pose.rotation_matrix
+    degrees = np.degrees(np.arccos(np.clip((np.trace(tilt) - 1) / 2, -1.0, 1.0)))
+    return None if degrees <= SMALL_REFERENCE_TILT else tilt
 
 
 def classify_relation(scene) -> str | None:
@@ -222,8 +222,8 @@ def classify_relation(scene) -> str | None:
     """
     reference_model = scene.reference_model()
     object_model = scene.object_model()
-    reference_tilt, tilt = scene_reference_tilt(scene)
-    if tilt <= SMALL_REFERENCE_TILT:
+    tilt = reference_tilt(scene)
+    if tilt is None:
         # A few degrees (perception noise in recorded data): judge in the reference's own
         # frame, where its top and cavity are where the model has them.
         relative = scene.reference.pose.inverse().compose(scene.object.pose)
@@ -231,7 +231,7 @@ def classify_relation(scene) -> str | None:
         search = ContactSearch(reference_model, object_model)
     else:
         relative = scene.relative_pose()
-        ref_info = posed_info(reference_model, reference_tilt)
+        ref_info = posed_info(reference_model, tilt)
         search = ContactSearch(ref_info.model, object_model)
     facts = placement_facts(
         ref_info, model_info(object_model), relative.rotation_matrix, relative.translation, search

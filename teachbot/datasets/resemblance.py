@@ -147,13 +147,10 @@ def demo_pair(scene) -> DemoPair:
     """The `DemoPair` of a scene (`teachbot.scene.Scene`): its reference as it stands in
     the scene (lying, leaning), its object as modelled (the search matches its tilt)."""
     from teachbot.datasets.objects import object_kind
-    from teachbot.datasets.relations import SMALL_REFERENCE_TILT, scene_reference_tilt
+    from teachbot.datasets.relations import reference_tilt
 
-    tilt, degrees = scene_reference_tilt(scene)
     return DemoPair(
-        reference=posed_shape_facts(
-            scene.reference_model(), None if degrees <= SMALL_REFERENCE_TILT else tilt
-        ),
+        reference=posed_shape_facts(scene.reference_model(), reference_tilt(scene)),
         object=posed_shape_facts(scene.object_model()),
         reference_kind=object_kind(scene.reference.model),
         object_kind=object_kind(scene.object.model),

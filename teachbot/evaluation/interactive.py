@@ -297,20 +297,12 @@ def _templates(
     return templates
 
 
-def _reference_tilt(scene) -> np.ndarray | None:
-    """The reference's tilt in ``scene`` (3 × 3), or None when it stands (within
-    `teachbot.datasets.relations.SMALL_REFERENCE_TILT`, as the relation checks judge)."""
-    from teachbot.datasets.relations import SMALL_REFERENCE_TILT, scene_reference_tilt
-
-    rotation, degrees = scene_reference_tilt(scene)
-    return None if degrees <= SMALL_REFERENCE_TILT else rotation
-
-
 def _jobs(
     dataset, X: np.ndarray, options: InteractiveOptions, relations: list[str], workdir, templates
 ) -> list[Job]:
     """One job per (relation, order): the order's demos and the objects to place."""
     from teachbot.datasets import HELD_OUT_RELATIONS
+    from teachbot.datasets.relations import reference_tilt
     from teachbot.evaluation.generalize import choose_new_objects
 
     search = options.search_options()
@@ -337,7 +329,7 @@ def _jobs(
             reference, obj = reserved or (left_out.reference.model, left_out.object.model)
             # The left-out scene's reference lies or leans as it does there (one scene in
             # four): upright, a lying milk carton's gabled top could hold nothing.
-            tilt = None if reserved else _reference_tilt(left_out)
+            tilt = None if reserved else reference_tilt(left_out)
             jobs.append(
                 Job(
                     relation=relation,

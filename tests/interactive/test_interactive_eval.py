@@ -73,28 +73,28 @@ def test_a_left_out_reference_is_placed_on_as_it_lies_in_its_scene():
     """Upright, a lying milk carton's gabled top can hold nothing lying on top; turned as in
     its scene and resting on the table, the scene's own pose of the object shows the relation."""
     from teachbot.datasets import classify_pose, default_dataset
-    from teachbot.evaluation.interactive import _reference_tilt
+    from teachbot.datasets.relations import reference_tilt
     from teachbot.geometry import Pose
 
     dataset = default_dataset(0)
     lying = [
         s
         for s, held in zip(dataset.scenes, dataset.held_out, strict=True)
-        if held and s.relation == "lying_on_top" and _reference_tilt(s) is not None
+        if held and s.relation == "lying_on_top" and reference_tilt(s) is not None
     ]
     assert lying
     for scene in lying[:3]:
         upright, obj = scene.reference_model(), scene.object_model()
-        turned = upright.resting_turned(_reference_tilt(scene))
+        turned = upright.resting_turned(reference_tilt(scene))
         assert turned.mesh.vertices[:, 2].min() == pytest.approx(0.0, abs=1e-12)
         # The reference rests on the table in its scene: its origin is as high as the lift.
-        lift = turned.points[:, 2].min() - (upright.points @ _reference_tilt(scene).T)[:, 2].min()
+        lift = turned.points[:, 2].min() - (upright.points @ reference_tilt(scene).T)[:, 2].min()
         assert lift == pytest.approx(scene.reference.pose.translation[2], abs=0.005)
         relative = scene.relative_pose()
         placed = Pose(relative.translation + np.array([0.0, 0.0, lift]), relative.rotation)
         assert classify_pose(turned, obj, placed) == "lying_on_top"
         assert classify_pose(upright, obj, relative) != "lying_on_top"
-    standing = next(s for s in dataset.scenes if _reference_tilt(s) is None)
+    standing = next(s for s in dataset.scenes if reference_tilt(s) is None)
     assert standing.reference.pose.translation[2] == pytest.approx(0.0, abs=0.005)
 
 
