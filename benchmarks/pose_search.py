@@ -279,13 +279,20 @@ def main() -> None:
     parser.add_argument(
         "--seed", type=int, default=0, help="with --relations: the dataset's seed [0]"
     )
-    parser.add_argument("--out", type=Path, default=RESULTS)
+    parser.add_argument(
+        "--out",
+        type=Path,
+        help="where the JSON goes [results/pose_search.json; with --relations "
+        "results/pose_search_relations[_stepS][_seedN].json]",
+    )
     args = parser.parse_args()
     if args.relations:
         name = "pose_search_relations" + ("" if args.step is None else f"_step{args.step:g}")
         name += "" if args.seed == 0 else f"_seed{args.seed}"
-        run_relations(ROOT / "results" / f"{name}.json", args.step, args.variant, args.seed)
+        out = args.out or ROOT / "results" / f"{name}.json"
+        run_relations(out, args.step, args.variant, args.seed)
         return
+    args.out = args.out or RESULTS
     leaves = args.leaf or [0.03, 0.01]
     rows = []
     household = _household_pair()

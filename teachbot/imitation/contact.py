@@ -19,6 +19,7 @@ import numpy as np
 
 from teachbot.errors import InputError
 from teachbot.geometry import ObjectModel, Pose, distance
+from teachbot.imitation.outline import COVERING, covered_share, overhang_share
 from teachbot.imitation.rest import height_map
 
 # A mesh this close (m) to the other, or a lowest point this close to the table, touches.
@@ -33,6 +34,11 @@ GAP_TOLERANCE = 0.01
 # A pose's resting height (its lowest point over the reference's top) may lie this far
 # outside the demos' range of them.
 HEIGHT_TOLERANCE = 0.2
+# A pose's overhang (the share of its outline beyond the reference) may lie this far
+# outside the demos' range of them.
+OVERHANG_TOLERANCE = 0.05
+# A reference tilted less than this (degrees) stands: its opening is where its model has it.
+UPRIGHT_REFERENCE = 20.0
 
 CONTACTS: tuple[str, ...] = ("reference", "table", "both", "none")
 
@@ -41,11 +47,16 @@ CONTACTS: tuple[str, ...] = ("reference", "table", "both", "none")
 class Contact:
     """What a posed object touches (one of `CONTACTS`), its gap to the reference (m) and
     the height of its lowest point as a fraction of the reference's top (0 on the table,
-    about 1 on top of the reference, a little above 0 on a container's bottom)."""
+    about 1 on top of the reference, a little above 0 on a container's bottom), and the
+    share of the reference's opening it covers when it rests over one and the share of its
+    outline beyond the reference when it rests over the reference's top (each NaN
+    otherwise: `teachbot.imitation.outline`)."""
 
     touches: str
     gap: float
     height: float = 0.0
+    covered: float = float("nan")
+    overhang: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -53,11 +64,15 @@ class DemoContacts:
     """What the demos' objects touched (those of at least `CONTACT_SHARE` of the demos: a
     demo or two set down a few millimetres from the reference do not open the search to
     every pose that touches it), the range of their gaps to the reference and of their
-    resting heights."""
+    resting heights; ``covering`` when every demo whose object rested over an opening
+    covered it (and one did); the range of the overhangs of those that rested over the
+    reference's top (any, when none did)."""
 
     touches: frozenset[str]
     gaps: tuple[float, float]
     heights: tuple[float, float] = (-np.inf, np.inf)
+    covering: bool = False
+    overhangs: tuple[float, float] = (-np.inf, np.inf)
 
     @classmethod
     def of(cls, demo_contacts: Sequence[Contact]) -> DemoContacts:
@@ -72,10 +87,14 @@ class DemoContacts:
         least = CONTACT_SHARE * len(kinds)
         gaps = [max(0.0, float(c.gap)) for c in contacts]
         heights = [float(c.height) for c in contacts]
+        shares = [float(c.covered) for c in contacts if np.isfinite(c.covered)]
+        overhangs = [float(c.overhang) for c in contacts if np.isfinite(c.overhang)]
         return cls(
             touches=frozenset(k for k in set(kinds) if kinds.count(k) >= least),
             gaps=(min(gaps), max(gaps)),
             heights=(min(heights), max(heights)),
+            covering=bool(shares) and min(shares) >= COVERING,
+            overhangs=(min(overhangs), max(overhangs)) if overhangs else (-np.inf, np.inf),
         )
 
     def matches(self, contact: Contact) -> bool:
@@ -83,10 +102,17 @@ class DemoContacts:
         lo, hi = self.gaps
         gap = max(0.0, contact.gap)
         low, high = self.heights
+        uncovered = self.covering and bool(contact.covered < COVERING)  # False for NaN
+        least, most = self.overhangs
+        hangs_otherwise = not np.isnan(contact.overhang) and not (
+            least - OVERHANG_TOLERANCE <= contact.overhang <= most + OVERHANG_TOLERANCE
+        )
         return (
             contact.touches in self.touches
             and lo - GAP_TOLERANCE <= gap <= hi + GAP_TOLERANCE
             and low - HEIGHT_TOLERANCE <= contact.height <= high + HEIGHT_TOLERANCE
+            and not uncovered
+            and not hangs_otherwise
         )
 
 
@@ -124,7 +150,13 @@ def contact_of(
     apart = distance(reference_model, reference_pose, object_model, object_pose)
     top = float(reference_pose.apply(reference_model.mesh.vertices)[:, 2].max())
     height = float(vertices[:, 2].min()) / max(top, 1e-6)
-    return Contact(_kind(on_table, apart <= gap), float(apart), height)
+    covered = overhang = float("nan")
+    up = reference_pose.rotation_matrix[2, 2]  # cosine of the reference's tilt
+    if up >= np.cos(np.radians(UPRIGHT_REFERENCE)):
+        relative = reference_pose.inverse().compose(object_pose)
+        covered = covered_share(reference_model, object_model, relative)
+        overhang = overhang_share(reference_model, object_model, relative)
+    return Contact(_kind(on_table, apart <= gap), float(apart), height, covered, overhang)
 
 
 def scene_contact(scene) -> Contact:
@@ -147,4 +179,6 @@ def pose_contact(
     )
     apart = distance(reference_model, Pose(), object_model, pose)
     height = float(vertices[:, 2].min()) / max(float(reference_model.bounds[1, 2]), 1e-6)
-    return Contact(_kind(on_table, apart <= gap), float(apart), height)
+    covered = covered_share(reference_model, object_model, pose)
+    overhang = overhang_share(reference_model, object_model, pose)
+    return Contact(_kind(on_table, apart <= gap), float(apart), height, covered, overhang)

@@ -4,9 +4,10 @@ For each base relation: the relation's base scenes that use neither of two libra
 are the demos, and those two objects are placed by the pose search with an LMNN prior
 learned on the base scenes.  Every returned pose must be collision-free (re-checked here
 with python-fcl directly); the dataset's own relation checks judge whether it realises the
-demonstrated relation.  Issue 13's bar is all six; the test holds the five measured: on
-top (a pot lid on a large bowl, the lid 21 cm across, the bowl's opening 18.8 cm) is
-missed on every grid, the best pose is not one the dataset's checks call "on top".
+demonstrated relation.  Issue 13's bar is all six.  On top is a pot lid on a large bowl
+(the lid 21 cm across, the bowl's opening 18.9 cm): the descriptor prefers the lid 2 cm
+off-centre, where it no longer covers the opening; the demos whose objects rested over an
+opening covered it, and the search keeps the poses that do (`teachbot.imitation.outline`).
 
 The search is the default placement, `SearchOptions.placement()` (as `teachbot teach` and
 `teachbot imitate` place): poses tilted as the demos tilted their objects, also resting on
@@ -31,9 +32,8 @@ from teachbot.imitation import Grid, SearchOptions, search_pose  # noqa: E402
 from teachbot.scene import Placement, Scene  # noqa: E402
 from tests.imitation.helpers import EuclideanMetric, fcl_collide  # noqa: E402
 
-# Of the six base relations.  Issue 13 asks for all six; measured with the default
-# placement on the 4 cm, 3 cm and default grids: 5 (on top missed, see the module docstring).
-REACHED = 5
+# Of the six base relations: issue 13 asks for all six.
+REACHED = 6
 
 
 def relation_cases(dataset):
