@@ -167,6 +167,21 @@ def weigh_placements(
     return labels.weigh(examples, weight) if examples else labels
 
 
+def weigh_last(Y: np.ndarray, count: int, weight: float = PLACEMENT_WEIGHT) -> Labels:
+    """A dense Y* (a session's local problem) as `Labels` with ``weight`` on every pair of
+    its last ``count`` examples (the scored placements, `TeachingSession.local_problem`).
+
+    The pairs are stated explicitly: `Labels.from_dense` would keep a partition as groups,
+    which weigh 1.  With ``weight`` 1 a fit gives what it gives on Y itself.
+    """
+    from teachbot.metrics.labels import Labels
+
+    a, b = np.nonzero(np.triu(~np.isnan(Y), k=1))
+    pairs = np.column_stack([a, b, Y[a, b].astype(np.int64)])
+    last = np.arange(len(Y) - count, len(Y))
+    return Labels.create(len(Y), None, pairs).weigh(last, weight)
+
+
 def placement_answers(store: Store, session_id: int) -> list[tuple[int, bool]]:
     """(scene id, good?) of the session's placements scored good or wrong, oldest first."""
     return [

@@ -95,7 +95,7 @@ __all__ = [
 ]
 
 
-def _fit_local_metric(prior: Any, X: np.ndarray, Y: np.ndarray) -> Any:
+def _fit_local_metric(prior: Any, X: np.ndarray, Y: Any) -> Any:
     """`teachbot.metrics.local.fit_local_metric`; a module-level hook so tests can stand in."""
     from teachbot.metrics.local import fit_local_metric
 
@@ -363,6 +363,10 @@ class TeachingSession(SessionView):
     def _learn_local_metric(self, placements: int = 0) -> int:
         prior = self._metric(self._row["prior_metric_id"])
         _, X, Y = self.local_problem()
+        if placements:  # they come last in D*, and weigh as much as in a retrain
+            from teachbot.placements import weigh_last
+
+            Y = weigh_last(Y, placements)
         local = _fit_local_metric(prior, X, Y)
         note = f"local metric of session {self.id}"
         if placements:

@@ -155,15 +155,38 @@ def test_placing_again_after_a_wrong_score_pushes_the_search_away(setup, databas
         placed = placement_answers(store, session.id)[0][0]
         assert ids[-1] == placed and (Y[-1, : len(session.demo_ids)] == 0).all()
         # The re-learned metric puts the wrong pose farther from the demos, and farther
-        # behind the best candidate.  (How far is the local fit's business: with the tuned
-        # LMNN, pulled towards the prior, one negative moves it little — the README says
-        # how much.)
+        # behind the best candidate (how far: the README; the placement's pairs weigh
+        # `PLACEMENT_WEIGHT`, the next test checks).
         first_losses = loss_of_descriptors(setup.demo_X, first, setup.candidate_X)
         again_losses = loss_of_descriptors(setup.demo_X, again, setup.candidate_X)
         assert again_losses[index] > first_losses[index]
         assert again_losses[index] - again_losses.min() > first_losses[index] - first_losses.min()
         assert _rank(again, setup, index) >= before
         assert session.placement_metric()[0] == again_id  # learned once, then reused
+
+
+def test_the_local_metric_weighs_a_scored_placement_as_a_retrain_does(setup, database, monkeypatch):
+    import teachbot.teaching as teaching
+    from teachbot.placements import PLACEMENT_WEIGHT
+
+    fitted = []
+    real = teaching._fit_local_metric
+
+    def recording(prior, X, Y):
+        fitted.append(Y)
+        return real(prior, X, Y)
+
+    monkeypatch.setattr(teaching, "_fit_local_metric", recording)
+    with Store.open(database, create=False) as store:
+        session = _session(store, setup)
+        _, first = session.placement_metric()
+        _place(session, setup, _hard_negative(first, setup), WRONG)
+        session.placement_metric()
+    labels = fitted[-1]
+    last = labels.n - 1  # the placement comes last in D*
+    on_it = (labels.a == last) | (labels.b == last)
+    assert on_it.any() and np.all(labels.w[on_it] == PLACEMENT_WEIGHT)
+    assert np.all(labels.w[~on_it] == 1.0)
 
 
 def test_import_carries_placements_and_they_delete_by_session(setup, database, tmp_path):
