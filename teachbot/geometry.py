@@ -87,7 +87,8 @@ def validate_quaternion(values: object, what: str = "rotation") -> np.ndarray:
     normalised away.
     """
     q = _as_finite_vector(values, 4, what)
-    norm = float(np.linalg.norm(q))
+    with np.errstate(over="ignore"):  # [1e200, ...]: the norm is inf, said below
+        norm = float(np.linalg.norm(q))
     if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
         raise InputError(f"{what} must be a unit quaternion [w, x, y, z], its norm is {norm:.6g}")
     return q / norm

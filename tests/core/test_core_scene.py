@@ -122,6 +122,16 @@ def test_invalid_fields_name_the_file_and_the_field(tmp_path, case):
     assert str(path) in message and f"'{field}'" in message
 
 
+def test_a_huge_quaternion_is_one_error_without_a_numpy_warning(tmp_path):
+    import warnings
+
+    path = write(tmp_path / "huge.json", _broken(["object", "rotation"], [1e200, 1e200, 0, 0]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # an overflow warning would print before the error
+        with pytest.raises(SceneFormatError, match=r"object\.rotation.*norm is inf"):
+            load_scene(path)
+
+
 def test_nan_literal_in_the_file_is_rejected(tmp_path):
     text = json.dumps(scene_data()).replace("0.1005", "NaN")
     with pytest.raises(SceneFormatError, match=r"object\.translation"):
