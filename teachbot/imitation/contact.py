@@ -19,7 +19,7 @@ import numpy as np
 
 from teachbot.errors import InputError
 from teachbot.geometry import ObjectModel, Pose, distance
-from teachbot.imitation.outline import COVERING, covered_share, overhang_share
+from teachbot.imitation.outline import COVERING, outline_shares
 from teachbot.imitation.rest import height_map
 
 # A mesh this close (m) to the other, or a lowest point this close to the table, touches.
@@ -34,9 +34,11 @@ GAP_TOLERANCE = 0.01
 # A pose's resting height (its lowest point over the reference's top) may lie this far
 # outside the demos' range of them.
 HEIGHT_TOLERANCE = 0.2
-# A pose's overhang (the share of its outline beyond the reference) may lie this far
-# outside the demos' range of them.
-OVERHANG_TOLERANCE = 0.05
+# A pose's overhang (the share of its outline beyond the reference) may lie this share
+# of the demos' least below it and of their most above it: shares scale with the object,
+# and a can hanging over a book's edge by 0.18 where the demos' hung by 0.23–0.37 stands on
+# the book for a judge (and a teacher).
+OVERHANG_TOLERANCE = 0.1
 # A reference tilted less than this (degrees) stands: its opening is where its model has it.
 UPRIGHT_REFERENCE = 20.0
 
@@ -66,7 +68,7 @@ class DemoContacts:
     every pose that touches it), the range of their gaps to the reference and of their
     resting heights; ``covering`` when every demo whose object rested over an opening
     covered it (and one did); the range of the overhangs of those that rested over the
-    reference's top (any, when none did)."""
+    reference's top and not over an opening (any, when none did)."""
 
     touches: frozenset[str]
     gaps: tuple[float, float]
@@ -88,7 +90,10 @@ class DemoContacts:
         gaps = [max(0.0, float(c.gap)) for c in contacts]
         heights = [float(c.height) for c in contacts]
         shares = [float(c.covered) for c in contacts if np.isfinite(c.covered)]
-        overhangs = [float(c.overhang) for c in contacts if np.isfinite(c.overhang)]
+        # Over an opening the overhang says how large the lid is, not where it stands.
+        overhangs = [
+            float(c.overhang) for c in contacts if np.isfinite(c.overhang) and np.isnan(c.covered)
+        ]
         return cls(
             touches=frozenset(k for k in set(kinds) if kinds.count(k) >= least),
             gaps=(min(gaps), max(gaps)),
@@ -104,8 +109,14 @@ class DemoContacts:
         low, high = self.heights
         uncovered = self.covering and bool(contact.covered < COVERING)  # False for NaN
         least, most = self.overhangs
-        hangs_otherwise = not np.isnan(contact.overhang) and not (
-            least - OVERHANG_TOLERANCE <= contact.overhang <= most + OVERHANG_TOLERANCE
+        hangs_otherwise = (
+            np.isfinite(contact.overhang)
+            and np.isnan(contact.covered)
+            and not (
+                least * (1 - OVERHANG_TOLERANCE)
+                <= contact.overhang
+                <= most * (1 + OVERHANG_TOLERANCE)
+            )
         )
         return (
             contact.touches in self.touches
@@ -154,8 +165,7 @@ def contact_of(
     up = reference_pose.rotation_matrix[2, 2]  # cosine of the reference's tilt
     if up >= np.cos(np.radians(UPRIGHT_REFERENCE)):
         relative = reference_pose.inverse().compose(object_pose)
-        covered = covered_share(reference_model, object_model, relative)
-        overhang = overhang_share(reference_model, object_model, relative)
+        covered, overhang = outline_shares(reference_model, object_model, relative)
     return Contact(_kind(on_table, apart <= gap), float(apart), height, covered, overhang)
 
 
@@ -179,6 +189,5 @@ def pose_contact(
     )
     apart = distance(reference_model, Pose(), object_model, pose)
     height = float(vertices[:, 2].min()) / max(float(reference_model.bounds[1, 2]), 1e-6)
-    covered = covered_share(reference_model, object_model, pose)
-    overhang = overhang_share(reference_model, object_model, pose)
+    covered, overhang = outline_shares(reference_model, object_model, pose)
     return Contact(_kind(on_table, apart <= gap), float(apart), height, covered, overhang)

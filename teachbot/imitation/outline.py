@@ -17,6 +17,7 @@ overhang the share of the object's outline over cells of the table.
 from __future__ import annotations
 
 import weakref
+from dataclasses import dataclass
 
 import numpy as np
 from scipy import ndimage
@@ -35,17 +36,32 @@ COVERING = 1.0
 # An object whose lowest point is at most this far (m) below the top rests over the
 # reference, not in it or beside it.
 OVER_TOLERANCE = 0.01
-# A height-map cell at most this high (m) is the table.
+# A height-map cell at most this high (m) is the table (as `contact.TABLE_HEIGHT`).
 TABLE_CELL = 1e-4
+# The spacing (m) of the points of an outline whose share over the table is its overhang.
+OVERHANG_STEP = 0.005
 
 _OPENINGS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 _HULLS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def opening_centres(reference_model: ObjectModel) -> np.ndarray:
-    """The x, y (m) of the height-map cells of the reference's opening and its inner `RIM`
-    of rim, (n, 2); empty when it has none (the reference upright at the origin; cached
-    per model)."""
+@dataclass(frozen=True)
+class Opening:
+    """A reference's opening seen from above (the reference upright at the origin): the x,
+    y (m) of every other height-map cell (in x and in y) of it and its inner `RIM` of rim,
+    and the corners of the convex hull of all its cells (a convex outline holding the
+    corners holds every cell)."""
+
+    cells: np.ndarray  # (n, 2)
+    corners: np.ndarray  # (m, 2)
+
+    @property
+    def empty(self) -> bool:
+        return len(self.cells) == 0
+
+
+def reference_opening(reference_model: ObjectModel) -> Opening:
+    """The reference's `Opening` (empty when it has none; cached per model)."""
     cached = _OPENINGS.get(reference_model)
     if cached is not None:
         return cached
@@ -56,50 +72,63 @@ def opening_centres(reference_model: ObjectModel) -> np.ndarray:
     if enclosed.any():
         steps = round(RIM / heights.cell)
         enclosed = ndimage.binary_dilation(enclosed, iterations=steps)
-    cells = np.argwhere(enclosed)
-    centres = heights.origin + (cells + 0.5) * heights.cell
-    _OPENINGS[reference_model] = centres
-    return centres
+    cells = heights.origin + (np.argwhere(enclosed) + 0.5) * heights.cell
+    corners = cells
+    if len(cells) >= 3:
+        try:
+            corners = cells[ConvexHull(cells).vertices]
+        except QhullError:  # all in a line: every cell is a corner
+            pass
+    sparse = np.argwhere(enclosed[::2, ::2]) * 2
+    opening = Opening(heights.origin + (sparse + 0.5) * heights.cell, corners)
+    _OPENINGS[reference_model] = opening
+    return opening
 
 
-def covered_share(reference_model: ObjectModel, object_model: ObjectModel, pose: Pose) -> float:
-    """The share of the reference's opening under the object's outline, when the object at
-    ``pose`` rests over the opening; NaN when the reference has no opening or the object
-    is not over it (in it, beside it, or clear of it).
+def outline_shares(
+    reference_model: ObjectModel, object_model: ObjectModel, pose: Pose
+) -> tuple[float, float]:
+    """(covered, overhang) of the object at ``pose``, the reference upright at the origin.
 
-    The reference stands upright at the origin; the outline is the object's convex hull
+    ``covered``: the share of the reference's opening under the object's outline when the
+    object rests over the opening; NaN when the reference has no opening or the object is
+    not over it (in it, beside it, or clear of it).  ``overhang``: the share of the
+    object's outline beyond the reference (over the table) when it rests over the
+    reference's top; NaN when it does not.  The outline is the object's convex hull
     projected on the table.
     """
-    opening = opening_centres(reference_model)
-    if len(opening) == 0:
-        return float("nan")
     outline = _outline_over(reference_model, object_model, pose)
     if outline is None:
+        return float("nan"), float("nan")
+    return _covered(reference_opening(reference_model), outline), _overhang(
+        reference_model, outline
+    )
+
+
+def _covered(opening: Opening, outline: _Outline) -> float:
+    if opening.empty:
         return float("nan")
-    if np.any(outline.max < opening.min(axis=0)) or np.any(outline.min > opening.max(axis=0)):
+    low, high = opening.cells.min(axis=0), opening.cells.max(axis=0)
+    if np.any(outline.max < low) or np.any(outline.min > high):
         return float("nan")
-    inside = outline.contains(opening)
+    if outline.contains(opening.corners).all():
+        return 1.0
+    inside = outline.contains(opening.cells)
     if not inside.any():
         return float("nan")  # beside the opening: on the rim, or clear of it
-    return float(inside.mean())
+    return min(float(inside.mean()), np.nextafter(1.0, 0.0))  # a corner is out
 
 
-def overhang_share(reference_model: ObjectModel, object_model: ObjectModel, pose: Pose) -> float:
-    """The share of the object's outline beyond the reference (over the table), when the
-    object at ``pose`` rests over the reference's top; NaN when it does not (in it, beside
-    it, under its top)."""
-    outline = _outline_over(reference_model, object_model, pose)
-    if outline is None:
-        return float("nan")
+def _overhang(reference_model: ObjectModel, outline: _Outline) -> float:
     heights = height_map(reference_model)
-    cell = heights.cell
+    step = OVERHANG_STEP
     axes = [
-        np.arange(lo + cell / 2, hi, cell) for lo, hi in zip(outline.min, outline.max, strict=True)
+        np.arange(lo + step / 2, hi, step) for lo, hi in zip(outline.min, outline.max, strict=True)
     ]
     if min(len(axis) for axis in axes) == 0:
-        return float("nan")  # thinner than a cell seen from above
-    cells = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 2)
-    under = cells[outline.contains(cells)]
+        return float("nan")  # thinner than a sample's spacing seen from above
+    samples = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 2)
+    under = samples[outline.contains(samples)]
     if len(under) == 0:
         return float("nan")
     return float(np.mean(heights.at(under) <= TABLE_CELL))

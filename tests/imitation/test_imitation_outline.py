@@ -9,7 +9,7 @@ import pytest
 
 from teachbot.geometry import Pose, load_model
 from teachbot.imitation.contact import Contact, DemoContacts, pose_contact, scene_contact
-from teachbot.imitation.outline import covered_share, opening_centres, overhang_share
+from teachbot.imitation.outline import outline_shares, reference_opening
 from teachbot.scene import Placement, Scene
 
 BOWL_RIM = 0.071  # the large bowl is 7 cm high; a lid on it rests a millimetre above
@@ -25,24 +25,33 @@ def lid():
     return load_model("builtin:pot_lid")  # 21 cm across, the bowl's opening 18.9 cm
 
 
+def covered(reference, obj, at) -> float:
+    return outline_shares(reference, obj, Pose(np.array(at, dtype=float)))[0]
+
+
+def overhang(reference, obj, at) -> float:
+    return outline_shares(reference, obj, Pose(np.array(at, dtype=float)))[1]
+
+
 def test_a_bowl_has_an_opening_a_box_and_a_board_none(bowl, box):
-    opening = opening_centres(bowl)
-    assert len(opening) > 100
-    radius = np.linalg.norm(opening, axis=1).max()
+    opening = reference_opening(bowl)
+    assert len(opening.cells) > 100 and 3 <= len(opening.corners) <= len(opening.cells)
+    radius = np.linalg.norm(opening.corners, axis=1).max()
     assert 0.09 < radius < 0.10  # the opening (18.9 cm across) and 5 mm of rim
-    assert len(opening_centres(box)) == 0
-    assert len(opening_centres(load_model("builtin:cutting_board"))) == 0
+    assert reference_opening(box).empty
+    assert reference_opening(load_model("builtin:cutting_board")).empty
 
 
 def test_a_centred_lid_covers_an_off_centre_one_does_not(bowl, lid):
-    assert covered_share(bowl, lid, Pose(np.array([0.0, 0.0, BOWL_RIM]))) == 1.0
-    off = covered_share(bowl, lid, Pose(np.array([0.02, 0.0, BOWL_RIM])))
-    assert 0.8 < off < 1.0
+    assert covered(bowl, lid, [0.0, 0.0, BOWL_RIM]) == 1.0
+    assert 0.8 < covered(bowl, lid, [0.02, 0.0, BOWL_RIM]) < 1.0
+    # One centimetre off, the lid's edge (10.5 cm out) no longer reaches round the rim.
+    assert covered(bowl, lid, [0.01, 0.0, BOWL_RIM]) < 1.0
     # In the bowl, beside it, or on a box: not over an opening.
     can = load_model("builtin:soda_can")
-    assert np.isnan(covered_share(bowl, can, Pose(np.array([0.0, 0.0, 0.01]))))
-    assert np.isnan(covered_share(bowl, lid, Pose(np.array([0.4, 0.0, 0.001]))))
-    assert np.isnan(covered_share(load_model("builtin:box"), lid, Pose(np.array([0, 0, 0.1]))))
+    assert np.isnan(covered(bowl, can, [0.0, 0.0, 0.01]))
+    assert np.isnan(covered(bowl, lid, [0.4, 0.0, 0.001]))
+    assert np.isnan(covered(load_model("builtin:box"), lid, [0.0, 0.0, 0.1]))
 
 
 def test_scene_contacts_read_the_covering_of_a_standing_reference(bowl, lid):
@@ -76,12 +85,11 @@ def test_demos_that_covered_keep_only_poses_that_cover():
 def test_the_overhang_is_the_share_of_the_outline_beyond_the_reference(box, cylinder):
     # The box is 0.2 × 0.15 × 0.1 m, the cylinder 0.08 m across.
     on_top = 0.101
-    assert overhang_share(box, cylinder, Pose(np.array([0.0, 0.0, on_top]))) == 0.0
-    half = overhang_share(box, cylinder, Pose(np.array([0.1, 0.0, on_top])))
+    assert overhang(box, cylinder, [0.0, 0.0, on_top]) == 0.0
+    half = overhang(box, cylinder, [0.1, 0.0, on_top])
     assert half == pytest.approx(0.5, abs=0.05)  # centred on the box's short edge
-    beyond = overhang_share(box, cylinder, Pose(np.array([0.11, 0.0, on_top])))
-    assert half < beyond < 1.0
-    assert np.isnan(overhang_share(box, cylinder, Pose(np.array([0.2, 0.0, 0.001]))))
+    assert half < overhang(box, cylinder, [0.11, 0.0, on_top]) < 1.0
+    assert np.isnan(overhang(box, cylinder, [0.2, 0.0, 0.001]))  # beside it
 
 
 def test_demos_that_hung_over_keep_only_poses_that_hang_as_far():
@@ -90,7 +98,13 @@ def test_demos_that_hung_over_keep_only_poses_that_hang_as_far():
     assert demos.overhangs == (0.2, 0.4)
     assert demos.matches(Contact("reference", 0.002, 1.0, overhang=0.25))
     assert not demos.matches(Contact("reference", 0.002, 1.0, overhang=0.0))  # on top
+    assert demos.matches(Contact("reference", 0.002, 1.0, overhang=0.19))  # within 10 %
+    assert not demos.matches(Contact("reference", 0.002, 1.0, overhang=0.17))
     assert not demos.matches(Contact("reference", 0.002, 1.0, overhang=0.7))
+    # Over an opening the overhang is the lid's size: neither counted nor checked.
+    lid = Contact("reference", 0.001, 1.0, covered=1.0, overhang=0.9)
+    assert DemoContacts.of([*over, lid]).overhangs == (0.2, 0.4)
+    assert demos.matches(Contact("reference", 0.002, 1.0, covered=0.99, overhang=0.7))
     # None of them rested over the reference's top: any overhang.
     beside = DemoContacts.of([Contact("reference", 0.001, 1.0)])
     assert beside.matches(Contact("reference", 0.002, 1.0, overhang=0.7))
