@@ -181,8 +181,10 @@ class SearchOptions:
         support, until they lean on the reference.
     match_contact : bool
         Keep only poses that touch what the demos' objects touched (the reference, the
-        table, both; `teachbot.imitation.contact`), when the search is given each demo's
-        contact (``demo_contacts``); without them nothing is matched.  When no pose
+        table, both; `teachbot.imitation.contact`), as far and as high, covering an
+        opening and hanging over the reference's edge as they did
+        (`teachbot.imitation.outline`), when the search is given each demo's contact
+        (``demo_contacts``); without them nothing is matched.  When no pose
         touches as a demo did, the best of the others are returned.  The default grid
         then also reaches as far from the reference as the demos' objects stood
         (`search_grid`).
