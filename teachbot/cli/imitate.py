@@ -366,6 +366,11 @@ def _report(result: SearchResult, out: Path | None, as_json: bool) -> None:
         _print_table(result)
         if out is not None and result.poses:
             info(f"wrote {out}")
+    if result.poses and not result.matched:
+        info(
+            "no pose rests as the demos' objects did (touching, covering, hanging over): "
+            "these are the closest others"
+        )
     if not result.poses:
         info(
             "no collision-free pose found on this grid "

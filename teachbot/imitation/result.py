@@ -53,6 +53,9 @@ class SearchResult:
         Seconds per stage: ``descriptors``, ``grid``, ``feasibility``, ``upright``, ``refine``.
     options : SearchOptions or None
         The options the search ran with.
+    matched : bool
+        False when the search was given the demos' contacts and no feasible pose touched,
+        covered and hung over as they did: ``poses`` are then the best of the others.
     """
 
     poses: list[Candidate]
@@ -63,6 +66,7 @@ class SearchResult:
     grid: Grid | None = None
     timings: dict[str, float] = field(default_factory=dict)
     options: SearchOptions | None = None
+    matched: bool = True
 
     @property
     def best(self) -> Candidate | None:
@@ -74,6 +78,7 @@ class SearchResult:
             "evaluated": int(self.evaluated),
             "seconds": float(self.seconds),
             "cancelled": self.cancelled,
+            "matched": self.matched,
         }
 
 

@@ -92,8 +92,8 @@ def search_pose(
         needed, and used, with ``options.match_tilt`` (the descriptor sees orientation only
         faintly; the demos say how the object was held).
     demo_contacts : sequence of Contact, optional
-        What each demo's object touched, its gap to the reference (`contact.scene_contact`);
-        used with ``options.match_contact``.
+        What each demo's object touched and how (`contact.scene_contact`); used with
+        ``options.match_contact`` (``matched`` in the result: whether a pose did as well).
     progress : callable(done, total), optional
         Called after each chunk of poses (from worker threads); ``done`` reaches ``total``.
     cancel : threading.Event, optional
@@ -101,8 +101,7 @@ def search_pose(
         settling (`settle_pose`); when set, the search stops and returns the best feasible
         poses found so far (``cancelled=True``).
     stage : callable(SearchStage), optional
-        Told the phase at the start of each describing pass and before each pose of a
-        feasibility walk (from the search's threads).
+        Told the phase at each describing pass and each pose of a feasibility walk.
 
     Returns
     -------
@@ -135,6 +134,7 @@ def search_pose(
         grid=state.grid,
         timings=state.timings,
         options=options,
+        matched=not found or not any(found[0] is c for c in state.unmatched),  # see _passes
     )
 
 

@@ -102,6 +102,25 @@ def test_imitate_places_as_teach_does_unless_paper_search(demo, capsys, fake_pri
     assert paper_kwargs["demo_tilts"] is None and paper_kwargs["demo_contacts"] is None
 
 
+def test_imitate_says_when_no_pose_rests_as_the_demos_did(demo, capsys, fake_prior, monkeypatch):
+    import teachbot.cli.imitate as imitate
+    from teachbot.imitation import Candidate, SearchResult
+
+    def unmatched(*args, **kwargs):
+        pose = Pose(np.array([0.0, 0.0, 0.2]))
+        return SearchResult(poses=[Candidate(pose, 0.1)], evaluated=1, seconds=0.1, matched=False)
+
+    monkeypatch.setattr(imitate, "search_pose", unmatched)
+    args = ["imitate", "--demo", str(demo), "--reference", "builtin:box"]
+    try:
+        main([*args, "--object", "builtin:cylinder", *_grid_args()])
+    except SystemExit as exc:
+        assert exc.code in (0, None)
+    out, err = capsys.readouterr()
+    assert "0.1000" in out  # the table still lists the pose
+    assert "no pose rests as the demos' objects did" in err
+
+
 def test_imitate_match_tilt_keeps_the_demo_tilt(tmp_path, capsys, fake_prior):
     lying = np.array([np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0])  # 90° about x
     demo = save_scene(

@@ -101,6 +101,25 @@ def test_demo_contacts_keep_the_common_ones_and_the_gaps():
         DemoContacts.of(["table"])
 
 
+def test_the_result_says_when_no_pose_touches_as_the_demos_did(box, cylinder, euclidean):
+    demo_pose = Pose(np.array([0.0, 0.0, 0.101]))
+    from teachbot.imitation import describe_poses_of
+
+    demos = describe_poses_of(box, cylinder, [demo_pose])
+    options = SearchOptions.placement(grid=COARSE, top=2)
+    touching = pose_contact(box, cylinder, demo_pose)
+    found = search_pose(
+        demos, euclidean, box, cylinder, options, demo_tilts=[0.0], demo_contacts=[touching]
+    )
+    assert found.poses and found.matched and found.to_json()["matched"] is True
+    # Held by nothing: every settled pose rests on something, so none matches.
+    floating = Contact("none", 0.05, 1.5)
+    others = search_pose(
+        demos, euclidean, box, cylinder, options, demo_tilts=[0.0], demo_contacts=[floating]
+    )
+    assert others.poses and not others.matched and others.to_json()["matched"] is False
+
+
 def test_placement_puts_the_cylinder_on_the_box_centred(box, cylinder, euclidean):
     demo_pose = Pose(np.array([0.0, 0.0, 0.101]))
     from teachbot.imitation import describe_poses_of

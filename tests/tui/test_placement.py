@@ -110,6 +110,29 @@ async def test_browsing_the_feasible_poses_scores_the_one_shown(make_app, db_pat
 
 
 @run_async
+async def test_a_placement_unlike_the_demos_says_so(make_app, monkeypatch):
+    import dataclasses
+
+    app = make_app()
+    async with app.run_test(size=(80, 24)) as pilot:
+        await to_placement(pilot)
+        status = app.screen.query_one("#placement-status")
+        await press(pilot, "p")
+        assert "as the demos' objects did" not in str(status.render())
+        place = app.backend.place
+
+        def unmatched(*args, **kwargs):
+            placed = place(*args, **kwargs)
+            return dataclasses.replace(
+                placed, search=dataclasses.replace(placed.search, matched=False)
+            )
+
+        monkeypatch.setattr(app.backend, "place", unmatched)
+        await press(pilot, "p")
+        assert "No pose rests as the demos' objects did" in str(status.render())
+
+
+@run_async
 async def test_searching_again_keeps_one_result(make_app, db_path):
     app = make_app()
     async with app.run_test(size=(80, 24)) as pilot:

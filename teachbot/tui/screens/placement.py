@@ -353,9 +353,15 @@ class PlacementScreen(Screen[None]):
             self.query_one("#result-card", SceneCard).show(None, "placement: none")
             return
         how = f"Search cancelled{stopped}; best pose so far" if search.cancelled else "Best pose"
+        unlike = (
+            ""
+            if search.matched
+            else "  No pose rests as the demos' objects did (touching, covering, hanging"
+            " over): these are the closest others."
+        )
         self._status(
             f"{how} of {len(search.poses)} feasible ({search.evaluated:,} poses, {seconds})."
-            "  [b]→[/b] / [b]←[/b] browse  [b]p[/b] search again"
+            f"{unlike}  [b]→[/b] / [b]←[/b] browse  [b]p[/b] search again"
         )
         self._show_candidate(0)
 
