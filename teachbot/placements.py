@@ -13,8 +13,8 @@ the session's demos with the teacher's source:
 
 `weigh_placements` gives these labels `PLACEMENT_WEIGHT` times the weight of a dataset
 label in a fit (`teachbot retrain` and the generalization experiment's retrain use it; a
-session's local metric, fitted on D*'s few dozen scenes, weighs them 1): a handful of them
-must move a map fitted on hundreds of scenes.
+session's local metric, re-learned after a scored placement, weighs its pairs the same,
+`weigh_last`): a handful of them must move a map fitted on hundreds of scenes.
 
 Scoring again replaces the previous labels.  Like the demos, the scene joins the database D
 when its session is finished (`Store.scene_ids`), so `teachbot retrain` learns from its

@@ -18,15 +18,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from teachbot.errors import InputError
-from teachbot.geometry import ObjectModel, Pose, distance
+from teachbot.geometry import ObjectModel, Pose, distance, tilt_degrees
 from teachbot.imitation.outline import COVERING, outline_shares
-from teachbot.imitation.rest import height_map
+from teachbot.imitation.rest import TABLE_HEIGHT, height_map
 
 # A mesh this close (m) to the other, or a lowest point this close to the table, touches.
 # Settled poses rest a millimetre above their contact; demos carry a few of noise.
 CONTACT_GAP = 0.006
-# A height-map cell at most this high (m) is the table (the reference is not under it).
-TABLE_HEIGHT = 1e-4
 # The contacts kept are those of at least this share of the demos (`DemoContacts`).
 CONTACT_SHARE = 0.25
 # A pose's gap to the reference may lie this far (m) outside the demos' range of gaps.
@@ -162,8 +160,7 @@ def contact_of(
     top = float(reference_pose.apply(reference_model.mesh.vertices)[:, 2].max())
     height = float(vertices[:, 2].min()) / max(top, 1e-6)
     covered = overhang = float("nan")
-    up = reference_pose.rotation_matrix[2, 2]  # cosine of the reference's tilt
-    if up >= np.cos(np.radians(UPRIGHT_REFERENCE)):
+    if tilt_degrees(reference_pose.rotation_matrix) <= UPRIGHT_REFERENCE:
         relative = reference_pose.inverse().compose(object_pose)
         covered, overhang = outline_shares(reference_model, object_model, relative)
     return Contact(_kind(on_table, apart <= gap), float(apart), height, covered, overhang)

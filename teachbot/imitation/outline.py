@@ -24,7 +24,7 @@ from scipy import ndimage
 from scipy.spatial import ConvexHull, QhullError
 
 from teachbot.geometry import ObjectModel, Pose
-from teachbot.imitation.rest import height_map
+from teachbot.imitation.rest import TABLE_HEIGHT, height_map
 
 # Cells this far (m) below the reference's top are lower than its rim.
 OPENING_DEPTH = 0.005
@@ -36,8 +36,6 @@ COVERING = 1.0
 # An object whose lowest point is at most this far (m) below the top rests over the
 # reference, not in it or beside it.
 OVER_TOLERANCE = 0.01
-# A height-map cell at most this high (m) is the table (as `contact.TABLE_HEIGHT`).
-TABLE_CELL = 1e-4
 # The spacing (m) of the points of an outline whose share over the table is its overhang.
 OVERHANG_STEP = 0.005
 
@@ -131,7 +129,7 @@ def _overhang(reference_model: ObjectModel, outline: _Outline) -> float:
     under = samples[outline.contains(samples)]
     if len(under) == 0:
         return float("nan")
-    return float(np.mean(heights.at(under) <= TABLE_CELL))
+    return float(np.mean(heights.at(under) <= TABLE_HEIGHT))
 
 
 class _Outline:

@@ -27,6 +27,8 @@ from teachbot.imitation.grid import Grid, grid_for
 
 # Height map cell (m): a can of 6.6 cm fits a cup opening of 7.2 cm.
 CELL = 0.0025
+# A height-map cell at most this high (m) is the table (the reference is not under it).
+TABLE_HEIGHT = 1e-4
 # The rest pass's x, y spacing at most (m; upright rotations at half of it).
 REST_STEP = 0.02
 # Object samples looked at per rotation (the map sees the object's underside among them).
