@@ -47,6 +47,11 @@ class Preset:
         h_d counts the smallest ``nearest_fraction`` of all pair distances (at least one).
     n2_is_d_cross_r : bool
         True for n2 = d × r (the authors' code), False for r × d (the paper's prose).
+    orientation : bool
+        Append h_o: the angle between g and each object point's offset from the object's
+        centroid, over the angle bins.  Not in the paper: it says how the object itself is
+        turned (upright, lying, upside down), which h_θ, h_φ and h_d, all taken from the
+        reference's points, barely see.
     """
 
     name: str
@@ -54,6 +59,7 @@ class Preset:
     distance_edges: tuple[float, ...] = (0.06, 0.20)
     nearest_fraction: float = 0.01
     n2_is_d_cross_r: bool = True
+    orientation: bool = False
 
     def __post_init__(self) -> None:
         if self.angle_bins < 1:
@@ -68,17 +74,22 @@ class Preset:
     @property
     def size(self) -> int:
         """Length K of the descriptor."""
-        return 2 * self.angle_bins + len(self.distance_edges) + 1
+        return sum(self.block_sizes)
 
     @property
     def blocks(self) -> dict[str, slice]:
-        """Slices of h_θ, h_φ and h_d in the descriptor."""
-        a = self.angle_bins
-        return {"theta": slice(0, a), "phi": slice(a, 2 * a), "distance": slice(2 * a, self.size)}
+        """Slices of h_θ, h_φ, h_d (and h_o with ``orientation``) in the descriptor."""
+        names = ("theta", "phi", "distance", "orientation")
+        edges = np.cumsum([0, *self.block_sizes])
+        return {
+            name: slice(int(a), int(b))
+            for name, a, b in zip(names, edges[:-1], edges[1:], strict=False)
+        }
 
     @property
-    def block_sizes(self) -> tuple[int, int, int]:
-        return (self.angle_bins, self.angle_bins, len(self.distance_edges) + 1)
+    def block_sizes(self) -> tuple[int, ...]:
+        sizes = (self.angle_bins, self.angle_bins, len(self.distance_edges) + 1)
+        return (*sizes, self.angle_bins) if self.orientation else sizes
 
     @property
     def cosine_edges(self) -> np.ndarray:
@@ -97,6 +108,8 @@ class Preset:
             "distance_edges": list(self.distance_edges),
             "nearest_fraction": self.nearest_fraction,
             "n2_is_d_cross_r": self.n2_is_d_cross_r,
+            # only when set: the authors' presets keep the JSON (and database keys) they had
+            **({"orientation": True} if self.orientation else {}),
         }
 
     @classmethod
@@ -107,6 +120,7 @@ class Preset:
             distance_edges=tuple(float(e) for e in data["distance_edges"]),
             nearest_fraction=float(data["nearest_fraction"]),
             n2_is_d_cross_r=bool(data["n2_is_d_cross_r"]),
+            orientation=bool(data.get("orientation", False)),
         )
 
 
@@ -122,6 +136,8 @@ PRESETS: dict[str, Preset] = {
         nearest_fraction=0.10,
         n2_is_d_cross_r=False,
     ),
+    # The authors' 39 values and h_o, how the object itself is turned: 57 values.
+    "iros2017-oriented": Preset("iros2017-oriented", orientation=True),
 }
 DEFAULT_PRESET = "iros2017"
 
@@ -190,6 +206,21 @@ def _distance_histogram(squared: np.ndarray, preset: Preset) -> np.ndarray:
     return counts / float(k)
 
 
+def _orientation_histograms(
+    object_points: np.ndarray, rotations: np.ndarray, preset: Preset
+) -> np.ndarray:
+    """(P, B) h_o: the angle between g and R_i (p − c) for the object's points p, c their mean.
+
+    Translations do not move these offsets, so h_o depends on the rotations alone.
+    """
+    offsets = object_points - object_points.mean(axis=0)
+    norms = np.sqrt(np.einsum("ij,ij->i", offsets, offsets))
+    valid = norms > np.finfo(float).tiny
+    # g = (0, 0, −1): cos = −(R (p − c))_z / |p − c|, the z row of R is all that is needed.
+    cosines = -(rotations[:, 2, :] @ offsets.T) / np.where(valid, norms, 1.0)
+    return _angle_histogram(cosines, np.broadcast_to(valid, cosines.shape), preset)
+
+
 def _histograms(
     r_dot_d: np.ndarray,
     d_squared: np.ndarray,
@@ -236,12 +267,12 @@ def describe(
     object_points : (M, 3) array
         Points of the other object l.
     preset : str or Preset
-        ``iros2017`` (default, the authors' code) or ``paper-text``.
+        ``iros2017`` (default, the authors' code), ``paper-text`` or ``iros2017-oriented``.
 
     Returns
     -------
-    (K,) float64 array: [h_θ, h_φ, h_d], each block summing to 1 (a block with no defined
-    pair is all zeros).
+    (K,) float64 array: [h_θ, h_φ, h_d] (and h_o for a preset with ``orientation``), each
+    block summing to 1 (a block with no defined pair is all zeros).
     """
     preset = get_preset(preset)
     ref = _check_cloud(reference_points, "reference_points")
@@ -315,6 +346,7 @@ def _describe_poses_numpy(
     pairs = len(ref) * len(obj)
     batch = max(1, max_pairs_per_batch // pairs)
     out = np.empty((len(trans), preset.size))
+    core = preset.blocks["distance"].stop  # h_θ, h_φ, h_d; h_o after them
     for start in range(0, len(trans), batch):
         stop = min(start + batch, len(trans))
         moved = np.einsum("pij,mj->pmi", rot[start:stop], obj) + trans[start:stop, None, :]
@@ -327,7 +359,7 @@ def _describe_poses_numpy(
             stop - start, -1
         )
         d_z = (moved[:, None, :, 2] - pk_z).reshape(stop - start, -1)
-        out[start:stop] = _histograms(
+        out[start:stop, :core] = _histograms(
             r_dot_d,
             d_squared,
             d_z,
@@ -335,6 +367,8 @@ def _describe_poses_numpy(
             np.repeat(r_z, len(obj), axis=1).ravel(),
             preset,
         )
+        if preset.orientation:
+            out[start:stop, core:] = _orientation_histograms(obj, rot[start:stop], preset)
     return out
 
 
@@ -444,6 +478,7 @@ def describe_poses(
     angle_edges, distance_edges = _kernel_edges(preset)
     ref_rows, r_rows, obj = (np.ascontiguousarray(a) for a in (ref.T, r.T, obj))
     out = np.empty((len(trans), preset.size))
+    core = preset.blocks["distance"].stop  # h_θ, h_φ, h_d; h_o after them
     for start in range(0, len(trans), _KERNEL_BATCH_POSES):
         stop = min(start + _KERNEL_BATCH_POSES, len(trans))
         # The workqueue threading layer must not be entered from two threads at once; the
@@ -464,5 +499,9 @@ def describe_poses(
                 float(np.finfo(float).tiny),
                 numba.get_num_threads(),
             )
-        out[start:stop] = _histograms_from_counts(theta, phi, below, len(ref) * len(obj), preset)
+        out[start:stop, :core] = _histograms_from_counts(
+            theta, phi, below, len(ref) * len(obj), preset
+        )
+        if preset.orientation:
+            out[start:stop, core:] = _orientation_histograms(obj, rot[start:stop], preset)
     return out

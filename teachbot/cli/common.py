@@ -11,6 +11,7 @@ from typing import Any, TypeVar
 
 import click
 
+from teachbot.descriptor import DEFAULT_PRESET, PRESETS
 from teachbot.store.location import Location, is_server_url, parse_location
 
 DEFAULT_DB = Path("sessions") / "teachbot.sqlite"
@@ -58,6 +59,22 @@ seed_option = click.option(
     show_default=True,
     help=f"Random seed (0 to {MAX_SEED}).",
 )
+
+PRESET_HELP = (
+    "Descriptor: iros2017, the authors' code (39 values); paper-text, the paper's prose;"
+    " iros2017-oriented, iros2017 and how the object itself is turned (57 values)."
+)
+
+
+def preset_option(help_text: str = PRESET_HELP):
+    """``--preset``: a descriptor preset by name (`teachbot.descriptor.PRESETS`)."""
+    return click.option(
+        "--preset",
+        type=click.Choice(sorted(PRESETS)),
+        default=DEFAULT_PRESET,
+        show_default=True,
+        help=help_text,
+    )
 
 
 def emit_json(payload: Any) -> None:

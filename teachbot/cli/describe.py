@@ -8,8 +8,8 @@ from pathlib import Path
 import click
 import numpy as np
 
-from teachbot.cli.common import emit_json, json_option
-from teachbot.descriptor import DEFAULT_PRESET, PRESETS, get_preset
+from teachbot.cli.common import emit_json, json_option, preset_option
+from teachbot.descriptor import get_preset
 from teachbot.geometry import DEFAULT_LEAF, MAX_LEAF, MIN_LEAF, check_leaf
 from teachbot.scene import load_scene
 
@@ -17,6 +17,7 @@ _BLOCK_TITLES = {
     "theta": "h_θ  angle θ = ∠(r, d)",
     "phi": "h_φ  angle φ about r, against gravity",
     "distance": "h_d  nearest pair distances",
+    "orientation": "h_o  the object's own points against gravity",
 }
 _BAR_WIDTH = 40
 
@@ -50,13 +51,7 @@ def format_descriptor(values: np.ndarray, preset_name: str) -> str:
 
 @click.command()
 @click.argument("scenes", nargs=-1, required=True, type=click.Path(path_type=Path))
-@click.option(
-    "--preset",
-    type=click.Choice(sorted(PRESETS)),
-    default=DEFAULT_PRESET,
-    show_default=True,
-    help="iros2017: the authors' code (39 values); paper-text: the paper's prose.",
-)
+@preset_option()
 @click.option(
     "--leaf",
     type=float,

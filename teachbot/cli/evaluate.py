@@ -10,7 +10,8 @@ from typing import Any
 
 import click
 
-from teachbot.cli.common import emit_json, info, json_option, seed_option
+from teachbot.cli.common import emit_json, info, json_option, preset_option, seed_option
+from teachbot.descriptor import DEFAULT_PRESET
 from teachbot.errors import InputError
 
 # Sub-commands living in modules of their own, imported when used (hidden if absent).
@@ -60,7 +61,7 @@ def _console():
     return Console(stderr=True)
 
 
-def _load_base(dataset_dir: Path | None, seed: int):
+def _load_base(dataset_dir: Path | None, seed: int, preset: str = DEFAULT_PRESET):
     """The dataset's base relations (a `Dataset` view) with a status line while loading."""
     from teachbot import datasets
 
@@ -72,7 +73,7 @@ def _load_base(dataset_dir: Path | None, seed: int):
         else:
             dataset = datasets.default_dataset(seed=seed)
         base = dataset.base()
-        X = base.descriptors()
+        X = base.descriptors(preset)
     return base, X
 
 
@@ -110,6 +111,7 @@ def _load_base(dataset_dir: Path | None, seed: int):
     show_default=True,
     help="Object-disjoint partitions (with --protocol new-objects), seeded by --seed.",
 )
+@preset_option()
 @seed_option
 @json_option
 def knn(
@@ -118,6 +120,7 @@ def knn(
     k: int,
     protocol: str,
     partition_count: int,
+    preset: str,
     seed: int,
     as_json: bool,
 ) -> None:
@@ -150,7 +153,7 @@ def knn(
         raise InputError(f"--splits must be at least 1, got {split_count}")
     if k < 1:
         raise InputError(f"--k must be at least 1, got {k}")
-    base, X = _load_base(dataset_dir, seed)
+    base, X = _load_base(dataset_dir, seed, preset)
     if protocol == "new-objects":
         splits = object_partitions(scene_models(base), partition_count, seed=seed, k=k)
         split_count = len(splits)
@@ -187,7 +190,7 @@ def knn(
         f"{time.perf_counter() - start:.1f} s"
     )
     if as_json:
-        emit_json(result.to_json())
+        emit_json({**result.to_json(), "preset": preset})
         return
     _print_table(result)
 

@@ -7,7 +7,14 @@ from pathlib import Path
 
 import click
 
-from teachbot.cli.common import emit_json, info, json_option, run_with_progress, seed_option
+from teachbot.cli.common import (
+    emit_json,
+    info,
+    json_option,
+    preset_option,
+    run_with_progress,
+    seed_option,
+)
 from teachbot.errors import InputError
 
 _DEFAULT_METRICS = "euclidean,lmnn,gb-lmnn,chi2-lmnn"
@@ -70,6 +77,7 @@ def _metric_list(text: str) -> list[str]:
     help="How a candidate's distances to the session's demos rank it: min (paper eq. 2) or"
     " mean [default: the experiment's, see the README].",
 )
+@preset_option()
 @seed_option
 @json_option
 def generalize(
@@ -80,6 +88,7 @@ def generalize(
     full_retrain: bool,
     feedback: bool,
     loss: str | None,
+    preset: str,
     seed: int,
     as_json: bool,
 ) -> None:
@@ -115,6 +124,7 @@ def generalize(
         fast_retrain=not full_retrain,
         feedback=feedback,
         loss=loss or DEFAULT_LOSS,
+        preset=preset,
     )
     if plot is not None and plot.suffix.lower() not in (".png", ".svg", ".pdf"):
         raise InputError(f"--plot must end in .png, .svg or .pdf, got {plot.name}")

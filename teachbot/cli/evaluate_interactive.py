@@ -6,7 +6,13 @@ import functools
 
 import click
 
-from teachbot.cli.common import emit_json, json_option, run_with_progress, seed_option
+from teachbot.cli.common import (
+    emit_json,
+    json_option,
+    preset_option,
+    run_with_progress,
+    seed_option,
+)
 from teachbot.errors import InputError
 
 
@@ -53,6 +59,7 @@ from teachbot.errors import InputError
     "--grid-step", type=float, default=None, help="Search grid step (m) [default: 0.02, grown]."
 )
 @click.option("--workers", type=int, default=2, show_default=True, help="Processes over the jobs.")
+@preset_option()
 @seed_option
 @json_option
 def interactive(
@@ -64,6 +71,7 @@ def interactive(
     search: str,
     grid_step: float | None,
     workers: int,
+    preset: str,
     seed: int,
     as_json: bool,
 ) -> None:
@@ -89,6 +97,7 @@ def interactive(
         demos=demos,
         seed=seed,
         grid_step=grid_step,
+        preset=preset,
         relations=_names(relation_names, "--relations"),
         workers=workers,
         objects=objects,

@@ -12,8 +12,16 @@ from typing import Any
 import click
 import numpy as np
 
-from teachbot.cli.common import db_option, emit_json, info, json_option, seed_option
-from teachbot.descriptor import DEFAULT_PRESET, PRESETS, Preset, get_preset
+from teachbot.cli.common import (
+    PRESET_HELP,
+    db_option,
+    emit_json,
+    info,
+    json_option,
+    preset_option,
+    seed_option,
+)
+from teachbot.descriptor import Preset, get_preset
 from teachbot.errors import InputError
 from teachbot.geometry import DEFAULT_LEAF, Pose, load_model
 from teachbot.imitation import (
@@ -197,13 +205,7 @@ def _relative_model(spec: str, out: Path) -> str:
     default=None,
     help="Write the best pose as a scene file.",
 )
-@click.option(
-    "--preset",
-    type=click.Choice(sorted(PRESETS)),
-    default=DEFAULT_PRESET,
-    show_default=True,
-    help="Descriptor preset of the demos (must match the metric's).",
-)
+@preset_option(PRESET_HELP + " Must match the metric's.")
 @click.option(
     "--leaf",
     type=float,

@@ -485,6 +485,7 @@ def run_generalize(
         seconds=time.perf_counter() - started,
         timings=timings,
         loss=options.loss,
+        preset=options.preset,
     )
 
 

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from teachbot.descriptor import DEFAULT_PRESET
 from teachbot.errors import InputError
 
 #: How a candidate's loss aggregates its distances to the session's demos: "min" is paper
@@ -79,6 +80,7 @@ class GeneralizeResult:
     seconds: float
     timings: dict[str, dict[str, float]] = field(default_factory=dict)
     loss: str = DEFAULT_LOSS  # how the candidates were ranked (`LOSSES`)
+    preset: str = DEFAULT_PRESET  # the descriptor's
 
     def mean_ap(self, kind: str) -> np.ndarray:
         """(steps,) mAP over orders and relations."""
@@ -162,6 +164,7 @@ class GeneralizeResult:
             "orders": self.orders,
             "seed": self.seed,
             "loss": self.loss,
+            "preset": self.preset,
             "relations": self.relations,
             "objects": {rel: list(pair) for rel, pair in self.objects.items()},
             "demos": self.demos,

@@ -226,6 +226,7 @@ class InteractiveResult:
             "seed": self.options.seed,
             "search": self.options.search,
             "objects": self.options.objects,
+            "preset": self.options.preset,
             "methods": self.table(),
             "per_relation": {
                 relation: {

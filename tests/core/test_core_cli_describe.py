@@ -59,6 +59,14 @@ def test_preset_and_leaf_options():
     np.testing.assert_allclose(item["descriptor"], expected)
     text = run(str(ON_BOX), "--preset", "paper-text").stdout
     assert "160–180°" in text and "170–180°" not in text  # 20° bins
+    oriented = run(str(ON_BOX), "--json", "--preset", "iros2017-oriented")
+    (item,) = json.loads(oriented.stdout)
+    assert len(item["descriptor"]) == 57
+    np.testing.assert_allclose(item["descriptor"][:39], load_scene(ON_BOX).descriptor())
+    assert (
+        "h_o  the object's own points against gravity"
+        in run(str(ON_BOX), "--preset", "iros2017-oriented").stdout
+    )
 
 
 BAD_INPUT = [

@@ -22,6 +22,7 @@ from teachbot.descriptor import (
 
 IROS = get_preset("iros2017")
 PAPER = get_preset("paper-text")
+ORIENTED = get_preset("iros2017-oriented")
 
 
 def brute_force(reference: np.ndarray, obj: np.ndarray, preset: Preset) -> np.ndarray:
@@ -55,9 +56,15 @@ def brute_force(reference: np.ndarray, obj: np.ndarray, preset: Preset) -> np.nd
     nearest = np.sort(np.array(distances, dtype=np.float64))[:k]
     edges = np.array([-np.inf, *preset.distance_edges, np.inf])
     h_d = np.array([np.sum((nearest > lo) & (nearest <= hi)) for lo, hi in pairwise(edges)])
-    return np.concatenate(
-        [h_theta / max(h_theta.sum(), 1), h_phi / max(h_phi.sum(), 1), h_d / float(k)]
-    )
+    blocks = [h_theta / max(h_theta.sum(), 1), h_phi / max(h_phi.sum(), 1), h_d / float(k)]
+    if preset.orientation:
+        h_o = np.zeros(preset.angle_bins)
+        for offset in obj - obj.mean(axis=0):
+            if np.linalg.norm(offset) > 0:
+                cos = offset @ g / np.linalg.norm(offset)
+                h_o[min(int(np.arccos(np.clip(cos, -1, 1)) / width), preset.angle_bins - 1)] += 1
+        blocks.append(h_o / max(h_o.sum(), 1))
+    return np.concatenate(blocks)
 
 
 def random_cloud(rng: np.random.Generator, count: int, centre, spread: float) -> np.ndarray:
@@ -84,11 +91,13 @@ def test_presets_have_the_documented_shapes():
     assert IROS.size == 39 and IROS.block_sizes == (18, 18, 3)
     assert PAPER.size == 39 and PAPER.block_sizes == (9, 9, 21)
     assert IROS.n2_is_d_cross_r and not PAPER.n2_is_d_cross_r
+    assert ORIENTED.size == 57 and ORIENTED.block_sizes == (18, 18, 3, 18)
+    assert list(ORIENTED.blocks) == ["theta", "phi", "distance", "orientation"]
+    # the authors' presets keep the JSON their stored descriptors are keyed by
+    assert "orientation" not in IROS.to_json() and "orientation" not in PAPER.to_json()
     for preset in PRESETS.values():
         blocks = preset.blocks
-        assert [blocks[b].stop - blocks[b].start for b in ("theta", "phi", "distance")] == list(
-            preset.block_sizes
-        )
+        assert [b.stop - b.start for b in blocks.values()] == list(preset.block_sizes)
         assert Preset.from_json(preset.to_json()) == preset
     assert np.allclose(np.arccos(IROS.cosine_edges), np.arange(1, 18) * np.pi / 18)
 
@@ -108,7 +117,14 @@ def test_invalid_presets_are_rejected():
 
 
 @pytest.mark.parametrize(
-    "preset", [IROS, PAPER, custom_preset(angle_bins=7, distance_edges=(0.05,))]
+    "preset",
+    [
+        IROS,
+        PAPER,
+        ORIENTED,
+        custom_preset(angle_bins=7, distance_edges=(0.05,)),
+        custom_preset(PAPER, orientation=True),
+    ],
 )
 def test_describe_and_kernel_match_a_brute_force_oracle(preset):
     rng = np.random.default_rng(3)
@@ -127,7 +143,7 @@ def test_describe_and_kernel_match_a_brute_force_oracle(preset):
 # --------------------------------------------------------------------------- kernel
 
 
-@pytest.mark.parametrize("preset", [IROS, PAPER])
+@pytest.mark.parametrize("preset", [IROS, PAPER, ORIENTED])
 def test_kernel_bins_every_pair_as_the_numpy_path(coarse, preset):
     """Random poses of the 3 cm reference clouds: identical descriptors.
 
@@ -236,7 +252,7 @@ def test_each_histogram_sums_to_one(coarse, fine):
     rotations = Rotation.random(20, random_state=8).as_matrix()
     translations = np.random.default_rng(8).uniform(-0.3, 0.3, (20, 3))
     for ref in (coarse, fine):
-        for preset in (IROS, PAPER):
+        for preset in (IROS, PAPER, ORIENTED):
             out = describe_poses(ref.box, ref.cylinder, rotations[:4], translations[:4], preset)
             for block in preset.blocks.values():
                 np.testing.assert_allclose(out[:, block].sum(axis=1), 1.0, atol=1e-12)
@@ -270,6 +286,31 @@ def test_tilting_the_scene_changes_h_phi_only(coarse):
             sl = blocks[name]
             assert_close_per_value(tilted[sl], base[sl], tol[sl])
         assert np.abs(tilted[blocks["phi"]] - base[blocks["phi"]]).sum() > 0.2
+
+
+def test_h_o_says_how_the_object_is_turned_and_nothing_else(coarse):
+    """h_o follows the object's own rotation against gravity: not where it stands, not its
+    yaw, not the reference; upright, upside down and lying differ."""
+    box, cup = coarse.box.astype(np.float64), random_cloud(np.random.default_rng(5), 40, 0, 1)
+    cup = cup * [0.03, 0.03, 0.05]
+    cup = cup[cup[:, 2] < 0.02]  # open at the top: more of it below its centroid
+    orientation = ORIENTED.blocks["orientation"]
+
+    def h_o(rotation, shift=(0.0, 0.0, 0.2), reference=box):
+        moved = cup @ rotation.T + np.asarray(shift)
+        full = describe(reference, moved, ORIENTED)
+        np.testing.assert_array_equal(full[:39], describe(reference, moved, IROS))
+        return full[orientation]
+
+    upright = h_o(np.eye(3))
+    yaw = Rotation.from_euler("z", 1.1).as_matrix()
+    np.testing.assert_allclose(h_o(yaw, (0.3, -0.1, 0.0)), upright, atol=1e-12)
+    np.testing.assert_allclose(h_o(np.eye(3), reference=box * 2.0 + 1.0), upright, atol=1e-12)
+    upside_down = h_o(Rotation.from_euler("x", 180, degrees=True).as_matrix())
+    lying = h_o(Rotation.from_euler("x", 90, degrees=True).as_matrix())
+    np.testing.assert_allclose(upside_down, upright[::-1], atol=1e-12)  # θ → 180° − θ
+    assert np.abs(upside_down - upright).sum() > 0.2
+    assert np.abs(lying - upright).sum() > 0.2 and np.abs(lying - upside_down).sum() > 0.2
 
 
 def test_paper_text_mirrors_h_phi_against_the_authors_code(coarse):

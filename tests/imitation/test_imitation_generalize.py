@@ -64,3 +64,27 @@ def test_one_order_end_to_end_from_the_command_line(tmp_path):
     # Later steps find the relation's earlier demos among the neighbours.
     assert max(result["metrics"]["lmnn"]["mean_eps_nn"][1:]) > 0.0
     assert plot.stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_the_oriented_descriptor_ranks_relations_of_how_the_object_is_turned_better():
+    """h_o carries what lying on top and upside down on top are defined by: with the
+    relation's first five demos, plain Euclidean distance ranks the 75 candidates between the
+    new objects better on iros2017-oriented than on the authors' 39 values."""
+    from teachbot.datasets import default_dataset
+    from teachbot.evaluation.generalize import build_tasks, candidate_losses
+    from teachbot.metrics import make_metric
+
+    dataset = default_dataset(0)
+    metric = make_metric("euclidean")
+    scores = {}
+    for preset in ("iros2017", "iros2017-oriented"):
+        tasks = {t.relation: t for t in build_tasks(dataset, preset=preset)}
+        scores[preset] = [
+            average_precision(
+                candidate_losses(task.descriptors[:5], metric, task.candidate_descriptors),
+                task.correct,
+            )
+            for task in (tasks["lying_on_top"], tasks["upside_down_on_top"])
+        ]
+    assert np.all(np.array(scores["iros2017-oriented"]) > np.array(scores["iros2017"])), scores
