@@ -7,6 +7,7 @@ from rich.console import Console
 from rich.table import Table
 
 from teachbot.cli.common import (
+    PRESET_HELP,
     db_option,
     default_db_path,
     emit_json,
@@ -14,6 +15,7 @@ from teachbot.cli.common import (
     json_option,
     seed_option,
 )
+from teachbot.descriptor import PRESETS
 from teachbot.placements import weigh_placements
 from teachbot.store import Store
 from teachbot.store.retraining import RETRAIN_METHODS
@@ -33,10 +35,18 @@ from teachbot.store.retraining import retrain as retrain_prior
     is_flag=True,
     help="Make the new metric the prior even if it scores worse than the current one.",
 )
+@click.option(
+    "--preset",
+    type=click.Choice(sorted(PRESETS)),
+    default=None,
+    help=PRESET_HELP + " [default: the current prior's; later sessions use the prior's].",
+)
 @db_option
 @seed_option
 @json_option
-def retrain(method: str, force: bool, db_path, seed: int, as_json: bool) -> None:
+def retrain(
+    method: str, force: bool, preset: str | None, db_path, seed: int, as_json: bool
+) -> None:
     """Re-learn the prior from everything labelled: the base dataset and every finished session.
 
     The labelled scenes are split 75 / 25 (seeded by --seed).  The new metric is fitted
@@ -46,17 +56,26 @@ def retrain(method: str, force: bool, db_path, seed: int, as_json: bool) -> None
     every labelled scene; older priors are kept.  The
     current prior may have been trained on the held-out scenes, so its figure can be
     optimistic.  In the fit, the labels of a scored placement weigh 30 times a dataset
-    label or an answer (the robot's own decision, judged by the teacher).
+    label or an answer (the robot's own decision, judged by the teacher).  With --preset
+    the new metric learns on another descriptor of the same scenes (each metric is scored
+    on its own); sessions started after it is kept describe their demos that way.
 
     \b
     Example:
       teachbot retrain
       teachbot retrain --method gb-lmnn --json
       teachbot retrain --force
+      teachbot retrain --preset iros2017-oriented
     """
     with Store.open(db_path or default_db_path(), progress=info) as store:
         report = retrain_prior(
-            store, method, seed=seed, force=force, progress=info, weigh=weigh_placements
+            store,
+            method,
+            seed=seed,
+            force=force,
+            progress=info,
+            weigh=weigh_placements,
+            preset=preset,
         )
     if as_json:
         emit_json(report)
@@ -69,6 +88,7 @@ def retrain(method: str, force: bool, db_path, seed: int, as_json: bool) -> None
     previous = report["previous_prior"]
     new = f"#{report['prior']['id']}" if report["kept"] == "new" else "(not stored)"
     table.add_row("metric", f"#{previous['id']} {previous['kind']}", f"{new} {method}")
+    table.add_row("descriptor", previous["preset"], preset or previous["preset"])
     success = report["knn_success"]
     table.add_row("5-NN success (held-out)", f"{success['before']:.1%}", f"{success['after']:.1%}")
     earlier = previous["training"] or {}

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from teachbot.descriptor import PRESETS
 from teachbot.errors import InputError
 from teachbot.store.database import Store, holding
 
@@ -107,6 +108,7 @@ def retrain(
     force: bool = False,
     progress: Callable[[str], None] | None = None,
     weigh: Weigh | None = None,
+    preset: str | None = None,
 ) -> dict[str, Any]:
     """Fit a new prior of kind ``method`` on the labelled scenes; keep it if it scores better.
 
@@ -116,6 +118,9 @@ def retrain(
         Make the new metric the prior even when it scores worse.
     weigh : callable, optional
         Weights on some label pairs in the fit (`teachbot.placements.weigh_placements`).
+    preset : str, optional
+        The new prior's descriptor preset [default: the current prior's]; each metric is
+        scored on its own descriptors of the same scenes.
 
     Returns
     -------
@@ -126,28 +131,25 @@ def retrain(
     """
     if method not in RETRAIN_METHODS:
         raise InputError(f"unknown method '{method}' (choose from {', '.join(RETRAIN_METHODS)})")
+    if preset is not None and preset not in PRESETS:
+        raise InputError(f"unknown descriptor preset '{preset}' (known: {', '.join(PRESETS)})")
 
     say = progress if progress is not None else (lambda message: None)
     previous_id, previous = store.prior_metric()
     previous_info = store.metric_info(previous_id)
-    preset = previous_info.preset
-    say("reading the labelled scenes")
-    ids, X, labels = labelled_set(store, preset, weigh)
-    if len(ids) < 2 * K_NEIGHBOURS:
-        raise InputError(f"the database holds {len(ids)} labelled scenes: too few to retrain")
+    new_preset = preset or previous_info.preset
+    ids, X_previous, X, labels = _labelled_for(store, previous_info.preset, new_preset, weigh, say)
     test, train = _split(len(ids), seed)
-    train_labels = labels.subset(train)
     held_out = _held_out_similarity(store, ids, labels, test, train)
     say(f"scoring the current prior on {len(test)} held-out scenes")
-    before = knn_success(previous, X[train], X[test], held_out)
+    before = knn_success(previous, X_previous[train], X_previous[test], held_out)
     say(f"fitting {method} on {len(train)} of {len(ids)} labelled scenes")
-    trial = _make_metric(method).fit(X[train], train_labels)
+    trial = _make_metric(method).fit(X[train], labels.subset(train))
     after = knn_success(trial, X[train], X[test], held_out)
     kept = "new" if force or after > before else "old"
     # The held-out split only chooses between the two; a kept new prior then learns from every
     # labelled scene, so that no teacher answer or scored placement is left out of it.
-    sources = store.label_counts(list(ids))["pairs_by_source"]
-    trained_on = _counts(labels, sources)
+    trained_on = _counts(labels, store.label_counts(list(ids))["pairs_by_source"])
     report: dict[str, Any] = {
         "method": method,
         "kept": kept,
@@ -172,13 +174,28 @@ def retrain(
     prior_id = store.add_metric(
         final,
         prior=True,
-        preset=preset,
+        preset=new_preset,
         note=_note(trained_on, before, after, force),
         training={"scenes": trained_on["scenes"], "labels": trained_on["labels"]},
     )
     report["prior"] = _describe(store.metric_info(prior_id))
-    report["prior_changed"] = _changed(previous, final, X)
+    report["prior_changed"] = new_preset != previous_info.preset or _changed(previous, final, X)
     return report
+
+
+def _labelled_for(
+    store: Store, previous: str, new: str, weigh: Weigh | None, say: Callable[[str], None]
+) -> tuple[list[int], np.ndarray, np.ndarray, Any]:
+    """(ids, X under the ``previous`` preset, X under the ``new`` one, labels) of D's
+    labelled scenes; at least enough of them to retrain."""
+    say("reading the labelled scenes")
+    ids, X_previous, labels = labelled_set(store, previous, weigh)
+    if len(ids) < 2 * K_NEIGHBOURS:
+        raise InputError(f"the database holds {len(ids)} labelled scenes: too few to retrain")
+    if new == previous:
+        return ids, X_previous, X_previous, labels
+    say(f"describing {len(ids)} labelled scenes with the {new} descriptor")
+    return ids, X_previous, store.descriptors(ids, new), labels
 
 
 def _split(count: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -234,4 +251,5 @@ def _describe(info) -> dict[str, Any]:
         "created": info.created,
         "note": info.note,
         "training": info.training,
+        "preset": info.preset,
     }

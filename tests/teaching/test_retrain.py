@@ -12,6 +12,7 @@ from standin import run_main as run
 
 import teachbot.store.database
 import teachbot.store.retraining as retraining
+from teachbot.errors import InputError
 from teachbot.store import Store
 from teachbot.store.retraining import retrain
 from teachbot.teaching import TeachingSession
@@ -124,3 +125,44 @@ def test_descriptors_read_again_and_grown_match_a_fresh_read(tmp_path):
         np.testing.assert_array_equal(grown, fresh.descriptors([*ids, new_id]))
         np.testing.assert_array_equal(reordered, fresh.descriptors(ids[::-1]))
     assert grown[-1, 0] == 7.5
+
+
+def test_retrain_onto_another_descriptor_scores_each_prior_on_its_own(database, capsys):
+    """--preset: the new prior learns on the scenes' iros2017-oriented descriptors (57
+    values, computed from their geometry), the old one is scored on its own; sessions
+    started afterwards describe their demos with the new prior's preset."""
+    code, out, err = run(
+        capsys,
+        "retrain",
+        "--force",
+        "--preset",
+        "iros2017-oriented",
+        "--json",
+        "--db",
+        str(database),
+    )
+    assert code == 0, err
+    report = json.loads(out)
+    assert report["previous_prior"]["preset"] == "iros2017"
+    assert report["prior"]["preset"] == "iros2017-oriented" and report["prior_changed"]
+    assert "describing 18 labelled scenes with the iros2017-oriented descriptor" in err
+    with Store.open(database, create=False) as store:
+        prior_id = store.prior_metric_id()
+        assert store.metric_info(prior_id).preset == "iros2017-oriented"
+        # the 1-D stand-in descriptors stay under iros2017; the new ones come from geometry
+        ids = store.scene_ids(in_database=True)
+        assert store.descriptors(ids, "iros2017").shape == (18, 3)
+        assert store.descriptors(ids, "iros2017-oriented").shape == (18, 57)
+        session = TeachingSession.start(store, "later", "bo", [block_scene("later-0", 0.3)], 4)
+        assert session.preset == "iros2017-oriented"
+        assert store.descriptors(session.demo_ids, session.preset).shape == (1, 57)
+
+
+def test_retrain_with_an_unknown_preset_leaves_the_database_alone(database, capsys):
+    with Store.open(database, create=False) as store:
+        metrics = store.count("metrics")
+        with pytest.raises(InputError, match="unknown descriptor preset 'nope'"):
+            retrain(store, "lmnn", preset="nope")
+        assert store.count("metrics") == metrics
+    code, _, err = run(capsys, "retrain", "--preset", "nope", "--db", str(database))
+    assert code == 2 and "nope" in err
