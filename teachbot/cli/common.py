@@ -66,13 +66,13 @@ PRESET_HELP = (
 )
 
 
-def preset_option(help_text: str = PRESET_HELP):
+def preset_option(help_text: str = PRESET_HELP, default: str | None = DEFAULT_PRESET):
     """``--preset``: a descriptor preset by name (`teachbot.descriptor.PRESETS`)."""
     return click.option(
         "--preset",
         type=click.Choice(sorted(PRESETS)),
-        default=DEFAULT_PRESET,
-        show_default=True,
+        default=default,
+        show_default=default is not None,
         help=help_text,
     )
 

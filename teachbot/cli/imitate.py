@@ -21,7 +21,7 @@ from teachbot.cli.common import (
     preset_option,
     seed_option,
 )
-from teachbot.descriptor import Preset, get_preset
+from teachbot.descriptor import DEFAULT_PRESET, Preset, get_preset
 from teachbot.errors import InputError
 from teachbot.geometry import DEFAULT_LEAF, Pose, load_model
 from teachbot.imitation import (
@@ -69,6 +69,18 @@ def resolve_metric(name: str | None, db_path: Path | None, preset: Preset, leaf:
 
 
 _BASELINES = ("euclidean", "kl", "correlation", "chi2", "bhattacharyya", "js")
+
+
+def metric_preset(name: str | None, db_path: Path | None) -> str:
+    """The descriptor preset the demos are described with when ``--preset`` is not given:
+    the prior's for the database's metric (``name=None``), else the default."""
+    if name is not None:
+        return DEFAULT_PRESET
+    from teachbot.cli.common import default_db_path
+    from teachbot.store import Store
+
+    with Store.open(db_path or default_db_path()) as store:
+        return store.metric_info(store.prior_metric_id()).preset
 
 
 # Options of `SearchOptions` and the flags that set them (errors name the flag).
@@ -205,7 +217,11 @@ def _relative_model(spec: str, out: Path) -> str:
     default=None,
     help="Write the best pose as a scene file.",
 )
-@preset_option(PRESET_HELP + " Must match the metric's.")
+@preset_option(
+    PRESET_HELP + " Must match the metric's [default: the prior's with the database's"
+    " metric, else iros2017].",
+    default=None,
+)
 @click.option(
     "--leaf",
     type=float,
@@ -311,7 +327,10 @@ def imitate(
           --reference builtin:bowl --object builtin:cylinder --top 3 --out placed.json
     """
     # The search flags (--top … --tilt-tolerance, --seed) become options in one place.
-    options = search_options_from_flags(click.get_current_context().params)
+    flags = dict(click.get_current_context().params)
+    if flags["preset"] is None:
+        flags["preset"] = metric_preset(metric_name, db_path)
+    options = search_options_from_flags(flags)
     if out is not None:
         check_output_path(out)
     reference_model = load_model(reference_spec)

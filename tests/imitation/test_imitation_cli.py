@@ -27,6 +27,7 @@ def fake_prior(monkeypatch):
     import teachbot.cli.imitate as imitate
 
     monkeypatch.setattr(imitate, "resolve_metric", lambda *args: (_FittedMetric(), "test prior"))
+    monkeypatch.setattr(imitate, "metric_preset", lambda *args: "iros2017")
 
 
 def _run(args, capsys):
@@ -38,6 +39,26 @@ def _run(args, capsys):
 
 def _grid_args():
     return ["--step", str(COARSE.step), "--rotations", "2"]
+
+
+def test_imitate_describes_the_demos_as_the_database_prior_was_fitted(tmp_path):
+    """Without --preset: the prior's preset for the database's metric, else iros2017."""
+    from teachbot.cli.imitate import metric_preset
+    from teachbot.metrics import baseline
+    from teachbot.store import Store
+    from teachbot.store.building import populate
+
+    path = tmp_path / "oriented.sqlite"
+    scenes = [
+        Scene(f"s{i}", Placement("builtin:box", Pose()), Placement("builtin:cylinder", Pose()))
+        for i in range(2)
+    ]
+    with Store.create_empty(path) as store:
+        populate(
+            store, scenes, np.zeros((2, 57)), baseline("euclidean"), preset="iros2017-oriented"
+        )
+    assert metric_preset(None, path) == "iros2017-oriented"
+    assert metric_preset("lmnn", path) == "iros2017"  # trained on the default dataset
 
 
 def test_imitate_json_and_scene_file(demo, tmp_path, capsys, fake_prior):
