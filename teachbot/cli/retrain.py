@@ -13,9 +13,9 @@ from teachbot.cli.common import (
     emit_json,
     info,
     json_option,
+    preset_option,
     seed_option,
 )
-from teachbot.descriptor import PRESETS
 from teachbot.placements import weigh_placements
 from teachbot.store import Store
 from teachbot.store.retraining import RETRAIN_METHODS
@@ -35,11 +35,9 @@ from teachbot.store.retraining import retrain as retrain_prior
     is_flag=True,
     help="Make the new metric the prior even if it scores worse than the current one.",
 )
-@click.option(
-    "--preset",
-    type=click.Choice(sorted(PRESETS)),
+@preset_option(
+    PRESET_HELP + " [default: the current prior's; later sessions use the prior's].",
     default=None,
-    help=PRESET_HELP + " [default: the current prior's; later sessions use the prior's].",
 )
 @db_option
 @seed_option
