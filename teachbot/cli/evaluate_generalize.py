@@ -146,7 +146,8 @@ def _print_table(payload: dict) -> None:
 
     table = Table(
         title=f"mAP of ranking 75 candidates — {payload['orders']} orders × "
-        f"{len(payload['relations'])} relations ({payload['seconds']:.0f} s)"
+        f"{len(payload['relations'])} relations, {payload['preset']} descriptor"
+        f" ({payload['seconds']:.0f} s)"
     )
     table.add_column("metric")
     for count in payload["demos"]:
