@@ -328,9 +328,7 @@ def imitate(
     """
     # The search flags (--top … --tilt-tolerance, --seed) become options in one place.
     flags = dict(click.get_current_context().params)
-    if flags["preset"] is None:
-        flags["preset"] = metric_preset(metric_name, db_path)
-    options = search_options_from_flags(flags)
+    options = search_options_from_flags({**flags, "preset": flags["preset"] or DEFAULT_PRESET})
     if out is not None:
         check_output_path(out)
     reference_model = load_model(reference_spec)
@@ -339,6 +337,8 @@ def imitate(
     tilts = [scene.object_tilt() for scene in demos] if options.match_tilt else None
     contacts = [scene_contact(scene) for scene in demos] if options.match_contact else None
     options.estimate(reference_model, object_model, tilts, contacts).check()
+    if flags["preset"] is None:  # only now: it may open (even build) the database
+        options = options.replace(preset=metric_preset(metric_name, db_path))
     preset_obj = get_preset(options.preset)
     descriptors = np.stack([scene.descriptor(preset_obj, leaf) for scene in demos])
     metric, origin = resolve_metric(metric_name, db_path, preset_obj, leaf, seed)
