@@ -211,14 +211,22 @@ def _orientation_histograms(
 ) -> np.ndarray:
     """(P, B) h_o: the angle between g and R_i (p − c) for the object's points p, c their mean.
 
-    Translations do not move these offsets, so h_o depends on the rotations alone.
+    Translations do not move these offsets, so h_o depends on the rotations alone, in fact
+    on their z rows alone: each distinct row is binned once (a search grid repeats a few
+    rotations over many translations).
     """
     offsets = object_points - object_points.mean(axis=0)
     norms = np.sqrt(np.einsum("ij,ij->i", offsets, offsets))
     valid = norms > np.finfo(float).tiny
-    # g = (0, 0, −1): cos = −(R (p − c))_z / |p − c|, the z row of R is all that is needed.
-    cosines = -(rotations[:, 2, :] @ offsets.T) / np.where(valid, norms, 1.0)
-    return _angle_histogram(cosines, np.broadcast_to(valid, cosines.shape), preset)
+    z = np.ascontiguousarray(rotations[:, 2, :])
+    # distinct rows by their bytes (much faster than np.unique(axis=0))
+    _, first, pose_row = np.unique(
+        z.view(np.dtype((np.void, z.itemsize * 3))).ravel(), return_index=True, return_inverse=True
+    )
+    # g = (0, 0, −1): cos = −(R (p − c))_z / |p − c|
+    cosines = -(z[first] @ offsets.T) / np.where(valid, norms, 1.0)
+    histograms = _angle_histogram(cosines, np.broadcast_to(valid, cosines.shape), preset)
+    return histograms[pose_row.reshape(-1)]
 
 
 def _histograms(

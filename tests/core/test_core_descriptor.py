@@ -178,6 +178,17 @@ def test_quaternions_and_matrices_give_the_same_descriptors(coarse):
     np.testing.assert_array_equal(a, b)
 
 
+def test_h_o_of_rotations_repeated_over_a_grid_is_each_pose_s_own(coarse):
+    """h_o is binned once per distinct rotation: a grid's repeated rotations, interleaved,
+    still give every pose the histogram of its own rotation."""
+    rotations = Rotation.random(3, random_state=9).as_matrix()[[0, 1, 0, 2, 1, 0, 2, 2]]
+    translations = np.random.default_rng(9).uniform(-0.15, 0.15, (8, 3))
+    batched = describe_poses(coarse.box, coarse.cylinder, rotations, translations, ORIENTED)
+    for rot, t, row in zip(rotations, translations, batched, strict=True):
+        single = describe(coarse.box, coarse.cylinder @ rot.T + t, ORIENTED)
+        np.testing.assert_allclose(row, single, rtol=0, atol=1e-12)
+
+
 def test_batched_path_equals_single_scene_path(coarse):
     rng = np.random.default_rng(5)
     rotations = Rotation.random(6, random_state=6).as_matrix()
