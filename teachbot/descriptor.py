@@ -27,6 +27,9 @@ from functools import lru_cache
 
 import numpy as np
 
+from teachbot.footprint import SHARES as FOOTPRINT_SHARES
+from teachbot.footprint import FootprintFrame, footprint_frame, footprint_histograms
+
 GRAVITY = np.array([0.0, 0.0, -1.0])
 # sin²(angle) below this counts as parallel: the plane normal of φ is undefined.
 _PARALLEL_EPS = 1e-12
@@ -52,6 +55,10 @@ class Preset:
         centroid, over the angle bins.  Not in the paper: it says how the object itself is
         turned (upright, lying, upside down), which h_θ, h_φ and h_d, all taken from the
         reference's points, barely see.
+    footprint : bool
+        Append h_c (`teachbot.footprint`): the shares of the object's points inside the
+        reference's footprint, beyond one of its sides, beyond one of its corners.  Not in
+        the paper either: it tells over an edge from on a corner.
     """
 
     name: str
@@ -60,6 +67,7 @@ class Preset:
     nearest_fraction: float = 0.01
     n2_is_d_cross_r: bool = True
     orientation: bool = False
+    footprint: bool = False
 
     def __post_init__(self) -> None:
         if self.angle_bins < 1:
@@ -78,8 +86,9 @@ class Preset:
 
     @property
     def blocks(self) -> dict[str, slice]:
-        """Slices of h_θ, h_φ, h_d (and h_o with ``orientation``) in the descriptor."""
-        names = ("theta", "phi", "distance", "orientation")
+        """Slices of h_θ, h_φ, h_d (then h_o with ``orientation``, h_c with ``footprint``)."""
+        names = ("theta", "phi", "distance")
+        names += ("orientation",) * self.orientation + ("footprint",) * self.footprint
         edges = np.cumsum([0, *self.block_sizes])
         return {
             name: slice(int(a), int(b))
@@ -89,7 +98,8 @@ class Preset:
     @property
     def block_sizes(self) -> tuple[int, ...]:
         sizes = (self.angle_bins, self.angle_bins, len(self.distance_edges) + 1)
-        return (*sizes, self.angle_bins) if self.orientation else sizes
+        sizes += (self.angle_bins,) * self.orientation
+        return sizes + (FOOTPRINT_SHARES,) * self.footprint
 
     @property
     def cosine_edges(self) -> np.ndarray:
@@ -110,6 +120,7 @@ class Preset:
             "n2_is_d_cross_r": self.n2_is_d_cross_r,
             # only when set: the authors' presets keep the JSON (and database keys) they had
             **({"orientation": True} if self.orientation else {}),
+            **({"footprint": True} if self.footprint else {}),
         }
 
     @classmethod
@@ -121,6 +132,7 @@ class Preset:
             nearest_fraction=float(data["nearest_fraction"]),
             n2_is_d_cross_r=bool(data["n2_is_d_cross_r"]),
             orientation=bool(data.get("orientation", False)),
+            footprint=bool(data.get("footprint", False)),
         )
 
 
@@ -138,6 +150,8 @@ PRESETS: dict[str, Preset] = {
     ),
     # The authors' 39 values and h_o, how the object itself is turned: 57 values.
     "iros2017-oriented": Preset("iros2017-oriented", orientation=True),
+    # … and h_c, where the object lies over the reference's footprint: 60 values.
+    "iros2017-extended": Preset("iros2017-extended", orientation=True, footprint=True),
 }
 DEFAULT_PRESET = "iros2017"
 
@@ -229,6 +243,22 @@ def _orientation_histograms(
     return histograms[pose_row.reshape(-1)]
 
 
+def _extra_blocks(
+    object_points: np.ndarray,
+    rotations: np.ndarray,
+    translations: np.ndarray,
+    preset: Preset,
+    frame: FootprintFrame | None,
+) -> np.ndarray:
+    """The blocks after h_d: h_o with ``orientation``, h_c with ``footprint``."""
+    parts = []
+    if preset.orientation:
+        parts.append(_orientation_histograms(object_points, rotations, preset))
+    if preset.footprint:
+        parts.append(footprint_histograms(frame, object_points, rotations, translations))
+    return np.concatenate(parts, axis=1)
+
+
 def _histograms(
     r_dot_d: np.ndarray,
     d_squared: np.ndarray,
@@ -275,12 +305,14 @@ def describe(
     object_points : (M, 3) array
         Points of the other object l.
     preset : str or Preset
-        ``iros2017`` (default, the authors' code), ``paper-text`` or ``iros2017-oriented``.
+        ``iros2017`` (default, the authors' code), ``paper-text``, ``iros2017-oriented`` or
+        ``iros2017-extended``.
 
     Returns
     -------
-    (K,) float64 array: [h_θ, h_φ, h_d] (and h_o for a preset with ``orientation``), each
-    block summing to 1 (a block with no defined pair is all zeros).
+    (K,) float64 array: [h_θ, h_φ, h_d] (then h_o with the preset's ``orientation``, h_c
+    with its ``footprint``), each block summing to 1 (a block with no defined pair is all
+    zeros).
     """
     preset = get_preset(preset)
     ref = _check_cloud(reference_points, "reference_points")
@@ -354,7 +386,8 @@ def _describe_poses_numpy(
     pairs = len(ref) * len(obj)
     batch = max(1, max_pairs_per_batch // pairs)
     out = np.empty((len(trans), preset.size))
-    core = preset.blocks["distance"].stop  # h_θ, h_φ, h_d; h_o after them
+    core = preset.blocks["distance"].stop  # h_θ, h_φ, h_d; h_o and h_c after them
+    frame = footprint_frame(ref) if preset.footprint else None
     for start in range(0, len(trans), batch):
         stop = min(start + batch, len(trans))
         moved = np.einsum("pij,mj->pmi", rot[start:stop], obj) + trans[start:stop, None, :]
@@ -375,8 +408,10 @@ def _describe_poses_numpy(
             np.repeat(r_z, len(obj), axis=1).ravel(),
             preset,
         )
-        if preset.orientation:
-            out[start:stop, core:] = _orientation_histograms(obj, rot[start:stop], preset)
+        if core < preset.size:
+            out[start:stop, core:] = _extra_blocks(
+                obj, rot[start:stop], trans[start:stop], preset, frame
+            )
     return out
 
 
@@ -486,7 +521,8 @@ def describe_poses(
     angle_edges, distance_edges = _kernel_edges(preset)
     ref_rows, r_rows, obj = (np.ascontiguousarray(a) for a in (ref.T, r.T, obj))
     out = np.empty((len(trans), preset.size))
-    core = preset.blocks["distance"].stop  # h_θ, h_φ, h_d; h_o after them
+    core = preset.blocks["distance"].stop  # h_θ, h_φ, h_d; h_o and h_c after them
+    frame = footprint_frame(ref) if preset.footprint else None
     for start in range(0, len(trans), _KERNEL_BATCH_POSES):
         stop = min(start + _KERNEL_BATCH_POSES, len(trans))
         # The workqueue threading layer must not be entered from two threads at once; the
@@ -510,6 +546,8 @@ def describe_poses(
         out[start:stop, :core] = _histograms_from_counts(
             theta, phi, below, len(ref) * len(obj), preset
         )
-        if preset.orientation:
-            out[start:stop, core:] = _orientation_histograms(obj, rot[start:stop], preset)
+        if core < preset.size:
+            out[start:stop, core:] = _extra_blocks(
+                obj, rot[start:stop], trans[start:stop], preset, frame
+            )
     return out

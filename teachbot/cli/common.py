@@ -62,7 +62,8 @@ seed_option = click.option(
 
 PRESET_HELP = (
     "Descriptor: iros2017, the authors' code (39 values); paper-text, the paper's prose;"
-    " iros2017-oriented, iros2017 and how the object itself is turned (57 values)."
+    " iros2017-oriented, iros2017 and how the object itself is turned (57 values);"
+    " iros2017-extended, that and where it lies over the reference's footprint (60)."
 )
 
 

@@ -18,11 +18,14 @@ _BLOCK_TITLES = {
     "phi": "h_φ  angle φ about r, against gravity",
     "distance": "h_d  nearest pair distances",
     "orientation": "h_o  the object's own points against gravity",
+    "footprint": "h_c  the object's points over the reference's footprint",
 }
 _BAR_WIDTH = 40
 
 
 def _bin_labels(block: str, count: int, edges: tuple[float, ...]) -> list[str]:
+    if block == "footprint":
+        return ["inside", "beside a side", "beside a corner"]
     if block == "distance":
         cm = [f"{e * 100:g}" for e in edges]
         return (

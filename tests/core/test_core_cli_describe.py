@@ -67,6 +67,9 @@ def test_preset_and_leaf_options():
         "h_o  the object's own points against gravity"
         in run(str(ON_BOX), "--preset", "iros2017-oriented").stdout
     )
+    extended = run(str(ON_BOX), "--preset", "iros2017-extended").stdout
+    assert "h_c  the object's points over the reference's footprint" in extended
+    assert "beside a corner" in extended
 
 
 BAD_INPUT = [

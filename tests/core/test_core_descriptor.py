@@ -19,10 +19,12 @@ from teachbot.descriptor import (
     describe_poses,
     get_preset,
 )
+from teachbot.footprint import footprint_frame
 
 IROS = get_preset("iros2017")
 PAPER = get_preset("paper-text")
 ORIENTED = get_preset("iros2017-oriented")
+EXTENDED = get_preset("iros2017-extended")
 
 
 def brute_force(reference: np.ndarray, obj: np.ndarray, preset: Preset) -> np.ndarray:
@@ -64,6 +66,15 @@ def brute_force(reference: np.ndarray, obj: np.ndarray, preset: Preset) -> np.nd
                 cos = offset @ g / np.linalg.norm(offset)
                 h_o[min(int(np.arccos(np.clip(cos, -1, 1)) / width), preset.angle_bins - 1)] += 1
         blocks.append(h_o / max(h_o.sum(), 1))
+    if preset.footprint:  # the rectangle from the library, each point classified by hand
+        frame = footprint_frame(ref)
+        h_c = np.zeros(3)
+        for q in obj:
+            along = frame.axes @ q[:2]
+            limits = zip(along, frame.low, frame.high, strict=True)
+            beyond = sum(a < lo or a > hi for a, lo, hi in limits)
+            h_c[min(beyond, 1) if frame.round else beyond] += 1
+        blocks.append(h_c / len(obj))
     return np.concatenate(blocks)
 
 
@@ -93,6 +104,8 @@ def test_presets_have_the_documented_shapes():
     assert IROS.n2_is_d_cross_r and not PAPER.n2_is_d_cross_r
     assert ORIENTED.size == 57 and ORIENTED.block_sizes == (18, 18, 3, 18)
     assert list(ORIENTED.blocks) == ["theta", "phi", "distance", "orientation"]
+    assert EXTENDED.size == 60 and EXTENDED.block_sizes == (18, 18, 3, 18, 3)
+    assert list(EXTENDED.blocks)[-1] == "footprint"
     # the authors' presets keep the JSON their stored descriptors are keyed by
     assert "orientation" not in IROS.to_json() and "orientation" not in PAPER.to_json()
     for preset in PRESETS.values():
@@ -122,7 +135,9 @@ def test_invalid_presets_are_rejected():
         IROS,
         PAPER,
         ORIENTED,
+        EXTENDED,
         custom_preset(angle_bins=7, distance_edges=(0.05,)),
+        custom_preset(footprint=True),
         custom_preset(PAPER, orientation=True),
     ],
 )
@@ -143,7 +158,7 @@ def test_describe_and_kernel_match_a_brute_force_oracle(preset):
 # --------------------------------------------------------------------------- kernel
 
 
-@pytest.mark.parametrize("preset", [IROS, PAPER, ORIENTED])
+@pytest.mark.parametrize("preset", [IROS, PAPER, ORIENTED, EXTENDED])
 def test_kernel_bins_every_pair_as_the_numpy_path(coarse, preset):
     """Random poses of the 3 cm reference clouds: identical descriptors.
 
@@ -263,7 +278,7 @@ def test_each_histogram_sums_to_one(coarse, fine):
     rotations = Rotation.random(20, random_state=8).as_matrix()
     translations = np.random.default_rng(8).uniform(-0.3, 0.3, (20, 3))
     for ref in (coarse, fine):
-        for preset in (IROS, PAPER, ORIENTED):
+        for preset in (IROS, PAPER, ORIENTED, EXTENDED):
             out = describe_poses(ref.box, ref.cylinder, rotations[:4], translations[:4], preset)
             for block in preset.blocks.values():
                 np.testing.assert_allclose(out[:, block].sum(axis=1), 1.0, atol=1e-12)
@@ -322,6 +337,41 @@ def test_h_o_says_how_the_object_is_turned_and_nothing_else(coarse):
     np.testing.assert_allclose(upside_down, upright[::-1], atol=1e-12)  # θ → 180° − θ
     assert np.abs(upside_down - upright).sum() > 0.2
     assert np.abs(lying - upright).sum() > 0.2 and np.abs(lying - upside_down).sum() > 0.2
+
+
+def _box_top(size=(0.30, 0.20), height=0.1, yaw=0.0, shift=(0.0, 0.0)) -> np.ndarray:
+    """Points on a box's top face and sides (a reference), turned by ``yaw``."""
+    x, y = np.meshgrid(np.linspace(-0.5, 0.5, 16) * size[0], np.linspace(-0.5, 0.5, 11) * size[1])
+    top = np.column_stack([x.ravel(), y.ravel(), np.full(x.size, height)])
+    sides = top * [1, 1, 0]
+    turn = Rotation.from_euler("z", yaw).as_matrix()
+    return np.vstack([top, sides]) @ turn.T + [*shift, 0.0]
+
+
+def test_h_c_tells_inside_from_beside_a_side_from_beside_a_corner():
+    """The footprint's frame turns with the reference; a round one has no corners."""
+    cup = random_cloud(np.random.default_rng(6), 30, 0, 0.015)
+    footprint = EXTENDED.blocks["footprint"]
+
+    def h_c(reference, where, yaw=0.0, shift=(0.0, 0.0)):
+        turn = Rotation.from_euler("z", yaw).as_matrix()
+        place = turn @ np.array([*where, 0.13]) + [*shift, 0.0]
+        return describe(reference, cup @ turn.T + place, EXTENDED)[footprint]
+
+    box = _box_top()
+    np.testing.assert_allclose(h_c(box, (0.0, 0.0)), [1, 0, 0])
+    side, corner = h_c(box, (0.15, 0.0)), h_c(box, (0.15, 0.10))
+    assert side[1] > 0.3 and side[2] == 0  # over the middle of the short side
+    assert corner[2] > 0.1 and corner[0] > 0.1  # over a corner
+    turned = _box_top(yaw=0.7, shift=(0.4, -0.2))
+    for where in ((0.0, 0.0), (0.15, 0.0), (0.15, 0.10)):
+        np.testing.assert_allclose(h_c(turned, where, 0.7, (0.4, -0.2)), h_c(box, where))
+    assert not footprint_frame(box).round and not footprint_frame(_box_top((0.2, 0.2))).round
+    angle = np.linspace(0, 2 * np.pi, 60, endpoint=False)
+    disc = np.column_stack([0.1 * np.cos(angle), 0.1 * np.sin(angle), np.full(60, 0.1)])
+    assert footprint_frame(disc).round
+    for where in ((0.1, 0.0), (0.08, 0.08), (0.2, 0.2)):
+        assert h_c(disc, where)[2] == 0
 
 
 def test_paper_text_mirrors_h_phi_against_the_authors_code(coarse):
