@@ -67,10 +67,11 @@ def test_one_order_end_to_end_from_the_command_line(tmp_path):
 
 
 @pytest.mark.slow
-def test_the_oriented_descriptor_ranks_relations_of_how_the_object_is_turned_better():
-    """h_o carries what lying on top and upside down on top are defined by: with the
-    relation's first five demos, plain Euclidean distance ranks the 75 candidates between the
-    new objects better on iros2017-oriented than on the authors' 39 values."""
+def test_the_extra_blocks_rank_what_they_were_made_for_better():
+    """With the relation's first five demos, plain Euclidean distance ranks the 75
+    candidates between the new objects better where each block carries what the relation is
+    defined by: h_o for lying on top and upside down on top (iros2017-oriented against the
+    authors' 39 values), h_c for over the edge (iros2017-extended against oriented)."""
     from teachbot.datasets import default_dataset
     from teachbot.evaluation.generalize import build_tasks, candidate_losses
     from teachbot.metrics import make_metric
@@ -78,13 +79,15 @@ def test_the_oriented_descriptor_ranks_relations_of_how_the_object_is_turned_bet
     dataset = default_dataset(0)
     metric = make_metric("euclidean")
     scores = {}
-    for preset in ("iros2017", "iros2017-oriented"):
-        tasks = {t.relation: t for t in build_tasks(dataset, preset=preset)}
-        scores[preset] = [
-            average_precision(
+    for preset in ("iros2017", "iros2017-oriented", "iros2017-extended"):
+        scores[preset] = {
+            task.relation: average_precision(
                 candidate_losses(task.descriptors[:5], metric, task.candidate_descriptors),
                 task.correct,
             )
-            for task in (tasks["lying_on_top"], tasks["upside_down_on_top"])
-        ]
-    assert np.all(np.array(scores["iros2017-oriented"]) > np.array(scores["iros2017"])), scores
+            for task in build_tasks(dataset, preset=preset)
+        }
+    for relation in ("lying_on_top", "upside_down_on_top"):
+        assert scores["iros2017-oriented"][relation] > scores["iros2017"][relation], scores
+    edge = {preset: scores[preset]["over_the_edge"] for preset in scores}
+    assert edge["iros2017-extended"] > edge["iros2017-oriented"], scores
