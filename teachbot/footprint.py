@@ -25,43 +25,43 @@ SHARES = 3  # inside, beyond one side, beyond a corner
 @dataclass(frozen=True)
 class FootprintFrame:
     """The reference's bounding rectangle in xy: ``axes`` rows are its unit directions,
-    ``low`` / ``high`` the extent of the reference's points along them."""
+    ``low`` / ``high`` the extent of the reference's points along them; ``has_corners``
+    False for a round reference."""
 
     axes: np.ndarray  # (2, 2)
     low: np.ndarray  # (2,)
     high: np.ndarray  # (2,)
-    round: bool
+    has_corners: bool
+
+    @property
+    def area(self) -> float:
+        return float(np.prod(self.high - self.low))
 
 
 def footprint_frame(reference_points: np.ndarray) -> FootprintFrame:
-    """The smallest bounding rectangle of the reference's points in xy."""
+    """The smallest bounding rectangle of the reference's points in xy (one of its sides
+    lies along an edge of their convex hull)."""
     from scipy.spatial import ConvexHull, QhullError
 
     xy = np.asarray(reference_points, dtype=np.float64)[:, :2]
     try:
         hull = ConvexHull(xy)
     except QhullError:  # the points lie on a line seen from above: no area, no corners
-        return _bounds(xy, np.eye(2), round_=True)
+        return _bounds(xy, np.array([1.0, 0.0]), has_corners=False)
     corners = xy[hull.vertices]
     edges = np.roll(corners, -1, axis=0) - corners
     edges = edges[np.linalg.norm(edges, axis=1) > 0]
-    best: FootprintFrame | None = None
-    best_area = np.inf
-    for edge in edges:
-        u = edge / np.linalg.norm(edge)
-        frame = _bounds(xy, np.array([u, [-u[1], u[0]]]), round_=False)
-        area = float(np.prod(frame.high - frame.low))
-        if area < best_area:
-            best, best_area = frame, area
-    assert best is not None
+    best = min((_bounds(xy, edge, has_corners=True) for edge in edges), key=lambda f: f.area)
     # ConvexHull's volume is the area in two dimensions
-    round_ = best_area <= 0 or hull.volume / best_area < ROUND_FILL
-    return FootprintFrame(best.axes, best.low, best.high, round_)
+    round_ = best.area <= 0 or hull.volume / best.area < ROUND_FILL
+    return FootprintFrame(best.axes, best.low, best.high, has_corners=not round_)
 
 
-def _bounds(xy: np.ndarray, axes: np.ndarray, round_: bool) -> FootprintFrame:
+def _bounds(xy: np.ndarray, direction: np.ndarray, has_corners: bool) -> FootprintFrame:
+    u = direction / np.linalg.norm(direction)
+    axes = np.array([u, [-u[1], u[0]]])
     along = xy @ axes.T
-    return FootprintFrame(axes, along.min(axis=0), along.max(axis=0), round_)
+    return FootprintFrame(axes, along.min(axis=0), along.max(axis=0), has_corners)
 
 
 def footprint_histograms(
@@ -79,7 +79,7 @@ def footprint_histograms(
     low, high = frame.low[None, :, None], frame.high[None, :, None]
     beyond = (along < low).view(np.int8) + (along > high).view(np.int8)  # never both
     beyond = beyond.sum(axis=1, dtype=np.int8)  # (P, M): 0, 1 or 2 axes
-    if frame.round:
+    if not frame.has_corners:
         beyond = np.minimum(beyond, 1)
     counts = np.stack([(beyond == k).sum(axis=1) for k in range(SHARES)], axis=1)
     return counts / float(len(object_points))

@@ -73,7 +73,7 @@ def brute_force(reference: np.ndarray, obj: np.ndarray, preset: Preset) -> np.nd
             along = frame.axes @ q[:2]
             limits = zip(along, frame.low, frame.high, strict=True)
             beyond = sum(a < lo or a > hi for a, lo, hi in limits)
-            h_c[min(beyond, 1) if frame.round else beyond] += 1
+            h_c[beyond if frame.has_corners else min(beyond, 1)] += 1
         blocks.append(h_c / len(obj))
     return np.concatenate(blocks)
 
@@ -366,12 +366,16 @@ def test_h_c_tells_inside_from_beside_a_side_from_beside_a_corner():
     turned = _box_top(yaw=0.7, shift=(0.4, -0.2))
     for where in ((0.0, 0.0), (0.15, 0.0), (0.15, 0.10)):
         np.testing.assert_allclose(h_c(turned, where, 0.7, (0.4, -0.2)), h_c(box, where))
-    assert not footprint_frame(box).round and not footprint_frame(_box_top((0.2, 0.2))).round
+    assert footprint_frame(box).has_corners and footprint_frame(_box_top((0.2, 0.2))).has_corners
     angle = np.linspace(0, 2 * np.pi, 60, endpoint=False)
     disc = np.column_stack([0.1 * np.cos(angle), 0.1 * np.sin(angle), np.full(60, 0.1)])
-    assert footprint_frame(disc).round
+    assert not footprint_frame(disc).has_corners
     for where in ((0.1, 0.0), (0.08, 0.08), (0.2, 0.2)):
         assert h_c(disc, where)[2] == 0
+    # a reference that is a line seen from above (a pole): no area, no corners, no error
+    pole = np.column_stack([np.zeros(10), np.linspace(0, 0.2, 10), np.linspace(0, 0.3, 10)])
+    assert not footprint_frame(pole).has_corners
+    assert h_c(pole, (0.0, 0.1)).sum() == pytest.approx(1.0)
 
 
 def test_paper_text_mirrors_h_phi_against_the_authors_code(coarse):
