@@ -13,6 +13,7 @@ corner, which h_θ, h_φ and h_d blur.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -33,6 +34,10 @@ class FootprintFrame:
     high: np.ndarray  # (2,)
     has_corners: bool
 
+    def __post_init__(self) -> None:
+        for array in (self.axes, self.low, self.high):
+            array.setflags(write=False)  # frames are cached and shared
+
     @property
     def area(self) -> float:
         return float(np.prod(self.high - self.low))
@@ -40,10 +45,20 @@ class FootprintFrame:
 
 def footprint_frame(reference_points: np.ndarray) -> FootprintFrame:
     """The smallest bounding rectangle of the reference's points in xy (one of its sides
-    lies along an edge of their convex hull)."""
+    lies along an edge of their convex hull).
+
+    Cached by the points' values: a search describes its poses chunk by chunk against the
+    same reference, and the hull costs about as much as describing a few dozen poses.
+    """
+    xy = np.ascontiguousarray(np.asarray(reference_points, dtype=np.float64)[:, :2])
+    return _frame_of(xy.tobytes(), len(xy))
+
+
+@lru_cache(maxsize=64)
+def _frame_of(data: bytes, count: int) -> FootprintFrame:
     from scipy.spatial import ConvexHull, QhullError
 
-    xy = np.asarray(reference_points, dtype=np.float64)[:, :2]
+    xy = np.frombuffer(data, dtype=np.float64).reshape(count, 2)
     try:
         hull = ConvexHull(xy)
     except QhullError:  # the points lie on a line seen from above: no area, no corners
