@@ -20,8 +20,8 @@ by giving learners labels a session never gets:
 
 None of these is a bound (another learner might do better, and a session's local metric,
 which only tells one relation from its neighbours, sometimes does); they show how much of
-the relation the descriptor shares between objects.  Average precision per relation and the mean over the five, per
-descriptor preset, printed and written to
+the relation the descriptor shares between objects.  Average precision per relation and the
+mean over the five, per descriptor preset, printed and written to
 ``benchmarks/results/descriptor_transfer[_seedN].json``.
 
 Run:  python benchmarks/descriptor_transfer.py [--seed N] [--preset NAME ...]
