@@ -28,7 +28,7 @@ from functools import lru_cache
 import numpy as np
 
 from teachbot.footprint import SHARES as FOOTPRINT_SHARES
-from teachbot.footprint import FootprintFrame, footprint_frame, footprint_histograms
+from teachbot.footprint import footprint_frame, footprint_histograms
 
 GRAVITY = np.array([0.0, 0.0, -1.0])
 # sin²(angle) below this counts as parallel: the plane normal of φ is undefined.
@@ -83,6 +83,11 @@ class Preset:
     def size(self) -> int:
         """Length K of the descriptor."""
         return sum(self.block_sizes)
+
+    @property
+    def core_size(self) -> int:
+        """Length of h_θ, h_φ and h_d, the paper's blocks (h_o and h_c come after them)."""
+        return sum(self.block_sizes[:3])
 
     @property
     def blocks(self) -> dict[str, slice]:
@@ -243,20 +248,32 @@ def _orientation_histograms(
     return histograms[pose_row.reshape(-1)]
 
 
-def _extra_blocks(
+# Pose·point values the blocks after h_d hold in memory at once (`_fill_extra_blocks`).
+_EXTRA_VALUES_PER_BATCH = 2_000_000
+
+
+def _fill_extra_blocks(
+    out: np.ndarray,
+    reference_points: np.ndarray,
     object_points: np.ndarray,
     rotations: np.ndarray,
     translations: np.ndarray,
     preset: Preset,
-    frame: FootprintFrame | None,
-) -> np.ndarray:
-    """The blocks after h_d: h_o with ``orientation``, h_c with ``footprint``."""
-    parts = []
-    if preset.orientation:
-        parts.append(_orientation_histograms(object_points, rotations, preset))
-    if preset.footprint:
-        parts.append(footprint_histograms(frame, object_points, rotations, translations))
-    return np.concatenate(parts, axis=1)
+) -> None:
+    """Write the blocks after h_d (h_o with ``orientation``, h_c with ``footprint``) of every
+    pose into ``out``'s columns after `Preset.core_size`; nothing for the authors' presets."""
+    if preset.core_size == preset.size:
+        return
+    frame = footprint_frame(reference_points) if preset.footprint else None
+    batch = max(1, _EXTRA_VALUES_PER_BATCH // len(object_points))
+    for start in range(0, len(translations), batch):
+        rot, trans = rotations[start : start + batch], translations[start : start + batch]
+        parts = []
+        if preset.orientation:
+            parts.append(_orientation_histograms(object_points, rot, preset))
+        if frame is not None:
+            parts.append(footprint_histograms(frame, object_points, rot, trans))
+        out[start : start + batch, preset.core_size :] = np.concatenate(parts, axis=1)
 
 
 def _histograms(
@@ -386,8 +403,6 @@ def _describe_poses_numpy(
     pairs = len(ref) * len(obj)
     batch = max(1, max_pairs_per_batch // pairs)
     out = np.empty((len(trans), preset.size))
-    core = preset.blocks["distance"].stop  # h_θ, h_φ, h_d; h_o and h_c after them
-    frame = footprint_frame(ref) if preset.footprint else None
     for start in range(0, len(trans), batch):
         stop = min(start + batch, len(trans))
         moved = np.einsum("pij,mj->pmi", rot[start:stop], obj) + trans[start:stop, None, :]
@@ -400,7 +415,7 @@ def _describe_poses_numpy(
             stop - start, -1
         )
         d_z = (moved[:, None, :, 2] - pk_z).reshape(stop - start, -1)
-        out[start:stop, :core] = _histograms(
+        out[start:stop, : preset.core_size] = _histograms(
             r_dot_d,
             d_squared,
             d_z,
@@ -408,10 +423,7 @@ def _describe_poses_numpy(
             np.repeat(r_z, len(obj), axis=1).ravel(),
             preset,
         )
-        if core < preset.size:
-            out[start:stop, core:] = _extra_blocks(
-                obj, rot[start:stop], trans[start:stop], preset, frame
-            )
+    _fill_extra_blocks(out, ref, obj, rot, trans, preset)
     return out
 
 
@@ -521,8 +533,6 @@ def describe_poses(
     angle_edges, distance_edges = _kernel_edges(preset)
     ref_rows, r_rows, obj = (np.ascontiguousarray(a) for a in (ref.T, r.T, obj))
     out = np.empty((len(trans), preset.size))
-    core = preset.blocks["distance"].stop  # h_θ, h_φ, h_d; h_o and h_c after them
-    frame = footprint_frame(ref) if preset.footprint else None
     for start in range(0, len(trans), _KERNEL_BATCH_POSES):
         stop = min(start + _KERNEL_BATCH_POSES, len(trans))
         # The workqueue threading layer must not be entered from two threads at once; the
@@ -543,11 +553,8 @@ def describe_poses(
                 float(np.finfo(float).tiny),
                 numba.get_num_threads(),
             )
-        out[start:stop, :core] = _histograms_from_counts(
+        out[start:stop, : preset.core_size] = _histograms_from_counts(
             theta, phi, below, len(ref) * len(obj), preset
         )
-        if core < preset.size:
-            out[start:stop, core:] = _extra_blocks(
-                obj, rot[start:stop], trans[start:stop], preset, frame
-            )
+    _fill_extra_blocks(out, ref, obj, rot, trans, preset)
     return out
