@@ -38,11 +38,15 @@ from teachbot.imitation.contact import scene_contact
 from teachbot.scene import Placement, Scene, load_scene, save_scene
 
 
-def resolve_metric(name: str | None, db_path: Path | None, preset: Preset, leaf: float, seed: int):
-    """The metric to search with, and a one-line description of where it came from.
+def resolve_metric(
+    name: str | None, db_path: Path | None, preset: str | None, leaf: float, seed: int
+) -> tuple[Any, str, Preset]:
+    """The metric to search with, a one-line description of where it came from, and the
+    descriptor preset to describe the demos with.
 
     ``name=None``: the database's prior metric.  A baseline name: that distance.  A learned
-    kind: trained on the default synthetic dataset's base scenes.
+    kind: trained on the default synthetic dataset's base scenes.  ``preset=None``: the
+    prior's preset with the database's metric, else the default.
     """
     from teachbot import metrics
 
@@ -53,34 +57,24 @@ def resolve_metric(name: str | None, db_path: Path | None, preset: Preset, leaf:
         path = db_path or default_db_path()
         with Store.open(path) as store:
             metric_id, metric = store.prior_metric()
-        return metric, f"prior metric #{metric_id} of {path}"
+            prior_preset = store.metric_info(metric_id).preset
+        return metric, f"prior metric #{metric_id} of {path}", get_preset(preset or prior_preset)
     if name not in metrics.METRIC_NAMES:
         raise InputError(f"unknown metric '{name}' (known: {', '.join(metrics.METRIC_NAMES)})")
+    chosen = get_preset(preset or DEFAULT_PRESET)
     metric = metrics.make_metric(name)
     if name in _BASELINES:
-        return metric, f"{name} distance"
+        return metric, f"{name} distance", chosen
     from teachbot.datasets import default_dataset
 
     dataset = default_dataset(seed=0)
     base = dataset.base()
     info(f"training {name} on {len(base.scenes)} scenes of the default dataset …")
-    metric.fit(base.descriptors(preset=preset.name, leaf=leaf), base.similarity())
-    return metric, f"{name} trained on the default dataset"
+    metric.fit(base.descriptors(preset=chosen.name, leaf=leaf), base.similarity())
+    return metric, f"{name} trained on the default dataset", chosen
 
 
 _BASELINES = ("euclidean", "kl", "correlation", "chi2", "bhattacharyya", "js")
-
-
-def metric_preset(name: str | None, db_path: Path | None) -> str:
-    """The descriptor preset the demos are described with when ``--preset`` is not given:
-    the prior's for the database's metric (``name=None``), else the default."""
-    if name is not None:
-        return DEFAULT_PRESET
-    from teachbot.cli.common import default_db_path
-    from teachbot.store import Store
-
-    with Store.open(db_path or default_db_path()) as store:
-        return store.metric_info(store.prior_metric_id()).preset
 
 
 # Options of `SearchOptions` and the flags that set them (errors name the flag).
@@ -337,11 +331,10 @@ def imitate(
     tilts = [scene.object_tilt() for scene in demos] if options.match_tilt else None
     contacts = [scene_contact(scene) for scene in demos] if options.match_contact else None
     options.estimate(reference_model, object_model, tilts, contacts).check()
-    if flags["preset"] is None:  # only now: it may open (even build) the database
-        options = options.replace(preset=metric_preset(metric_name, db_path))
-    preset_obj = get_preset(options.preset)
+    # only now: it may open (even build) the database, or train a metric
+    metric, origin, preset_obj = resolve_metric(metric_name, db_path, flags["preset"], leaf, seed)
+    options = options.replace(preset=preset_obj.name)
     descriptors = np.stack([scene.descriptor(preset_obj, leaf) for scene in demos])
-    metric, origin = resolve_metric(metric_name, db_path, preset_obj, leaf, seed)
     check_inputs(descriptors, metric, preset_obj)  # a preset mismatch fails before any output
     info(f"metric: {origin}")
 

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from teachbot.cli import main
-from teachbot.geometry import Pose, load_model, tilt_degrees
+from teachbot.descriptor import get_preset
+from teachbot.geometry import DEFAULT_LEAF, Pose, load_model, tilt_degrees
 from teachbot.scene import Placement, Scene, load_scene, save_scene
 from tests.imitation.helpers import COARSE, EuclideanMetric
 
@@ -26,8 +27,10 @@ class _FittedMetric(EuclideanMetric):
 def fake_prior(monkeypatch):
     import teachbot.cli.imitate as imitate
 
-    monkeypatch.setattr(imitate, "resolve_metric", lambda *args: (_FittedMetric(), "test prior"))
-    monkeypatch.setattr(imitate, "metric_preset", lambda *args: "iros2017")
+    def resolve(name, db_path, preset, leaf, seed):
+        return _FittedMetric(), "test prior", get_preset(preset or "iros2017")
+
+    monkeypatch.setattr(imitate, "resolve_metric", resolve)
 
 
 def _run(args, capsys):
@@ -43,7 +46,7 @@ def _grid_args():
 
 def test_imitate_describes_the_demos_as_the_database_prior_was_fitted(tmp_path):
     """Without --preset: the prior's preset for the database's metric, else iros2017."""
-    from teachbot.cli.imitate import metric_preset
+    from teachbot.cli.imitate import resolve_metric
     from teachbot.metrics import baseline
     from teachbot.store import Store
     from teachbot.store.building import populate
@@ -57,8 +60,13 @@ def test_imitate_describes_the_demos_as_the_database_prior_was_fitted(tmp_path):
         populate(
             store, scenes, np.zeros((2, 57)), baseline("euclidean"), preset="iros2017-oriented"
         )
-    assert metric_preset(None, path) == "iros2017-oriented"
-    assert metric_preset("lmnn", path) == "iros2017"  # trained on the default dataset
+
+    def preset(name, given=None):
+        return resolve_metric(name, path, given, DEFAULT_LEAF, 0)[2].name
+
+    assert preset(None) == "iros2017-oriented"
+    assert preset(None, "iros2017") == "iros2017"  # --preset given: it wins (and is checked)
+    assert preset("euclidean") == "iros2017"  # a named metric: the default
 
 
 def test_imitate_json_and_scene_file(demo, tmp_path, capsys, fake_prior):
