@@ -12,6 +12,8 @@ import pytest
 from click.testing import CliRunner
 
 from teachbot.cli import cli, main
+from teachbot.cli.common import PRESET_HELP
+from teachbot.descriptor import PRESETS
 from teachbot.scene import load_scene
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
@@ -70,6 +72,12 @@ def test_preset_and_leaf_options():
     extended = run(str(ON_BOX), "--preset", "iros2017-extended").stdout
     assert "h_c  the object's points over the reference's footprint" in extended
     assert "beside a corner" in extended
+
+
+def test_preset_help_tells_every_preset():
+    help_text = run("--help").stdout
+    for name in PRESETS:
+        assert f"{name}," in PRESET_HELP and name in help_text, name  # "NAME, what it is"
 
 
 BAD_INPUT = [
