@@ -45,6 +45,7 @@ from sklearn.preprocessing import StandardScaler
 
 from teachbot.datasets import default_dataset
 from teachbot.evaluation.generalize import RelationTask, build_tasks
+from teachbot.evaluation.generalize_result import average_precision, candidate_losses
 from teachbot.metrics import make_metric
 from teachbot.store.building import relation_similarity
 
@@ -88,8 +89,8 @@ def other_objects(
             p = model.fit(X, y).predict_proba(task.candidate_descriptors)[:, 1]
             row[name] = float(average_precision_score(task.correct, p))
         for name, metric in metrics.items():
-            loss = metric.pairwise(task.candidate_descriptors, task.descriptors).min(axis=1)
-            row[name] = float(average_precision_score(task.correct, -loss))
+            losses = candidate_losses(task.descriptors, metric, task.candidate_descriptors, "min")
+            row[name] = average_precision(losses, task.correct)
         scores[task.relation] = row
     return scores
 
